@@ -1,0 +1,38 @@
+"""Errors and validation issues: every bad input ends as one clear line naming file and path."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from enum import StrEnum
+
+
+class GemFileError(Exception):
+    """A file can't be used as asked: wrong kind, corrupt, missing item, bad value.
+
+    Raised by the library on bad input; the CLI prints it as one line and exits non-zero.
+    """
+
+    def __init__(self, file: str, reason: str, path: str | None = None) -> None:
+        self.file, self.reason, self.path = str(file), reason, path
+        where = f"{self.file}:{path}" if path else self.file
+        super().__init__(f"{where}: {reason}")
+
+
+class Severity(StrEnum):
+    ERROR = "error"
+    WARNING = "warning"
+
+
+@dataclass(frozen=True)
+class Issue:
+    """One finding of the validator: where (HDF5 path), what, and how bad."""
+
+    path: str
+    reason: str
+    severity: Severity = Severity.ERROR
+
+    def __str__(self) -> str:
+        return f"{self.severity}: {self.path}: {self.reason}"
+
+    def to_dict(self) -> dict:
+        return asdict(self) | {"severity": str(self.severity)}

@@ -1,0 +1,62 @@
+"""Exporting what users look at: meshes as PLY/OBJ (through pymeshlab), images as PNG."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+from .atomic import atomic_path
+
+MESH_FORMATS = (".ply", ".obj")
+
+
+def write_mesh(
+    path: str | os.PathLike, V: np.ndarray, F: np.ndarray, *, overwrite: bool = True
+) -> Path:
+    """Write a mesh (V (n, 3) vertices, F (m, 3|4) faces) as PLY or OBJ by the file's suffix.
+
+    Quads are kept as polygons where the format allows.
+    """
+    import pymeshlab  # heavy: loaded only when exporting
+
+    path = Path(path)
+    if path.suffix.lower() not in MESH_FORMATS:
+        raise ValueError(f"{path}: mesh format must be one of {', '.join(MESH_FORMATS)}")
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F)
+    if V.ndim != 2 or V.shape[1] != 3 or not np.isfinite(V).all():
+        raise ValueError(f"{path}: vertices must be finite, of shape (n, 3), not {V.shape}")
+    if (
+        F.ndim != 2
+        or F.shape[1] not in (3, 4)
+        or F.min(initial=0) < 0
+        or F.max(initial=0) >= len(V)
+    ):
+        raise ValueError(f"{path}: faces must be (m, 3|4) indices into the {len(V)} vertices")
+    mesh = pymeshlab.Mesh(vertex_matrix=V, face_list_of_indices=[f.astype(np.uint32) for f in F])
+    ms = pymeshlab.MeshSet()
+    ms.add_mesh(mesh)
+    with atomic_path(path, overwrite=overwrite) as tmp:
+        staged = tmp.with_suffix(path.suffix)
+        try:
+            ms.save_current_mesh(str(staged), save_polygonal=True)
+            os.replace(staged, tmp)
+        finally:
+            staged.unlink(missing_ok=True)
+    return path
+
+
+def write_png(path: str | os.PathLike, image: np.ndarray, *, overwrite: bool = True) -> Path:
+    """Write an (H, W, 3) uint8 image (or (H, W) grey) as PNG."""
+    path = Path(path)
+    image = np.asarray(image)
+    if image.dtype != np.uint8 or image.ndim not in (2, 3):
+        raise ValueError(
+            f"{path}: expected a uint8 (H, W[, 3]) image, not {image.dtype} {image.shape}"
+        )
+    with atomic_path(path, overwrite=overwrite) as tmp:
+        Image.fromarray(image).save(tmp, format="PNG")
+    return path

@@ -1,0 +1,1 @@
+"""gem3d evaluation: protocols, metrics, baselines, results, leaderboard, benchmarks."""

@@ -1,0 +1,45 @@
+"""`gem3d eval`: accuracy against ground truth, and speed benchmarks, per pipeline stage."""
+
+from __future__ import annotations
+
+import importlib
+import json
+
+import click
+
+# stage -> module with `run(**options) -> dict` and `format_report(result) -> str`
+BENCHMARKS = {
+    "dataset": "gem3d.eval.bench_dataset",
+}
+ACCURACY: dict[str, str] = {}
+
+
+def _run(table: dict[str, str], stage: str, as_json: bool, **options) -> None:
+    module = importlib.import_module(table[stage])
+    result = module.run(**options)
+    click.echo(json.dumps(result, indent=2) if as_json else module.format_report(result))
+
+
+@click.group("eval")
+def eval_group() -> None:
+    """Score the pipeline's stages: accuracy against ground truth, and speed."""
+
+
+@eval_group.command()
+@click.argument("stage", type=click.Choice(sorted(BENCHMARKS)))
+@click.option("--repeat", type=int, default=5, show_default=True, help="Timed repetitions.")
+@click.option("--json", "as_json", is_flag=True, help="Results as JSON.")
+def bench(stage: str, repeat: int, as_json: bool) -> None:
+    """Time STAGE and report the ratio against a baseline measured in the same run."""
+    _run(BENCHMARKS, stage, as_json, repeat=repeat)
+
+
+@eval_group.command()
+@click.argument("stage")
+@click.option("--json", "as_json", is_flag=True, help="Results as JSON.")
+def accuracy(stage: str, as_json: bool) -> None:
+    """Measure STAGE against the simulator's ground truth."""
+    if stage not in ACCURACY:
+        known = ", ".join(sorted(ACCURACY)) or "none yet (capture and registration add theirs)"
+        raise click.BadParameter(f"unknown stage {stage!r}; available: {known}", param_hint="STAGE")
+    _run(ACCURACY, stage, as_json)

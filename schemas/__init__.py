@@ -1,0 +1,1 @@
+"""Versioned schema documents of the gem3d file kinds (package data)."""

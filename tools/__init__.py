@@ -1,0 +1,1 @@
+"""gem3d data science: synthesis, capture, registration, manifold, recognition, editing, CLI."""

@@ -1,0 +1,1 @@
+"""gem3d command line."""

@@ -1,0 +1,106 @@
+"""`gem3d export`: a frame's mesh as PLY/OBJ, a texture or raw field as PNG."""
+
+from __future__ import annotations
+
+import click
+import numpy as np
+
+from gem3d.dataset.errors import GemFileError
+from gem3d.dataset.export import write_mesh, write_png
+from gem3d.dataset.reader import GemFile
+
+from .options import message, output_option
+
+
+@click.group()
+def export() -> None:
+    """Export meshes and images for looking at."""
+
+
+def _frame(f: GemFile, video: str, frame: int) -> int:
+    n = f.video(video).n_frames
+    if not 0 <= frame < n:
+        raise GemFileError(f.path, f"no frame {frame} (video {video} has {n})", f"/videos/{video}")
+    return frame
+
+
+@export.command()
+@click.argument("file", type=click.Path(dir_okay=False))
+@click.option("--video", help="Video id (with --frame).")
+@click.option("--frame", type=int, default=0, show_default=True, help="Frame index.")
+@click.option("--subject", help="Export this subject's neutral mesh instead.")
+@click.option("--model", "generic", is_flag=True, help="Export the generic model instead.")
+@click.option(
+    "--resolution", type=click.Choice(["coarse", "dense"]), default="dense", show_default=True
+)
+@click.option("--local", is_flag=True, help="Database: remove the head pose (head frame).")
+@output_option
+def mesh(
+    file: str,
+    video: str | None,
+    frame: int,
+    subject: str | None,
+    generic: bool,
+    resolution: str,
+    local: bool,
+    output: str,
+) -> None:
+    """Write a mesh of FILE as PLY or OBJ (by the output's suffix)."""
+    if sum([video is not None, subject is not None, generic]) != 1:
+        raise click.UsageError("give exactly one of --video V [--frame T] / --subject S / --model")
+    with GemFile(file, ("subjects", "database")) as f:
+        faces = f[f"model/{resolution}/faces"].read()
+        if generic:
+            V = f[f"model/{resolution}/vertices"].read()
+        elif subject is not None:
+            if subject not in f.subjects:
+                raise GemFileError(file, f"no subject {subject!r}", "/subjects")
+            V = f[f"subjects/{subject}/neutral/{resolution}"].read()
+        else:
+            v = f.video(video)
+            t = _frame(f, video, frame)
+            V = v[resolution][t]
+            if local and f.kind == "database":
+                R, T = v["pose/rotation"][t], v["pose/translation"][t]
+                V = (V - T) @ R  # X_head = R^T (X - t)
+    try:
+        write_mesh(output, V, faces)
+    except ValueError as exc:
+        raise click.ClickException(str(exc)) from None
+    message(f"wrote {output} ({len(V)} vertices, {len(faces)} quads)")
+
+
+@export.command()
+@click.argument("file", type=click.Path(dir_okay=False))
+@click.option("--video", help="Video id (with --frame).")
+@click.option("--frame", type=int, default=0, show_default=True, help="Frame index.")
+@click.option("--subject", help="This subject's neutral texture (database) or albedo (subjects).")
+@click.option(
+    "--field", type=click.Choice(["pattern", "complement"]), help="Captures: a raw field instead."
+)
+@output_option
+def texture(
+    file: str, video: str | None, frame: int, subject: str | None, field: str | None, output: str
+) -> None:
+    """Write a texture image (or a raw camera field) of FILE as PNG."""
+    if (video is None) == (subject is None):
+        raise click.UsageError("give exactly one of --video V [--frame T] / --subject S")
+    with GemFile(file) as f:
+        if subject is not None:
+            if subject not in f.subjects:
+                raise GemFileError(file, f"no subject {subject!r}", "/subjects")
+            key = "texture/albedo" if f.kind == "subjects" else "neutral/texture"
+            image = f[f"subjects/{subject}/{key}"].read()
+        else:
+            v = f.video(video)
+            t = _frame(f, video, frame)
+            if f.kind == "captures" or field is not None:
+                if "raw_fields" not in v:
+                    raise GemFileError(file, "no raw fields in this file", f"/videos/{video}")
+                image = v["raw_fields"][t][0 if field != "complement" else 1]
+            elif "texture" in v:
+                image = v["texture"][t]
+            else:
+                raise GemFileError(file, "no per-frame texture in this file", f"/videos/{video}")
+    write_png(output, np.ascontiguousarray(image))
+    message(f"wrote {output} ({image.shape[1]}x{image.shape[0]})")

@@ -1,0 +1,49 @@
+"""`gem3d info`: what a file holds."""
+
+from __future__ import annotations
+
+import json
+
+import click
+
+from gem3d.dataset.reader import GemFile
+from gem3d.dataset.summary import frames_table, human_bytes, summary
+
+
+@click.command()
+@click.argument("file", type=click.Path(dir_okay=False))
+@click.option("--json", "as_json", is_flag=True, help="The summary as JSON.")
+def info(file: str, as_json: bool) -> None:
+    """Kind, content id, schema version, subjects x expressions x frames, sizes."""
+    with GemFile(file) as f:
+        s = summary(f)
+        table = frames_table(f)
+    if as_json:
+        s["frames_table"] = json.loads(table.to_json()) if not table.empty else {}
+        click.echo(json.dumps(s, indent=2))
+        return
+    click.echo(render_summary(s, table))
+
+
+def render_summary(s: dict, table) -> str:
+    lines = [
+        f"file            {s['file']}",
+        f"kind            {s['kind']}",
+        f"schema          {s['schema_version']}",
+        f"content id      {s['content_id']}",
+        f"created         {s['created']} (gem3d {s['gem3d_version']})",
+        f"subjects        {s['subjects']}",
+        f"videos          {s['videos']}",
+        f"frames          {s['frames']}",
+        f"sessions        {s['sessions']}",
+        f"splits          {', '.join(s['splits']) or '-'}",
+        f"size            {human_bytes(s['file_bytes'])}"
+        + "".join(
+            f", {k} {human_bytes(v)}" for k, v in s["group_bytes"].items() if k != "specifications"
+        ),
+    ]
+    if s.get("raw_companion"):
+        lines.append(f"raw companion   {s['raw_companion']}")
+    if not table.empty:
+        lines += ["", "frames per subject and expression:", table.to_string()]
+    return "\n".join(lines)

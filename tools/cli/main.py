@@ -1,0 +1,55 @@
+"""The `gem3d` command: a thin click group whose subcommands load on first use."""
+
+from __future__ import annotations
+
+import importlib
+
+import click
+
+from gem3d.dataset.errors import GemFileError
+from gem3d.dataset.writer import software_version
+
+from .options import quiet_option
+
+# name -> "module:attribute"; each module holds one command or command group.
+COMMANDS = {
+    "validate": "gem3d.tools.cli.validate:validate",
+    "info": "gem3d.tools.cli.info:info",
+    "curate": "gem3d.tools.cli.curate:curate",
+    "export": "gem3d.tools.cli.export:export",
+    "publish": "gem3d.tools.cli.publish:publish",
+    "verify": "gem3d.tools.cli.publish:verify",
+    "demo": "gem3d.tools.cli.demo:demo",
+    "eval": "gem3d.eval.cli:eval_group",
+}
+
+
+class LazyGroup(click.Group):
+    """Loads each subcommand's module only when it is listed or run; bad input becomes one line."""
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return sorted(COMMANDS)
+
+    def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
+        if name not in COMMANDS:
+            return None
+        module, attr = COMMANDS[name].split(":")
+        return getattr(importlib.import_module(module), attr)
+
+    def invoke(self, ctx: click.Context) -> object:
+        try:
+            return super().invoke(ctx)
+        except (GemFileError, FileExistsError, FileNotFoundError) as exc:
+            raise click.ClickException(str(exc)) from None
+
+
+@click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(software_version(), prog_name="gem3d")
+@quiet_option
+@click.pass_context
+def cli(ctx: click.Context, quiet: bool) -> None:
+    """gem3d: build, curate, score and edit 3D facial-expression video databases.
+
+    Data go to stdout, messages and progress bars to stderr.
+    """
+    ctx.ensure_object(dict)["quiet"] = quiet
