@@ -18,7 +18,7 @@ def write_mesh(
 ) -> Path:
     """Write a mesh (V (n, 3) vertices, F (m, 3|4) faces) as PLY or OBJ by the file's suffix.
 
-    Quads are kept as polygons where the format allows.
+    OBJ keeps quads as polygons; PLY gets each quad as two triangles (meshlab's PLY writer).
     """
     import pymeshlab  # heavy: loaded only when exporting
 
@@ -42,7 +42,8 @@ def write_mesh(
     with atomic_path(path, overwrite=overwrite) as tmp:
         staged = tmp.with_suffix(path.suffix)
         try:
-            ms.save_current_mesh(str(staged), save_polygonal=True)
+            polygonal = {"save_polygonal": True} if path.suffix.lower() == ".obj" else {}
+            ms.save_current_mesh(str(staged), **polygonal)
             os.replace(staged, tmp)
         finally:
             staged.unlink(missing_ok=True)

@@ -8,14 +8,16 @@ from __future__ import annotations
 import os
 from collections.abc import Iterator, Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import h5py
 import numpy as np
-import pandas as pd
 
 from .errors import GemFileError
 from .h5file import file_kind, open_gem3d
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 
 def _decode(value: Any) -> Any:
@@ -226,6 +228,8 @@ class GemFile(Mapping):
 
     def videos_frame(self) -> pd.DataFrame:
         """One row per video with its metadata, frame counts and validity."""
+        import pandas as pd  # only here: keeps the validator's child process light
+
         rows = []
         for vid, video in self.videos.items():
             a = video.attrs

@@ -354,7 +354,8 @@ def validate_isolated(
     timeout: float = 600,
 ) -> list[Issue]:
     """`validate` in a child process: a libhdf5 crash or hang becomes an issue."""
-    cmd = [sys.executable, "-m", "gem3d.dataset.validate", os.fspath(path), against]
+    child = "import sys; from gem3d.dataset.validate import _main; _main(sys.argv[1:])"
+    cmd = [sys.executable, "-c", child, os.fspath(path), against]
     if not check_data:
         cmd.append("--no-data")
     try:
@@ -374,7 +375,3 @@ def _main(argv: list[str]) -> None:
     path, against = argv[0], argv[1]
     issues = validate(path, against=against, check_data="--no-data" not in argv)
     sys.stdout.write(json.dumps([i.to_dict() for i in issues]))
-
-
-if __name__ == "__main__":
-    _main(sys.argv[1:])

@@ -57,9 +57,11 @@ def head_mesh(cols: int = GRID_COLS, rows: int = GRID_ROWS) -> tuple[np.ndarray,
     z = 500.0 - (60.0 + bumps) * np.sqrt(1.0 - r2)
     vertices = np.stack([x, y, z], -1).reshape(-1, 3).astype(np.float32)
     k = np.arange(rows * cols).reshape(rows, cols)
-    faces = np.stack(
-        [k[:-1, :-1], k[:-1, 1:], k[1:, 1:], k[1:, :-1]], -1
-    ).reshape(-1, 4).astype(np.int32)
+    faces = (
+        np.stack([k[:-1, :-1], k[:-1, 1:], k[1:, 1:], k[1:, :-1]], -1)
+        .reshape(-1, 4)
+        .astype(np.int32)
+    )
     uv = np.stack([(s + 1) / 2, 1 - (t + 1) / 2], -1).reshape(-1, 2).astype(np.float32)
     return vertices, faces, uv
 
@@ -216,7 +218,7 @@ def _version(dist: str, module: object) -> str:
         from importlib.metadata import version
 
         return version(dist)
-    except Exception:  # noqa: BLE001
+    except Exception:
         return str(getattr(module, "__version__", "unknown"))
 
 

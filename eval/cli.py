@@ -10,6 +10,7 @@ import click
 # stage -> module with `run(**options) -> dict` and `format_report(result) -> str`
 BENCHMARKS = {
     "dataset": "gem3d.eval.bench_dataset",
+    "render": "gem3d.eval.bench_render",
 }
 ACCURACY: dict[str, str] = {}
 

@@ -19,7 +19,7 @@
 #   x right, y down, +z into the scene; mm), `world` (the generator's scene frame, y up,
 #   z toward the viewer, origin at the head's rest position; mm), `field_px` (pixels of one
 #   640x240 NTSC field, integer values at pixel centres), `uv` (texture coordinates in [0,1],
-#   v = 0 at the top row of the texture image), `projector_px` (projector pixels).
+#   v = 0 at the bottom row of the texture image, as in OBJ), `projector_px` (projector pixels).
 # - `storage` is how writers lay a dataset out: chunked per frame (`chunk: frame`) with
 #   HDF5's fletcher32 checksum, gzip for meshes and small arrays, none for images.
 # - `ref` names the group whose members a string value must be (e.g. a video's subject).

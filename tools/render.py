@@ -321,9 +321,7 @@ def render(
         if uv_a.shape != (n_vert, 2):
             raise ValueError(f"uv: expected shape ({n_vert}, 2), got {uv_a.shape}")
         if tex.dtype != np.uint8 or tex.ndim != 3 or tex.shape[2] != 3:
-            raise ValueError(
-                f"texture: expected (Ht, Wt, 3) uint8, got {tex.shape} {tex.dtype}"
-            )
+            raise ValueError(f"texture: expected (Ht, Wt, 3) uint8, got {tex.shape} {tex.dtype}")
         mode = 1
     elif vertex_colors is not None:
         c = np.asarray(vertex_colors)
@@ -360,9 +358,7 @@ def render(
     )
 
 
-def interpolate(
-    rendering: Rendering, attributes: np.ndarray, *, fill: float = 0.0
-) -> np.ndarray:
+def interpolate(rendering: Rendering, attributes: np.ndarray, *, fill: float = 0.0) -> np.ndarray:
     """Interpolate per-vertex attributes at every pixel (perspective-correct).
 
     Parameters
@@ -389,7 +385,9 @@ def interpolate(
     corners = rendering.triangles[rendering.triangle[m]]  # (n, 3)
     b = rendering.barycentric[m].astype(dtype)  # (n, 3)
     out[m] = (
-        b[:, 0:1] * a2[corners[:, 0]] + b[:, 1:2] * a2[corners[:, 1]] + b[:, 2:3] * a2[corners[:, 2]]
+        b[:, 0:1] * a2[corners[:, 0]]
+        + b[:, 1:2] * a2[corners[:, 1]]
+        + b[:, 2:3] * a2[corners[:, 2]]
     )
     return out[..., 0] if scalar else out
 
@@ -434,8 +432,7 @@ def _check_mesh(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, ..
     tris, tri_face = triangulate(faces)
     if len(tris) and (tris.min() < 0 or tris.max() >= len(v)):
         raise ValueError(
-            f"faces: vertex indices must be in [0, {len(v) - 1}], "
-            f"got [{tris.min()}, {tris.max()}]"
+            f"faces: vertex indices must be in [0, {len(v) - 1}], got [{tris.min()}, {tris.max()}]"
         )
     return v, tris, tri_face
 
@@ -458,7 +455,7 @@ def _edge(vp, vq, xp, yp, xq, yq, sgn):
     else:
         a, b, c, m = -(yp - yq), xp - xq, (yp - yq) * xq - (xp - xq) * yq, -sgn
     dx, dy = sgn * (xq - xp), sgn * (yq - yp)
-    top_left = True
+    top_left = dy < 0.0 or (dy == 0.0 and dx > 0.0)
     return a, b, c, m, top_left
 
 
@@ -660,9 +657,7 @@ def _shade_kernel(
                 image[i, j, 2] = shade * b_
             elif mode == 2:
                 for ch in range(3):
-                    image[i, j, ch] = shade * (
-                        ba * col[a, ch] + bb * col[b, ch] + bc * col[c, ch]
-                    )
+                    image[i, j, ch] = shade * (ba * col[a, ch] + bb * col[b, ch] + bc * col[c, ch])
             else:
                 for ch in range(3):
                     image[i, j, ch] = shade

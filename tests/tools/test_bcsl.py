@@ -4,6 +4,7 @@ import itertools
 
 import numpy as np
 import pytest
+
 from gem3d.tools.bcsl import COLORS, BCSLCode, bcsl_code, classify_colors, complement
 
 PARAMS = [(2, 1), (3, 1), (3, 2), (4, 2), (6, 2), (3, 3)]

@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+
 from gem3d.tools.rig import PinholeIntrinsics, Rig, default_rig, load_calibration
 
 DISTORTED = PinholeIntrinsics(

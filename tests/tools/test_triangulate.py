@@ -4,6 +4,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+
 from gem3d.tools.rig import default_rig
 from gem3d.tools.triangulate import boundary_planes, camera_rays, intersect, triangulate
 

@@ -44,5 +44,5 @@ def verify(folder: str) -> None:
     for line in problems:
         click.echo(line)
     if problems:
-        raise click.ClickException(f"{folder}: {len(problems)} problems")
+        raise click.ClickException(f"{len(problems)} problems; first: {problems[0]}")
     message(f"{folder}: intact")

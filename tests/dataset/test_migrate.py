@@ -1,0 +1,42 @@
+import h5py
+import pytest
+
+from gem3d.dataset import GemFileError, migrate, open_file, validate
+from gem3d.dataset.curate import copy_tree
+
+
+def test_old_major_is_refused_with_a_pointer_to_migration(example):
+    p = example()
+    with h5py.File(p, "r+") as f:
+        f.attrs["gem3d_schema_version"] = "0.9.0"
+    with pytest.raises(GemFileError, match="migrate it first"):
+        open_file(p)
+
+
+def test_registered_migration_upgrades_to_a_valid_file(example, tmp_path, monkeypatch):
+    p = example()
+    with h5py.File(p, "r+") as f:
+        f.attrs["gem3d_schema_version"] = "0.9.0"
+        f.move("videos", "clips")  # pretend major 0 called videos 'clips'
+
+    def from_0(old, out):
+        copy_tree(old, out.h5, {"/clips"})
+        old.copy(old["clips"], out.h5, name="videos")
+
+    monkeypatch.setitem(migrate.MIGRATIONS, 0, from_0)
+    new = tmp_path / "new.h5"
+    content_id = migrate.upgrade(p, new)
+    assert validate(new) == []
+    with open_file(new) as f:
+        assert f.schema_version == "1.0.0" and f.content_id == content_id
+        assert len(f.videos) == 4
+
+
+def test_no_migration_registered(example, tmp_path):
+    p = example()
+    with h5py.File(p, "r+") as f:
+        f.attrs["gem3d_schema_version"] = "0.1.0"
+    with pytest.raises(GemFileError, match="no migration"):
+        migrate.upgrade(p, tmp_path / "x.h5")
+    with pytest.raises(GemFileError, match="nothing to migrate"):
+        migrate.upgrade(example(name="current.h5"), tmp_path / "y.h5")

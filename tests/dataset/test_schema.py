@@ -1,0 +1,71 @@
+import pytest
+
+from gem3d.dataset.schema import (
+    EXPRESSIONS,
+    DatasetSpec,
+    GroupSpec,
+    Schema,
+    current_schema,
+    parse_version,
+)
+
+
+def walk(spec: GroupSpec):
+    yield spec
+    yield from spec.datasets
+    for g in spec.groups:
+        yield from walk(g)
+
+
+def test_current_schema_loads_and_round_trips_json():
+    schema = current_schema()
+    assert schema.version == "1.0.0" and schema.major == 1
+    assert set(schema.kinds) == {"subjects", "captures", "database"}
+    again = Schema.from_json(schema.to_json())
+    assert again.root == schema.root
+
+
+def test_every_member_is_documented_and_typed():
+    schema = current_schema()
+    for spec in walk(schema.root):
+        assert spec.doc.strip(), f"{spec.name} has no doc"
+        for attr in spec.attributes:
+            assert attr.doc.strip() and attr.dtype, f"{spec.name}@{attr.name}"
+        if isinstance(spec, DatasetSpec):
+            assert spec.dtype
+            for dim in spec.shape:
+                if isinstance(dim, str) and dim != "*":
+                    assert dim.removesuffix("+1") in schema.dimensions, (spec.name, dim)
+            if spec.index_into:
+                assert spec.index_into in schema.dimensions
+
+
+def test_dimension_scopes_name_placeholders():
+    schema = current_schema()
+    placeholders = {s.name[1:-1] for s in walk(schema.root) if s.name.startswith("{")}
+    for dim in schema.dimensions.values():
+        assert dim.scope == "file" or dim.scope in placeholders, dim
+
+
+def test_lookup_binds_placeholders():
+    chain, scope = current_schema().lookup("/videos/S01_anger/pose/rotation")
+    assert scope == {"video": "S01_anger"}
+    assert chain[-1].name == "rotation" and chain[-1].shape == ("T", 3, 3)
+    assert current_schema().lookup("/nonsense/x") is None
+
+
+def test_ground_truth_and_specs_are_outside_the_content_id():
+    schema = current_schema()
+    assert not schema.in_identity("/videos/V/ground_truth/coarse")
+    assert not schema.in_identity("/specifications/gem3d/1.0.0")
+    assert schema.in_identity("/videos/V/coarse")
+
+
+def test_expression_enum_is_the_fixed_order():
+    assert current_schema().enums["expression"] == EXPRESSIONS
+
+
+@pytest.mark.parametrize("text", ["1.0", "x.1.2", "1.0.0.0", ""])
+def test_parse_version_rejects_malformed(text):
+    with pytest.raises(ValueError):
+        parse_version(text)
