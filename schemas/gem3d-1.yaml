@@ -97,7 +97,7 @@ root:
     - {name: gem3d_kind, dtype: str, enum: [subjects, captures, database], doc: the file kind}
     - {name: gem3d_schema_version, dtype: str, doc: "schema version the file follows (MAJOR.MINOR.PATCH)"}
     - {name: gem3d_version, dtype: str, identity: false, doc: version of the software that wrote the file}
-    - {name: created, dtype: str, identity: false, doc: "creation time, ISO 8601 UTC (not part of the content id)"}
+    - {name: created, dtype: str, identity: false, doc: "creation time, ISO 8601 UTC"}
     - {name: content_id, dtype: str, required: false, identity: false, doc: "sha256 of the file's data arrays and meaningful attributes, written when the file is closed"}
     - {name: description, dtype: str, required: false, doc: free text about the file}
     - {name: raw_companion, dtype: str, required: false, kinds: [database], doc: "file name (same folder) of the captures file holding this database's raw fields"}

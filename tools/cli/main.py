@@ -20,6 +20,7 @@ COMMANDS = {
     "publish": "gem3d.tools.cli.publish:publish",
     "verify": "gem3d.tools.cli.publish:verify",
     "demo": "gem3d.tools.cli.demo:demo",
+    "schema": "gem3d.tools.cli.schema:schema",
     "eval": "gem3d.eval.cli:eval_group",
 }
 
