@@ -40,7 +40,7 @@ class LazyGroup(click.Group):
     def invoke(self, ctx: click.Context) -> object:
         try:
             return super().invoke(ctx)
-        except (GemFileError, FileExistsError, FileNotFoundError) as exc:
+        except (GemFileError, OSError) as exc:  # bad input and I/O failures: one line
             raise click.ClickException(str(exc)) from None
 
 

@@ -228,3 +228,24 @@ def test_publish_and_verify_commands(example, tmp_path):
 def test_demo(tmp_path):
     result = run("demo", "--out", tmp_path / "demo")
     assert "kind            database" in result.stdout and "valid" in result.stderr
+
+
+def test_interrupted_curation_command_leaves_input_and_no_output(example, tmp_path, monkeypatch):
+    db = example()
+    before = db.read_bytes()
+    real_copy = h5py.Group.copy
+
+    def copy_then_fail(self, source, dest, name=None, **kwargs):
+        if str(name).startswith("S01_"):  # midway through copying the videos
+            raise OSError("disk full")
+        return real_copy(self, source, dest, name=name, **kwargs)
+
+    monkeypatch.setattr(h5py.Group, "copy", copy_then_fail)
+    result = CliRunner().invoke(cli, ["curate", "drop-subject", str(db), "S02", "--in-place"])
+    assert result.exit_code != 0
+    result = CliRunner().invoke(
+        cli, ["curate", "drop-video", str(db), "S01_anger", "-o", str(tmp_path / "o.h5")]
+    )
+    assert result.exit_code != 0
+    assert db.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == [db.name]
