@@ -9,6 +9,7 @@ import click
 
 # stage -> module with `run(**options) -> dict` and `format_report(result) -> str`
 BENCHMARKS = {
+    "capture": "gem3d.eval.bench_capture",
     "dataset": "gem3d.eval.bench_dataset",
     "render": "gem3d.eval.bench_render",
 }

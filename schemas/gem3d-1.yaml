@@ -266,6 +266,7 @@ root:
             - {name: style, dtype: str, required: false, doc: "expression style, where known (e.g. closed_smile, open_laugh)"}
             - {name: fps, dtype: float64, units: Hz, doc: frame rate}
             - {name: labels_withheld, dtype: bool, required: false, kinds: [captures, database], doc: "true in a published hidden test split: expression, style, labels and ground truth removed"}
+            - {name: direct, dtype: bool, required: false, kinds: [database], doc: "written straight from generator ground truth (gem3d synth --direct): no texture or range data"}
           datasets:
             # generator truth (subjects kind)
             - {name: coarse, dtype: float32, shape: [T, V, 3], units: mm, finite: true, storage: mesh, kinds: [subjects, database], doc: "coarse vertices per frame. subjects: head frame, local deformation without pose; database: registered, camera frame"}
@@ -275,7 +276,7 @@ root:
             - {name: dropped, dtype: bool, shape: [T], storage: small, kinds: [captures], required: false, doc: frames the capture lost (their fields are zero)}
             - {name: timestamps, dtype: float64, shape: [T], units: s, finite: true, storage: small, kinds: [captures, database], required: false, doc: frame times from the start of the video}
             # registered (database kind)
-            - {name: texture, dtype: uint8, shape: [T, Hf, Wf, 3], frame: field_px, storage: image, kinds: [database], doc: texture per frame (sum of the two fields)}
+            - {name: texture, dtype: uint8, shape: [T, Hf, Wf, 3], frame: field_px, storage: image, kinds: [database], optional_if: direct, doc: texture per frame (sum of the two fields)}
             - {name: feature_points, dtype: float32, shape: [T, L, 2], units: px, frame: field_px, storage: mesh, kinds: [database], doc: "tracked feature points per frame (NaN where lost)"}
           groups:
             - name: pose
@@ -303,6 +304,7 @@ root:
                 - {name: expression_weights, dtype: float32, shape: [T, 6], finite: true, storage: small, required: false, doc: "per-frame intensity of each expression in the fixed order (transitions, blends)"}
             - name: range
               kinds: [database]
+              optional_if: direct
               doc: "Range points of all frames as one ragged array: frame t owns points[offsets[t]:offsets[t+1]]."
               datasets:
                 - {name: points, dtype: float32, shape: [N, 3], units: mm, frame: camera, finite: true, storage: ragged, doc: triangulated points}

@@ -7,36 +7,53 @@ from pathlib import Path
 import click
 
 from gem3d.dataset.errors import Severity
-from gem3d.dataset.example import write_example
+from gem3d.dataset.export import write_png
 from gem3d.dataset.reader import GemFile
 from gem3d.dataset.summary import frames_table, summary
 from gem3d.dataset.validate import validate_isolated
 
+from .. import synth
+from ..preview import contact_sheet
+from ..synth_file import write_direct_database, write_subjects
+from ..synth_stats import realism_report
 from .info import render_summary
-from .options import message, seed_option
+from .options import message, progress, seed_option
+
+
+def _check(path: Path) -> None:
+    issues = validate_isolated(path)
+    for issue in issues:
+        message(str(issue))
+    errors = [i for i in issues if i.severity is Severity.ERROR]
+    if errors:
+        raise click.ClickException(f"{path}: {len(errors)} validation errors")
+    message(f"{path}: valid")
 
 
 @click.command()
 @click.option("--out", type=click.Path(file_okay=False), default="demo-output", show_default=True)
 @seed_option
 def demo(out: str, seed: int) -> None:
-    """Write a small database, validate it and print its summary.
+    """Synthesise the quick preset, show its contact sheet and realism figures, and write,
+    validate and summarise a database made from it.
 
-    Later stages (synthesis, capture, registration, training, editing, evaluation) join the
-    demo as they land.
+    Later stages (capture, registration, training, editing, evaluation) join as they land.
     """
     folder = Path(out)
-    db = folder / "example-database.h5"
-    message(f"writing an example database (format example, random data) to {db}")
-    write_example(
-        db, "database", n_subjects=3, n_expressions=6, n_frames=8, seed=seed, overwrite=True
-    )
-    issues = validate_isolated(db)
-    errors = [i for i in issues if i.severity is Severity.ERROR]
-    for issue in issues:
-        message(str(issue))
-    if errors:
-        raise click.ClickException(f"{db}: {len(errors)} validation errors")
-    message(f"{db}: valid")
-    with GemFile(db) as f:
+    folder.mkdir(parents=True, exist_ok=True)
+    plan = synth.Plan(synth.PRESETS["quick"], seed)
+    subjects, database, sheet = folder / "subjects.h5", folder / "database.h5", folder / "contact-sheet.png"
+    for path in (subjects, database):
+        path.unlink(missing_ok=True)
+    with progress(total=plan.n_videos(), desc="synthesising", unit="video") as bar:
+        write_subjects(subjects, plan, progress=bar.update)
+    _check(subjects)
+    write_png(sheet, contact_sheet(subjects))
+    message(f"contact sheet (subjects x expressions at apex): {sheet}")
+    click.echo(realism_report(subjects).format())
+    with progress(total=plan.n_videos(), desc="database (direct)", unit="video") as bar:
+        write_direct_database(database, plan, progress=bar.update)
+    _check(database)
+    with GemFile(database) as f:
+        click.echo("")
         click.echo(render_summary(summary(f), frames_table(f)))

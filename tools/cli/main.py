@@ -21,6 +21,7 @@ COMMANDS = {
     "verify": "gem3d.tools.cli.publish:verify",
     "demo": "gem3d.tools.cli.demo:demo",
     "schema": "gem3d.tools.cli.schema:schema",
+    "synth": "gem3d.tools.cli.synth:synth_group",
     "eval": "gem3d.eval.cli:eval_group",
 }
 

@@ -51,6 +51,6 @@ def message(text: str) -> None:
         click.echo(text, err=True)
 
 
-def progress(items: Iterable, **kwargs) -> Iterable:
-    """A progress bar on stderr (silenced by --quiet)."""
+def progress(items: Iterable | None = None, **kwargs) -> tqdm:
+    """A progress bar on stderr (silenced by --quiet); pass `total=` to update it by hand."""
     return tqdm(items, file=sys.stderr, disable=is_quiet(), dynamic_ncols=True, **kwargs)
