@@ -37,17 +37,40 @@ def write_mesh(
     ):
         raise ValueError(f"{path}: faces must be (m, 3|4) indices into the {len(V)} vertices")
     mesh = pymeshlab.Mesh(vertex_matrix=V, face_list_of_indices=[f.astype(np.uint32) for f in F])
+    polygonal = {"save_polygonal": True} if path.suffix.lower() == ".obj" else {}
+    return _save(mesh, path, overwrite, **polygonal)
+
+
+def _save(mesh, path: Path, overwrite: bool, **options) -> Path:
+    """Save a pymeshlab mesh atomically (meshlab picks the format by the file's suffix)."""
+    import pymeshlab
+
     ms = pymeshlab.MeshSet()
     ms.add_mesh(mesh)
     with atomic_path(path, overwrite=overwrite) as tmp:
         staged = tmp.with_suffix(path.suffix)
         try:
-            polygonal = {"save_polygonal": True} if path.suffix.lower() == ".obj" else {}
-            ms.save_current_mesh(str(staged), **polygonal)
+            ms.save_current_mesh(str(staged), **options)
             os.replace(staged, tmp)
         finally:
             staged.unlink(missing_ok=True)
     return path
+
+
+def write_points(path: str | os.PathLike, points: np.ndarray, *, overwrite: bool = True) -> Path:
+    """Write a point cloud (n, 3) as PLY (through pymeshlab), e.g. a frame's range points."""
+    import pymeshlab
+
+    path = Path(path)
+    points = np.asarray(points, dtype=np.float64)
+    if (
+        path.suffix.lower() != ".ply"
+        or points.ndim != 2
+        or points.shape[1] != 3
+        or not np.isfinite(points).all()
+    ):
+        raise ValueError(f"{path}: expected finite (n, 3) points and a .ply file")
+    return _save(pymeshlab.Mesh(vertex_matrix=points), path, overwrite)
 
 
 def write_png(path: str | os.PathLike, image: np.ndarray, *, overwrite: bool = True) -> Path:

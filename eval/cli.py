@@ -13,7 +13,9 @@ BENCHMARKS = {
     "dataset": "gem3d.eval.bench_dataset",
     "render": "gem3d.eval.bench_render",
 }
-ACCURACY: dict[str, str] = {}
+ACCURACY = {
+    "capture": "gem3d.eval.accuracy_capture",
+}
 
 
 def _run(table: dict[str, str], stage: str, as_json: bool, **options) -> None:
@@ -38,10 +40,11 @@ def bench(stage: str, repeat: int, as_json: bool) -> None:
 
 @eval_group.command()
 @click.argument("stage")
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the synthetic data.")
 @click.option("--json", "as_json", is_flag=True, help="Results as JSON.")
-def accuracy(stage: str, as_json: bool) -> None:
+def accuracy(stage: str, seed: int, as_json: bool) -> None:
     """Measure STAGE against the simulator's ground truth."""
     if stage not in ACCURACY:
         known = ", ".join(sorted(ACCURACY)) or "none yet (capture and registration add theirs)"
         raise click.BadParameter(f"unknown stage {stage!r}; available: {known}", param_hint="STAGE")
-    _run(ACCURACY, stage, as_json)
+    _run(ACCURACY, stage, as_json, seed=seed)

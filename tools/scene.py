@@ -4,14 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 
-WORKING_DISTANCE_MM = 700.0  # head's rest position in front of the camera (the rig aims there)
+WORKING_DISTANCE_MM = 750.0  # head's rest position in front of the camera
+REST_HEIGHT_MM = -30.0  # camera y of the head origin: the face's middle (nose) on the optical axis
 # world frame: y up, z toward the camera; camera frame (OpenCV): y down, +z into the scene
 WORLD_TO_CAMERA_ROTATION = np.diag([1.0, -1.0, -1.0])
 
 
 def world_to_camera(points: np.ndarray, distance: float = WORKING_DISTANCE_MM) -> np.ndarray:
     """World points (..., 3) in the camera frame, the head's rest position at `distance`."""
-    return points @ WORLD_TO_CAMERA_ROTATION.T + (0.0, 0.0, distance)
+    return points @ WORLD_TO_CAMERA_ROTATION.T + (0.0, REST_HEIGHT_MM, distance)
 
 
 def pose_to_camera(

@@ -47,7 +47,7 @@ class Preset:
 
 PRESETS = {
     "quick": Preset("quick", 4, QUICK, texture_size=256),
-    "paper": Preset("paper", 6, PAPER),
+    "paper": Preset("paper", 6, PAPER, probes_per_subject=0),  # the paper's 36 videos only
     "large": Preset("large", 100, PAPER),
 }
 

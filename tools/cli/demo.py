@@ -42,7 +42,11 @@ def demo(out: str, seed: int) -> None:
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
     plan = synth.Plan(synth.PRESETS["quick"], seed)
-    subjects, database, sheet = folder / "subjects.h5", folder / "database.h5", folder / "contact-sheet.png"
+    subjects, database, sheet = (
+        folder / "subjects.h5",
+        folder / "database.h5",
+        folder / "contact-sheet.png",
+    )
     for path in (subjects, database):
         path.unlink(missing_ok=True)
     with progress(total=plan.n_videos(), desc="synthesising", unit="video") as bar:

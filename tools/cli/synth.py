@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import click
 
 from gem3d.dataset.export import write_png
@@ -31,9 +33,15 @@ def synth_group() -> None:
 @click.option(
     "--direct", is_flag=True, help="Write a complete database straight from the ground truth."
 )
-def subjects(output: str, preset: str, seed: int, direct: bool) -> None:
+@click.option(
+    "--probes", type=click.IntRange(0, 20), help="Probe videos per subject (transitions, blends)."
+)
+def subjects(output: str, preset: str, seed: int, direct: bool, probes: int | None) -> None:
     """Generate subjects and their videos into a `subjects` file (or, --direct, a database)."""
-    plan = synth.Plan(synth.PRESETS[preset], seed)
+    chosen = synth.PRESETS[preset]
+    if probes is not None:
+        chosen = replace(chosen, probes_per_subject=probes)
+    plan = synth.Plan(chosen, seed)
     with progress(total=plan.n_videos(), desc=f"{preset} videos", unit="video") as bar:
         write = write_direct_database if direct else write_subjects
         content_id = write(output, plan, progress=bar.update)

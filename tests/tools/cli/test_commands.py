@@ -230,10 +230,15 @@ def test_demo(tmp_path, monkeypatch):
 
     from gem3d.tools import synth
 
-    monkeypatch.setitem(synth.PRESETS, "quick", replace(synth.PRESETS["quick"], n_subjects=2, texture_size=128))
+    monkeypatch.setitem(
+        synth.PRESETS, "quick", replace(synth.PRESETS["quick"], n_subjects=2, texture_size=128)
+    )
     result = run("demo", "--out", tmp_path / "demo")
     assert "kind            database" in result.stdout and "1-NN local deformation" in result.stdout
-    assert "valid" in result.stderr and (tmp_path / "demo" / "contact-sheet.png").stat().st_size > 10_000
+    assert (
+        "valid" in result.stderr
+        and (tmp_path / "demo" / "contact-sheet.png").stat().st_size > 10_000
+    )
 
 
 def test_interrupted_curation_command_leaves_input_and_no_output(example, tmp_path, monkeypatch):
