@@ -12,6 +12,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from gem3d.eval import graycode_baseline
 from gem3d.tools import scene, synth
 from gem3d.tools.capture_accuracy import evaluate_video
 from gem3d.tools.capture_file import operator_exposure
@@ -112,6 +113,7 @@ def run(seed: int = 0, n_subjects: int = 4, n_frames: int = 12) -> dict:
         "depth_rms_mm": default["depth_rms_mm"] <= TARGETS["depth_rms_mm"],
     }
     return {
+        "graycode": graycode_baseline.run(seed=seed),
         "seed": seed,
         "subjects": n_subjects,
         "frames_per_video": n_frames,
@@ -145,4 +147,5 @@ def format_report(result: dict) -> str:
         f"targets at noise 1, speed 1: wrong <= {t['wrong_share']:.1%},"
         f" correct >= {t['correct_share']:.0%}, depth RMS <= {t['depth_rms_mm']} mm: {verdict}",
     ]
+    lines += ["", graycode_baseline.format_report(result["graycode"])]
     return "\n".join(lines)

@@ -33,6 +33,7 @@ from gem3d.tools import surfaces
 from gem3d.tools.capture_accuracy import evaluate_video
 from gem3d.tools.capture_sim import CaptureParams, simulate_fields, simulate_video
 from gem3d.tools.decode import Decoder
+from gem3d.tools.render import Camera, render
 from gem3d.tools.rig import default_rig
 
 TARGETS = {"wrong_share": 0.005, "correct_share": 0.90, "depth_rms_mm": 0.5}
@@ -177,14 +178,39 @@ def _speed(rig, shape: surfaces.Surface, repeat: int, seed: int) -> dict:
         out = decoder.decode(fields)
         times.append(time.perf_counter() - t0)
         points.append(len(out.points))
+    camera = _field_camera(rig)
+    still = move.at(shape.vertices, 0.0)
+    render_ms = _median_ms(lambda: render(still, shape.faces, camera, vertex_colors=albedo), repeat)
+    graycode_ms = _graycode_decode_ms(rig, shape, albedo, seed)
+    decode_ms = 1e3 * float(np.median(times))
     return {
         "vertices": len(shape.vertices),
         "quads": len(shape.faces),
+        "render_ms": render_ms,
+        "simulate_over_render": sim_ms / render_ms,
+        "graycode_decode_ms": graycode_ms,
+        "graycode_over_bcsl_decode": graycode_ms / decode_ms,
         "simulate_ms": sim_ms,
         "simulate_truth_ms": sim_truth_ms,
-        "decode_ms": 1e3 * float(np.median(times)),
+        "decode_ms": decode_ms,
         "decode_points": float(np.mean(points)),
     }
+
+
+def _field_camera(rig) -> Camera:
+    k = rig.camera_field(0)
+    return Camera(fx=k.fx, fy=k.fy, cx=k.cx, cy=k.cy, width=k.width, height=k.height)
+
+
+def _graycode_decode_ms(rig, shape: surfaces.Surface, albedo: np.ndarray, seed: int) -> float:
+    """The peer: OpenCV decoding one Gray-code reconstruction of the same static shape."""
+    from gem3d.eval.graycode_baseline import Scene, capture_graycode, decode_graycode
+
+    scene = Scene("bumpy", shape.vertices, shape.faces, albedo)
+    frames, _ = capture_graycode(rig, scene, CaptureParams(), np.random.default_rng(seed))
+    start = time.perf_counter()
+    decode_graycode(rig, frames)
+    return 1e3 * (time.perf_counter() - start)
 
 
 def _passes(summary: dict) -> bool:
@@ -224,8 +250,12 @@ def format_report(result: dict) -> str:
         f"  simulate one frame ({sp['vertices']} vertices)        {sp['simulate_ms']:7.1f} ms"
         f"  (target {tgt['simulate']:.0f})",
         f"  simulate one frame with ground truth         {sp['simulate_truth_ms']:7.1f} ms",
+        f"  baseline: render the same mesh once           {sp['render_ms']:7.1f} ms"
+        f"  (simulate/render ratio {sp['simulate_over_render']:.1f})",
         f"  decode one frame ({sp['decode_points']:.0f} points)            "
         f"{sp['decode_ms']:7.2f} ms  (target {tgt['decode']:.0f})",
+        f"  peer: OpenCV Gray-code decode of one reconstruction {sp['graycode_decode_ms']:7.0f} ms"
+        f"  (peer/ours ratio {sp['graycode_over_bcsl_decode']:.0f})",
         f"accuracy over interior visible boundaries, {result['frames'] - 1} scored frames "
         f"per video (targets: wrong <= {100 * TARGETS['wrong_share']:.1f}%, correct >= "
         f"{100 * TARGETS['correct_share']:.0f}%, depth RMS <= {TARGETS['depth_rms_mm']} mm)",

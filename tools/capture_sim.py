@@ -19,6 +19,10 @@ One field, step by step (:func:`simulate_fields`):
 4. reflected signal: albedo x (colour mixing (crosstalk) x (projector light + ambient));
 5. the camera: optical blur, shot and read noise, gamma encoding, 8-bit quantisation.
 
+:func:`simulate_projection` is the same physics for an arbitrary projector image (a
+static scene, e.g. the Gray-code baseline): step 3 then samples the image, each projector
+pixel a uniformly lit square blurred by the defocus Gaussian in both directions.
+
 Lens distortion is applied by warping the vertices before rasterising (exact at the
 vertices, linear in between: fine for meshes whose triangles span a few pixels).
 All units mm and seconds; images linear in [0, 1] until the gamma step.
@@ -44,6 +48,7 @@ __all__ = [
     "FieldTruth",
     "field_times",
     "simulate_fields",
+    "simulate_projection",
     "simulate_video",
     "srgb_to_linear",
 ]
@@ -373,7 +378,104 @@ def simulate_video(
         )  # fmt: skip
 
 
+def simulate_projection(
+    rig: Rig,
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    image: np.ndarray,
+    albedo: np.ndarray | None = None,
+    *,
+    uv: np.ndarray | None = None,
+    texture: np.ndarray | None = None,
+    parity: int | None = None,
+    params: CaptureParams | None = None,
+    seed: int | np.random.Generator = 0,
+    return_truth: bool = False,
+) -> np.ndarray | tuple[np.ndarray, FieldTruth | tuple[FieldTruth, FieldTruth]]:
+    """What the camera records of a static mesh while the projector shows ``image``.
+
+    The physics of :func:`simulate_fields` (projector visibility and shadows, defocus,
+    cosine and inverse-square falloff, albedo, ambient light, crosstalk, camera blur,
+    noise, gamma, 8 bits), with the stripe pattern replaced by an arbitrary image: a
+    projector pixel ``(i, j)`` is a uniformly lit square centred on ``(x, y) = (j, i)``,
+    blurred by the defocus Gaussian (``projector_blur_px``) along both axes; an "off"
+    pixel still emits ``projector_black``.
+
+    Parameters
+    ----------
+    rig : Rig
+    vertices : ndarray of shape (V, 3)
+        The mesh in the camera frame, mm (static: one mesh for both fields).
+    faces : ndarray of shape (F, 3) or (F, 4), int
+    image : ndarray of shape (H_p, W_p) or (H_p, W_p, 3)
+        The projector image, ``(H_p, W_p)`` the projector's size: grey (all three
+        primaries alike) or RGB (channel ``c`` drives primary ``c``); uint8 (0..255) or
+        float in [0, 1], taken as linear light (binary patterns are unaffected by the
+        projector's tone curve).
+    albedo, uv, texture
+        As in :func:`simulate_fields`.
+    parity : {None, 0, 1}
+        None: a full interlaced frame, both fields exposed under ``image``; 0 or 1: that
+        field only.
+    params : CaptureParams, optional
+        ``motion_blur_samples`` is ignored (the mesh is static).
+    seed : int or numpy.random.Generator
+        Noise source (a Generator is advanced, so a sequence of images can share one).
+    return_truth : bool
+        Also return the ground truth.
+
+    Returns
+    -------
+    camera : ndarray of shape (H, W, 3) or (H / 2, W, 3), uint8
+        The frame (row ``2 r + p`` from field ``p``), or the field ``parity``.
+    truth : FieldTruth, or tuple of 2 FieldTruth
+        Only if ``return_truth``: that of the field, or of fields 0 and 1 of the frame
+        (``column`` is the projector x of the point seen, as for the stripes).
+    """
+    params = params or CaptureParams()
+    rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+    v = np.asarray(vertices, dtype=np.float64)
+    if v.ndim != 2 or v.shape[1] != 3:
+        raise ValueError(f"vertices: expected one (V, 3) mesh (static scene), got {v.shape}")
+    if parity not in (None, 0, 1):
+        raise ValueError(f"parity must be None, 0 or 1, got {parity!r}")
+    scene = _Scene.build(rig, v, faces, albedo, uv, texture)
+    light = _projector_image(rig, image)
+    out, truths = [], []
+    for p in (0, 1) if parity is None else (parity,):
+        lit = _light_field(rig, scene, v, p, _NO_STRIPES, params, light)
+        out.append(_expose(lit.signal, params, rng))
+        truths.append(lit.truth(p, p * params.field_interval_s))
+    if parity is None:
+        camera = np.empty((rig.camera.height, rig.camera.width, 3), np.uint8)
+        camera[0::2], camera[1::2] = out
+        truth = (truths[0], truths[1])
+    else:
+        camera, truth = out[0], truths[0]
+    return (camera, truth) if return_truth else camera
+
+
 # --------------------------------------------------------------------------- internals
+
+
+#: Stand-ins for the unused light source of :func:`_shade_kernel`.
+_NO_STRIPES = np.zeros((0, 3), np.float64)
+_NO_IMAGE = np.zeros((0, 0, 3), np.float64)
+
+
+def _projector_image(rig: Rig, image: np.ndarray) -> np.ndarray:
+    """A projector image as (H_p, W_p, 3) float64 light in [0, 1] (see simulate_projection)."""
+    img = np.asarray(image)
+    size = (rig.projector.height, rig.projector.width)
+    if img.ndim not in (2, 3) or img.shape[:2] != size or (img.ndim == 3 and img.shape[2] != 3):
+        raise ValueError(
+            f"image: expected the projector's ({size[0]}, {size[1]}) or "
+            f"({size[0]}, {size[1]}, 3), got {img.shape}"
+        )
+    light = img / 255.0 if img.dtype == np.uint8 else np.clip(img.astype(np.float64), 0.0, 1.0)
+    if light.ndim == 2:
+        light = np.repeat(light[:, :, None], 3, axis=2)
+    return np.ascontiguousarray(light, dtype=np.float64)
 
 
 def _along(v0: np.ndarray, v1: np.ndarray, a: float) -> np.ndarray:
@@ -481,8 +583,13 @@ def _light_field(
     row_offset: float,
     stripe_bits: np.ndarray,
     params: CaptureParams,
+    image: np.ndarray = _NO_IMAGE,
 ) -> _LitField:
-    """Steps 1-4 of the module docstring for one field: linear signal before the camera."""
+    """Steps 1-4 of the module docstring for one field: linear signal before the camera.
+
+    The projector shows the stripes ``stripe_bits`` (count, 3), or ``image`` (H_p, W_p, 3)
+    when that is not empty (see :func:`simulate_projection`).
+    """
     intr = rig.camera
     cam = _field_camera(intr, row_offset)
     r = rasterize(_warp(vertices, intr), scene.faces, cam)
@@ -500,7 +607,7 @@ def _light_field(
         scene.vertex_albedo, scene.uv, scene.texture, np.ascontiguousarray(rig.R.T),
         rig.t.copy(), proj, smap, smap.shape[1] / p.width, smap.shape[0] / p.height,
         params.shadow_bias_mm, np.ascontiguousarray(stripe_bits), float(rig.stripe_width_px),
-        params.projector_blur_px, params.projector_black, params.ambient,
+        image, params.projector_blur_px, params.projector_black, params.ambient,
         np.asarray(params.crosstalk, np.float64), params.exposure,
         params.reference_distance_mm, signal, column, lit,
     )  # fmt: skip
@@ -569,12 +676,61 @@ def _stripe_light(u, bits, width, sigma):
     return l0, l1, l2
 
 
+@njit(cache=True, inline="always")
+def _box_weights(x, n, sigma, out):
+    """Shares of a unit Gaussian at ``x`` falling on pixels ``lo .. lo + m - 1`` of ``n``.
+
+    Pixel ``k`` covers ``[k - 0.5, k + 0.5)``; writes ``out[:m]``, returns ``(lo, m)``.
+    """
+    reach = (out.shape[0] - 1) // 2
+    k0 = int(math.floor(x + 0.5))
+    lo, hi = max(0, k0 - reach), min(n, k0 + reach + 1)
+    phi_lo = _phi((lo - 0.5 - x) / sigma)
+    for k in range(lo, hi):
+        phi_hi = _phi((k + 0.5 - x) / sigma)
+        out[k - lo] = phi_hi - phi_lo
+        phi_lo = phi_hi
+    return lo, max(0, hi - lo)
+
+
+@njit(cache=True, inline="always")
+def _image_light(u, v, image, sigma, wx, wy):
+    """Blurred projector image of the three primaries at projector point ``(u, v)``.
+
+    Each pixel a uniformly lit square, blurred by a Gaussian of ``sigma`` px (0 outside the
+    image); ``wx``, ``wy`` are scratch arrays of ``2 (ceil(5 sigma) + 1) + 1`` values.
+    """
+    h, w = image.shape[0], image.shape[1]
+    if sigma <= 0.0:
+        i, j = int(math.floor(v + 0.5)), int(math.floor(u + 0.5))
+        if 0 <= i < h and 0 <= j < w:
+            return image[i, j, 0], image[i, j, 1], image[i, j, 2]
+        return 0.0, 0.0, 0.0
+    j0, nj = _box_weights(u, w, sigma, wx)
+    i0, ni = _box_weights(v, h, sigma, wy)
+    l0, l1, l2 = 0.0, 0.0, 0.0
+    for a in range(ni):
+        r0, r1, r2 = 0.0, 0.0, 0.0
+        for b in range(nj):
+            r0 += wx[b] * image[i0 + a, j0 + b, 0]
+            r1 += wx[b] * image[i0 + a, j0 + b, 1]
+            r2 += wx[b] * image[i0 + a, j0 + b, 2]
+        l0 += wy[a] * r0
+        l1 += wy[a] * r1
+        l2 += wy[a] * r2
+    return l0, l1, l2
+
+
 @njit(cache=True)
 def _shade_kernel(
     tri, bary, tris, verts, normals, mode, vcol, uv, tex, rt, t, proj, smap, ssx, ssy,
-    bias, bits, width, sigma, black, ambient, mix, exposure, ref_dist, signal, column, lit,
+    bias, bits, width, image, sigma, black, ambient, mix, exposure, ref_dist, signal, column,
+    lit,
 ):  # fmt: skip
     h, w = tri.shape
+    use_image = image.shape[0] > 0
+    taps = 2 * (int(math.ceil(5.0 * sigma)) + 1) + 1  # scratch for the image's blur weights
+    wx, wy = np.empty(taps), np.empty(taps)
     fx, fy, cx, cy, pw, ph = proj[0], proj[1], proj[2], proj[3], proj[4], proj[5]
     k1, k2, p1, p2, k3 = proj[6], proj[7], proj[8], proj[9], proj[10]
     sh, sw = smap.shape
@@ -637,7 +793,10 @@ def _shade_kernel(
                         lit[i, j] = True
                         column[i, j] = u
                         fall = cos * (ref_dist / dist) ** 2
-                        s0, s1, s2 = _stripe_light(u, bits, width, sigma)
+                        if use_image:
+                            s0, s1, s2 = _image_light(u, v, image, sigma, wx, wy)
+                        else:
+                            s0, s1, s2 = _stripe_light(u, bits, width, sigma)
                         e0 = fall * (black + (1.0 - black) * s0)
                         e1 = fall * (black + (1.0 - black) * s1)
                         e2 = fall * (black + (1.0 - black) * s2)

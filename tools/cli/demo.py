@@ -13,6 +13,8 @@ from gem3d.dataset.summary import frames_table, summary
 from gem3d.dataset.validate import validate_isolated
 
 from .. import synth
+from ..capture_file import decode_video, simulate_captures
+from ..overlay import depth_overlay
 from ..preview import contact_sheet
 from ..synth_file import write_direct_database, write_subjects
 from ..synth_stats import realism_report
@@ -30,24 +32,40 @@ def _check(path: Path) -> None:
     message(f"{path}: valid")
 
 
+def decode_summary(captures: Path, overlay: Path) -> str:
+    """Decode every video; save the middle frame of the first one as an overlay image."""
+    lines = [f"{'video':34s} {'frames':>6s} {'with geometry':>13s} {'points/frame':>12s}"]
+    with GemFile(captures) as f:
+        for i, vid in enumerate(f.videos):
+            frames = list(decode_video(f, vid))
+            ok = [x for x in frames if x.ok]
+            mean = sum(len(x.points) for x in ok) / max(len(ok), 1)
+            lines.append(f"{vid:34s} {len(frames):6d} {len(ok):13d} {mean:12.0f}")
+            if i == 0:
+                middle = frames[len(frames) // 2]
+                write_png(
+                    overlay, depth_overlay(middle.texture, middle.pixels, middle.points[:, 2])
+                )
+    message(f"decoded texture with its range points coloured by depth: {overlay}")
+    return "\n".join(lines)
+
+
 @click.command()
 @click.option("--out", type=click.Path(file_okay=False), default="demo-output", show_default=True)
 @seed_option
 def demo(out: str, seed: int) -> None:
-    """Synthesise the quick preset, show its contact sheet and realism figures, and write,
-    validate and summarise a database made from it.
+    """Synthesise the quick preset (contact sheet, realism figures), film it with the
+    simulated scanner and decode the captures (texture with range points by depth), and
+    write, validate and summarise a database made from it.
 
-    Later stages (capture, registration, training, editing, evaluation) join as they land.
+    Later stages (registration, training, editing, evaluation) join as they land.
     """
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
     plan = synth.Plan(synth.PRESETS["quick"], seed)
-    subjects, database, sheet = (
-        folder / "subjects.h5",
-        folder / "database.h5",
-        folder / "contact-sheet.png",
-    )
-    for path in (subjects, database):
+    subjects, captures = folder / "subjects.h5", folder / "captures.h5"
+    database, sheet = folder / "database.h5", folder / "contact-sheet.png"
+    for path in (subjects, captures, database):
         path.unlink(missing_ok=True)
     with progress(total=plan.n_videos(), desc="synthesising", unit="video") as bar:
         write_subjects(subjects, plan, progress=bar.update)
@@ -55,6 +73,11 @@ def demo(out: str, seed: int) -> None:
     write_png(sheet, contact_sheet(subjects))
     message(f"contact sheet (subjects x expressions at apex): {sheet}")
     click.echo(realism_report(subjects).format())
+    with progress(total=plan.n_videos(), desc="filming", unit="video") as bar:
+        simulate_captures(subjects, captures, progress=bar.update)
+    _check(captures)
+    click.echo("")
+    click.echo(decode_summary(captures, folder / "decoded-points.png"))
     with progress(total=plan.n_videos(), desc="database (direct)", unit="video") as bar:
         write_direct_database(database, plan, progress=bar.update)
     _check(database)
