@@ -18,13 +18,13 @@ import numpy as np
 
 from gem3d.dataset.errors import GemFileError
 from gem3d.dataset.reader import GemFile, Video
-from gem3d.dataset.writer import create
+from gem3d.dataset.writer import FileWriter, create
 
 from . import scene
 from .capture_sim import CaptureParams, simulate_fields, srgb_to_linear
 from .decode import DecodedFrame, Decoder, DecoderParams
 from .rig import Rig, default_rig
-from .rig_file import calibration_tree, rig_from_calibration
+from .rig_file import add_simulated_session, rig_from_calibration
 
 SESSION = "simulated"
 ANNOTATION_SD_PX = 1.8  # per axis: about 2.5 px RMS, as careful hand annotation of a frame
@@ -62,6 +62,65 @@ def _field_meshes(
     return posed[0], (1 - a) * posed[0] + a * posed[1]
 
 
+@dataclass(frozen=True)
+class _Film:
+    """What filming every video needs: the rig, the options, the model's arrays."""
+
+    rig: Rig
+    options: SimulationOptions
+    faces: np.ndarray  # (Fd, 4) dense quads
+    uv: np.ndarray  # (Vd, 2) texture coordinates
+    coarse_to_dense: np.ndarray  # (V,)
+    features: np.ndarray  # (L,) dense feature-point vertices
+    feature_names: list[str]
+
+    def video(
+        self, out: FileWriter, video: Video, albedo: np.ndarray, rng: np.random.Generator
+    ) -> None:
+        """Film one video into `out`, frame by frame."""
+        a = video.attrs
+        extra = {k: a[k] for k in ("style", "second_expression") if k in a}
+        writer = out.add_video(
+            video.id, subject=a["subject"], expression=a["expression"], kind=a["kind"],
+            fps=a["fps"], session=SESSION, **extra,
+        )  # fmt: skip
+        params = replace(self.options.params, exposure=operator_exposure(albedo))
+        field0 = self.rig.camera_field(0)
+        dense, rotation, translation = (
+            video["dense"],
+            video["pose/rotation"],
+            video["pose/translation"],
+        )
+        n = video.n_frames
+        for t in range(n):
+            window = slice(t, min(t + 2, n))
+            d, R, tr = dense[window].astype(np.float64), rotation[window], translation[window]
+            v0, v1 = _field_meshes(d, R, tr, 0, a["fps"], params.field_interval_s)
+            reference = 0.5 * (v0 + v1)  # the geometry the decoder reconstructs
+            fields = simulate_fields(
+                self.rig, (v0, v1), self.faces, uv=self.uv, texture=albedo, frame_index=t,
+                params=params, seed=rng,
+            )  # fmt: skip
+            frame = {"raw_fields": fields}
+            if self.options.ground_truth:
+                Rc, tc = scene.pose_to_camera(R[:1], tr[:1])
+                frame |= {
+                    "ground_truth/coarse": d[0][self.coarse_to_dense],
+                    "ground_truth/dense": d[0],
+                    "ground_truth/rotation": Rc[0],
+                    "ground_truth/translation": tc[0],
+                    "ground_truth/intensity": video["labels/intensity"][t],
+                    "ground_truth/feature_points": field0.project(reference[self.features]),
+                }
+            if t == 0:
+                annotated = field0.project(reference[self.features])
+                annotated += rng.normal(0.0, self.options.annotation_sd_px, annotated.shape)
+            writer.append(frame)
+        writer.write("annotation/names", self.feature_names)
+        writer.write("annotation/feature_points", annotated)
+        writer.set_attrs("annotation", frame=0, source="simulated hand annotation")
+
+
 def simulate_captures(
     subjects_path: str | os.PathLike,
     out_path: str | os.PathLike,
@@ -73,30 +132,22 @@ def simulate_captures(
 ) -> str:
     """Write a `captures` file filming the subjects' videos; returns its content id."""
     rig = rig or default_rig()
-    calibration, code = calibration_tree(rig)
-    field0 = rig.camera_field(0)
     root = np.random.SeedSequence(options.seed)
+    description = f"gem3d simulated captures of {Path(subjects_path).name}"
     with (
         GemFile(subjects_path, ("subjects",)) as src,
-        create(
-            out_path,
-            "captures",
-            description=f"gem3d simulated captures of {Path(subjects_path).name}",
-        ) as out,
+        create(out_path, "captures", description=description) as out,
     ):
-        faces = src["model/dense/faces"].read()
-        uv = src["model/dense/uv"].read()
-        c2d = src["model/correspondence/coarse_to_dense"].read()
-        feature_index = src["model/feature_points/dense_index"].read()
-        feature_names = src["model/feature_points/names"][()]
-        out.add_session(
-            SESSION,
-            calibration,
-            date="2026-01-01",
-            rig="gem3d simulator (default rig)",
-            simulated=True,
-            code=code,
+        film = _Film(
+            rig,
+            options,
+            faces=src["model/dense/faces"].read(),
+            uv=src["model/dense/uv"].read(),
+            coarse_to_dense=src["model/correspondence/coarse_to_dense"].read(),
+            features=src["model/feature_points/dense_index"].read(),
+            feature_names=list(src["model/feature_points/names"][()]),
         )
+        add_simulated_session(out, SESSION, rig)
         for sid, node in src.subjects.items():
             out.add_subject(sid, sex=node.attrs.get("sex"))
         chosen = list(src.videos) if videos is None else videos
@@ -104,81 +155,15 @@ def simulate_captures(
             if vid not in src.videos:
                 raise GemFileError(subjects_path, f"no video {vid!r}", "/videos")
             video = src.video(vid)
-            albedo = src[f"subjects/{video.subject}/texture/albedo"].read()
-            _film_video(
+            film.video(
                 out,
                 video,
-                rig,
-                options,
+                src[f"subjects/{video.subject}/texture/albedo"].read(),
                 np.random.default_rng(seq),
-                faces,
-                uv,
-                albedo,
-                c2d,
-                feature_index,
-                feature_names,
-                field0,
             )
             if progress:
                 progress(1)
     return out.content_id
-
-
-def _film_video(
-    out,
-    video: Video,
-    rig: Rig,
-    options: SimulationOptions,
-    rng,
-    faces,
-    uv,
-    albedo,
-    c2d,
-    feature_index,
-    feature_names,
-    field0,
-) -> None:
-    a = video.attrs
-    extra = {k: a[k] for k in ("style", "second_expression") if k in a}
-    writer = out.add_video(
-        video.id,
-        subject=a["subject"],
-        expression=a["expression"],
-        kind=a["kind"],
-        fps=a["fps"],
-        session=SESSION,
-        **extra,
-    )
-    params = replace(options.params, exposure=operator_exposure(albedo))
-    dense, rotation, translation = video["dense"], video["pose/rotation"], video["pose/translation"]
-    n = video.n_frames
-    dt = params.field_interval_s
-    for t in range(n):
-        window = slice(t, min(t + 2, n))
-        d, R, tr = dense[window].astype(np.float64), rotation[window], translation[window]
-        v0, v1 = _field_meshes(d, R, tr, 0, a["fps"], dt)
-        fields = simulate_fields(
-            rig, (v0, v1), faces, uv=uv, texture=albedo, frame_index=t, params=params, seed=rng
-        )
-        frame = {"raw_fields": fields}
-        if options.ground_truth:
-            Rc, tc = scene.pose_to_camera(R[:1], tr[:1])
-            reference = 0.5 * (v0 + v1)  # the geometry the decoder reconstructs
-            frame |= {
-                "ground_truth/coarse": d[0][c2d],
-                "ground_truth/dense": d[0],
-                "ground_truth/rotation": Rc[0],
-                "ground_truth/translation": tc[0],
-                "ground_truth/intensity": video["labels/intensity"][t],
-                "ground_truth/feature_points": field0.project(reference[feature_index]),
-            }
-        if t == 0:
-            true_points = field0.project(0.5 * (v0 + v1)[feature_index])
-        writer.append(frame)
-    noise = rng.normal(0.0, options.annotation_sd_px, true_points.shape)
-    writer.write("annotation/names", list(feature_names))
-    writer.write("annotation/feature_points", true_points + noise)
-    writer.set_attrs("annotation", frame=0, source="simulated hand annotation")
 
 
 def session_rig(f: GemFile, session: str) -> Rig:

@@ -6,6 +6,8 @@ from typing import Any
 
 import numpy as np
 
+from gem3d.dataset.writer import FileWriter
+
 from .rig import Rig
 
 CODE_KEYS = ("n_colors", "n_patterns", "window_start", "window_count", "stripe_width_px")
@@ -26,6 +28,14 @@ def calibration_tree(rig: Rig) -> tuple[dict[str, Any], dict[str, Any]]:
     tree["projector_to_camera"] = {"rotation": d["R"], "translation": d["t"]}
     code = {k: d[k] for k in CODE_KEYS} | {"alphabet": ALPHABET[: d["n_colors"]]}
     return tree, code
+
+
+def add_simulated_session(out: FileWriter, session: str, rig: Rig) -> None:
+    """A session of the simulated scanner with the rig's calibration."""
+    tree, code = calibration_tree(rig)
+    out.add_session(
+        session, tree, date="2026-01-01", rig="gem3d simulator", simulated=True, code=code
+    )
 
 
 def rig_from_calibration(calibration: Any) -> Rig:

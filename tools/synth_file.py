@@ -23,7 +23,7 @@ from .action_units import AU_CODES
 from .identity import PARAMETER_NAMES
 from .render import Camera, render
 from .rig import Rig, default_rig
-from .rig_file import calibration_tree
+from .rig_file import add_simulated_session
 from .topology import FaceModel, generic_model
 
 Progress = Callable[[int], None]  # called with the number of videos just written
@@ -162,7 +162,6 @@ def write_direct_database(
     """Write a complete `database` straight from the ground truth; returns its content id."""
     model, rig = generic_model(), rig or default_rig()
     camera = field_camera(rig)
-    calibration, code = calibration_tree(rig)
     features = np.asarray(model.dense_features)
     with create(
         path,
@@ -170,14 +169,7 @@ def write_direct_database(
         description=f"gem3d synthetic database (direct), {plan.preset.name}, seed {plan.seed}",
     ) as out:
         out.set_model(model_tree(model), name=MODEL_NAME)
-        out.add_session(
-            SESSION,
-            calibration,
-            date="2026-01-01",
-            rig="gem3d simulator (default rig)",
-            simulated=True,
-            code=code,
-        )
+        add_simulated_session(out, SESSION, rig)
         ids = []
         for subject, seq in synth.subjects(plan, model):
             ids.append(subject.id)
