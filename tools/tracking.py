@@ -17,6 +17,7 @@ and comes back (``ok``) only if it passes the same forward-backward check.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
@@ -460,8 +461,8 @@ def tracking_drift(tracked: np.ndarray, truth: np.ndarray) -> dict:
     distance = np.linalg.norm(tracked - truth, axis=2)  # (T, N), NaN where lost
     growth = distance - distance[0]
     found = np.isfinite(distance)
-    with np.errstate(invalid="ignore"), np.testing.suppress_warnings() as sup:
-        sup.filter(RuntimeWarning)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # frames with no tracked point
         error = np.nanmean(distance, axis=1)
         per_frame = np.nanmean(growth, axis=1)
     return {
