@@ -1,0 +1,96 @@
+"""Registration of one captured video: shapes, flags, pose, labels, no use of ground truth."""
+
+import shutil
+from dataclasses import replace
+
+import h5py
+import numpy as np
+import pytest
+
+from gem3d.dataset import open_file
+from gem3d.tools import synth
+from gem3d.tools.capture_file import simulate_captures
+from gem3d.tools.pose import robust_rigid_fit
+from gem3d.tools.register import register_video, umeyama
+from gem3d.tools.synth_file import write_subjects
+
+TINY = replace(
+    synth.PRESETS["quick"], name="tiny", n_subjects=1, texture_size=128, probes_per_subject=0
+)
+VIDEO = "S01_happiness"
+
+
+@pytest.fixture(scope="module")
+def captures(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("register")
+    write_subjects(folder / "subjects.h5", synth.Plan(TINY, 4))
+    simulate_captures(folder / "subjects.h5", folder / "captures.h5", videos=[VIDEO])
+    return folder / "captures.h5"
+
+
+@pytest.fixture(scope="module")
+def registered(captures):
+    with open_file(captures) as f:
+        return register_video(f, VIDEO)
+
+
+def test_registered_video_is_complete(registered):
+    r = registered
+    T = r.n_frames
+    assert r.coarse.shape == (T, 268, 3) and r.dense.shape == (T, 4856, 3)
+    assert np.isfinite(r.coarse).all() and np.isfinite(r.dense).all()
+    assert r.texture.shape == (T, 240, 640, 3) and r.feature_points.shape == (T, 22, 2)
+    assert (
+        r.reason[0] == 5 and not r.valid[0] and r.valid[1:].mean() > 0.8
+    )  # first frame: no geometry
+    assert r.intensity_source == "derived" and 0 <= r.intensity.min() and r.intensity.max() == 1
+
+
+def test_pose_follows_the_head(registered):
+    r, gt = registered, registered.ground_truth
+    rel = [r.rotation[t] @ r.rotation[1].T for t in range(1, r.n_frames)]
+    true = [gt["rotation"][t] @ gt["rotation"][1].T for t in range(1, r.n_frames)]
+    errors = [
+        np.degrees(np.arccos(np.clip((np.trace(a @ b.T) - 1) / 2, -1, 1)))
+        for a, b in zip(rel, true, strict=True)
+    ]
+    assert (
+        np.mean(errors) < 3.0
+    )  # measured ~1 degree; the target (1 degree) is not yet met everywhere
+
+
+def test_derived_intensity_follows_the_truth(registered):
+    assert np.corrcoef(registered.intensity, registered.ground_truth["intensity"])[0, 1] > 0.8
+
+
+def test_registration_reads_no_ground_truth(captures, registered, tmp_path):
+    stripped = tmp_path / "stripped.h5"
+    shutil.copy(captures, stripped)
+    with h5py.File(stripped, "r+") as f:
+        del f[f"videos/{VIDEO}/ground_truth"]
+    with open_file(stripped) as f:
+        again = register_video(f, VIDEO)
+    assert again.ground_truth is None
+    for name in (
+        "coarse",
+        "dense",
+        "rotation",
+        "translation",
+        "intensity",
+        "feature_points",
+        "reason",
+    ):
+        assert np.array_equal(getattr(again, name), getattr(registered, name), equal_nan=True), name
+
+
+def test_similarity_and_robust_pose_recover_known_transforms():
+    rng = np.random.default_rng(0)
+    source = rng.normal(size=(20, 3)) * 30
+    angle = np.deg2rad(12)
+    R = np.array([[np.cos(angle), 0, np.sin(angle)], [0, 1, 0], [-np.sin(angle), 0, np.cos(angle)]])
+    s, R1, t1 = umeyama(source, 1.1 * source @ R.T + [1, 2, 3])
+    assert s == pytest.approx(1.1) and np.allclose(R1, R) and np.allclose(t1, [1, 2, 3])
+    target = source @ R.T + [5, 0, 700]
+    target[:3] += 25  # outliers
+    R2, t2 = robust_rigid_fit(source, target)
+    assert np.allclose(R2, R, atol=1e-6) and np.allclose(t2, [5, 0, 700], atol=1e-4)

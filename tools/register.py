@@ -1,0 +1,307 @@
+"""Registration of one captured video (paper Sec. 3.2): from raw fields to fitted meshes.
+
+Per frame: decode the fields (texture, range points), smooth the range points into a surface
+(RBF), track the 22 feature points in the texture from the first frame's annotation, warp the
+generic coarse model's image projection by the tracked points, recover each vertex's depth
+from the range surface with a smoothness and a temporal term, carry the fit to the dense mesh
+through the fixed correspondence and refine it on the range data, and separate the rigid head
+pose from the local deformation. Frames without geometry are flagged and bridged.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.interpolate import RBFInterpolator
+from scipy.sparse.linalg import spsolve
+
+from gem3d.dataset.errors import GemFileError
+from gem3d.dataset.reader import GemFile
+from gem3d.dataset.schema import current_schema
+
+from .anatomy import measure_anatomy
+from .capture_file import decode_video, session_rig
+from .pose import robust_rigid_fit
+from .range_surface import fit_range_surface
+from .registered import RegisteredVideo
+from .rig import PinholeIntrinsics
+from .topology import FaceModel, generic_model
+from .tracking import frame_texture, track_points
+
+REASON = {name: code for code, name in enumerate(current_schema().enums["frame_reason"])}
+MIN_TRACKED = 12  # feature points a frame needs for the image warp
+
+
+@dataclass(frozen=True)
+class RegistrationParams:
+    """Weights of the per-frame depth fit (all in one place)."""
+
+    smoothness: float = 4.0  # weight of the Laplacian of the displacement from the prior (coarse)
+    temporal: float = 0.05  # pull toward the prior (the reference mesh moved with the head)
+    dense_smoothness: float = 2.0  # the same for the dense refinement
+    dense_prior: float = 0.2  # pull of the dense refinement toward the upsampled coarse fit
+    warp_smoothing: float = 1.0  # thin-plate-spline smoothing of the feature-point warp
+
+
+def umeyama(source: np.ndarray, target: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """Similarity (scale, R, t) minimising |s R source + t - target|^2, points (n, 3)."""
+    ms, mt = source.mean(axis=0), target.mean(axis=0)
+    a, b = source - ms, target - mt
+    U, S, Vt = np.linalg.svd(b.T @ a / len(a))
+    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))])
+    R = U @ D @ Vt
+    s = float(np.trace(np.diag(S) @ D) / (a**2).sum(axis=1).mean())
+    return s, R, mt - s * R @ ms
+
+
+def mesh_laplacian(n: int, faces: np.ndarray) -> sp.csr_matrix:
+    """Uniform graph Laplacian (n, n) of a quad mesh's edges."""
+    edges = np.concatenate([faces[:, [k, (k + 1) % 4]] for k in range(4)])
+    edges = np.unique(np.sort(edges, axis=1), axis=0)
+    A = sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
+    A = (A + A.T).tocsr()
+    degree = np.asarray(A.sum(axis=1)).ravel()
+    return (sp.diags(degree) - A).tocsr()
+
+
+def rays(intrinsics: PinholeIntrinsics, pixels: np.ndarray) -> np.ndarray:
+    """Ray directions (n, 3) with z = 1 through field pixels (n, 2)."""
+    uv = intrinsics.undistort_points(pixels)
+    return np.column_stack([uv, np.ones(len(uv))])
+
+
+def solve_displacement(
+    targets: np.ndarray, prior: np.ndarray, L: sp.csr_matrix, smooth: float, pull: float
+) -> np.ndarray:
+    """Vertices (n, 3) near their targets (NaN rows: none) whose displacement from `prior`
+    is smooth, so vertices the scanner did not see follow their seen neighbours.
+
+    min sum_i w_i |x_i - p_i|^2 + smooth |L (x - prior)|^2 + pull |x - prior|^2
+    """
+    w = np.isfinite(targets).all(axis=1).astype(float)
+    d = np.where(w[:, None] > 0, targets - prior, 0.0)
+    A = (sp.diags(w + pull) + smooth * (L.T @ L)).tocsc()
+    return prior + spsolve(A, w[:, None] * d).reshape(prior.shape)
+
+
+class _Warp:
+    """The generic model's image projection moved by the tracked feature points, with the
+    lips apart: vertices below the lip line follow a warp without the upper lip's point."""
+
+    def __init__(self, model: FaceModel, below: np.ndarray, smoothing: float) -> None:
+        names = list(model.feature_names)
+        self.upper = np.array([n not in ("lower_lip", "chin") for n in names])
+        self.lower = np.array([n != "upper_lip" for n in names])
+        self.below = below
+        self.smoothing = smoothing
+
+    def __call__(
+        self, source_features: np.ndarray, features: np.ndarray, points: np.ndarray
+    ) -> np.ndarray:
+        out = []
+        for keep in (self.upper, self.lower):
+            ok = keep & np.isfinite(features).all(axis=1)
+            shift = features[ok] - source_features[ok]
+            rbf = RBFInterpolator(
+                source_features[ok], shift, kernel="thin_plate_spline", smoothing=self.smoothing
+            )
+            out.append(points + rbf(points))
+        return (1 - self.below[:, None]) * out[0] + self.below[:, None] * out[1]
+
+
+@dataclass
+class _Placement:
+    """The generic coarse model placed on the reference frame (a similarity)."""
+
+    vertices: np.ndarray  # (V, 3) camera frame
+    pixels: np.ndarray  # (V, 2) its projection
+    feature_pixels: np.ndarray  # (L, 2)
+
+
+def _place(
+    model: FaceModel, intrinsics: PinholeIntrinsics, features: np.ndarray, surface
+) -> _Placement:
+    q = surface.point_at(features)
+    ok = np.isfinite(q).all(axis=1) & np.isfinite(features).all(axis=1)
+    if ok.sum() < 6:
+        raise ValueError("no valid first frame: too few feature points on the range data")
+    generic = model.coarse_vertices.astype(np.float64)
+    s, R, t = umeyama(generic[np.asarray(model.coarse_features)][ok], q[ok])
+    placed = s * generic @ R.T + t
+    pixels = intrinsics.project(placed)
+    return _Placement(placed, pixels, pixels[np.asarray(model.coarse_features)])
+
+
+@dataclass
+class _FrameFit:
+    """One frame's fit: warp a prior mesh's projection by the tracked points, take depths
+    from the range surface (smooth change from the prior), then the dense mesh likewise."""
+
+    intrinsics: PinholeIntrinsics
+    warp: _Warp
+    Lc: sp.csr_matrix
+    Ld: sp.csr_matrix
+    upsample: sp.csr_matrix
+    params: RegistrationParams
+
+    def __call__(
+        self, prior, prior_features, prior_pixels, tracked, surface
+    ) -> tuple[np.ndarray, np.ndarray]:
+        p = self.params
+        pixels = self.warp(prior_features, tracked, prior_pixels)
+        seen = rays(self.intrinsics, pixels) * surface.depth_at(pixels)[:, None]  # NaN: unseen
+        coarse = solve_displacement(seen, prior, self.Lc, p.smoothness, p.temporal)
+        D0 = self.upsample @ coarse
+        dense = solve_displacement(
+            surface.project_onto(D0), D0, self.Ld, p.dense_smoothness, p.dense_prior
+        )
+        return coarse, dense
+
+
+def _bridge(values: np.ndarray, good: np.ndarray) -> np.ndarray:
+    """Frames (T, ...) not good, interpolated linearly from the nearest good ones."""
+    idx = np.flatnonzero(good)
+    out = values.copy()
+    for t in np.flatnonzero(~good):
+        before, after = idx[idx < t], idx[idx > t]
+        if len(before) and len(after):
+            a, b = before[-1], after[0]
+            w = (t - a) / (b - a)
+            out[t] = (1 - w) * values[a] + w * values[b]
+        else:
+            out[t] = values[before[-1] if len(before) else after[0]]
+    return out
+
+
+def derived_intensity(local: np.ndarray, reference: np.ndarray) -> tuple[np.ndarray, int]:
+    """Intensity (T,) from the local deformation's magnitude (neutral 0, apex 1) and the apex."""
+    magnitude = np.sqrt(((local - reference) ** 2).sum(axis=2).mean(axis=1))
+    smooth = np.convolve(np.pad(magnitude, 2, mode="edge"), np.ones(5) / 5, mode="valid")
+    low, high = np.percentile(smooth, 5), smooth.max()
+    intensity = np.clip((smooth - low) / max(high - low, 1e-6), 0, 1)
+    return intensity.astype(np.float32), int(np.argmax(smooth))
+
+
+def register_video(
+    f: GemFile, video_id: str, params: RegistrationParams | None = None
+) -> RegisteredVideo:
+    """Register one video of an open captures file; raises GemFileError if it is unusable."""
+    params = params or RegistrationParams()
+    model = generic_model()
+    video = f.video(video_id)
+    rig = session_rig(f, video.attrs.get("session", ""))
+    intrinsics = rig.camera_field(0)
+    if "annotation/feature_points" not in video:
+        raise GemFileError(
+            f.path, "no first-frame annotation of the feature points", f"/videos/{video_id}"
+        )
+    names = list(video["annotation/names"][()])
+    order = (
+        [names.index(n) for n in model.feature_names]
+        if set(model.feature_names) <= set(names)
+        else None
+    )
+    if order is None:
+        raise GemFileError(
+            f.path,
+            "annotation does not name the model's 22 feature points",
+            f"/videos/{video_id}/annotation",
+        )
+    annotation = video["annotation/feature_points"][()][order].astype(np.float64)
+
+    frames = list(decode_video(f, video_id))
+    n = len(frames)
+    textures = [frame_texture(x) for x in frames]
+    if textures[0] is None:
+        raise GemFileError(f.path, "unusable video: no valid first frame", f"/videos/{video_id}")
+    tracked, track_status = track_points(textures, annotation)
+    surfaces = []
+    for x in frames:
+        try:
+            surfaces.append(
+                fit_range_surface(x.points, x.pixels, intrinsics, boundary=x.boundary)
+                if x.ok
+                else None
+            )
+        except ValueError:
+            surfaces.append(None)
+    reason = np.array([x.reason_code for x in frames], np.uint8)
+    n_tracked = np.isfinite(tracked).all(axis=2).sum(axis=1)
+    has_geometry = np.array([s is not None for s in surfaces]) & (n_tracked >= MIN_TRACKED)
+    reason[(reason == 0) & (n_tracked < MIN_TRACKED)] = REASON["tracking_lost"]
+    reason[(reason == 0) & ~has_geometry] = REASON["fit_failed"]
+    if not has_geometry.any():
+        raise GemFileError(f.path, "unusable video: no frame with geometry", f"/videos/{video_id}")
+
+    ref = int(np.flatnonzero(has_geometry)[0])
+    placement = _place(model, intrinsics, tracked[ref], surfaces[ref])
+    below = measure_anatomy(model, model.dense_vertices).below_lips[
+        np.asarray(model.coarse_to_dense)
+    ]
+    warp = _Warp(model, below, params.warp_smoothing)
+    Lc = mesh_laplacian(len(model.coarse_vertices), model.coarse_faces)
+    Ld = mesh_laplacian(len(model.dense_vertices), model.dense_faces)
+    upsample = model.upsample_matrix()
+
+    coarse = np.zeros((n, len(model.coarse_vertices), 3))
+    dense = np.zeros((n, len(model.dense_vertices), 3))
+    features = np.asarray(model.coarse_features)
+    fit = _FrameFit(intrinsics, warp, Lc, Ld, upsample, params)
+    # the reference frame: the generic model placed and warped onto the subject
+    coarse[ref], dense[ref] = fit(
+        placement.vertices, placement.feature_pixels, placement.pixels, tracked[ref], surfaces[ref]
+    )
+    reference = coarse[ref]
+    for t in np.flatnonzero(has_geometry):
+        if t == ref:
+            continue
+        # the reference mesh moved rigidly with the head, then warped by the residual motion
+        q = surfaces[t].point_at(tracked[t])
+        R, tr = robust_rigid_fit(reference[features], q)
+        moved = reference @ R.T + tr
+        pixels = intrinsics.project(moved)
+        coarse[t], dense[t] = fit(moved, pixels[features], pixels, tracked[t], surfaces[t])
+    coarse, dense = _bridge(coarse, has_geometry), _bridge(dense, has_geometry)
+    reason[~has_geometry & (reason == 0)] = REASON["bridged"]
+
+    rigid = np.asarray(model.coarse_rigid)
+    generic_rigid = model.coarse_vertices[rigid].astype(np.float64)
+    rotation = np.zeros((n, 3, 3))
+    translation = np.zeros((n, 3))
+    for t in range(n):
+        rotation[t], translation[t] = robust_rigid_fit(generic_rigid, coarse[t][rigid])
+    local = np.einsum("tji,tvj->tvi", rotation, coarse - translation[:, None, :])
+    if "labels/intensity" in video:
+        intensity, source = video["labels/intensity"][()].astype(np.float32), "annotated"
+        apex = int(video["labels"].attrs.get("apex_frame", np.argmax(intensity)))
+    else:
+        (intensity, apex), source = derived_intensity(local, local[ref]), "derived"
+
+    truth = None
+    if "ground_truth" in video:  # copied along for evaluation, never read by any step above
+        truth = {k: video[f"ground_truth/{k}"][()] for k in video["ground_truth"]}
+    return RegisteredVideo(
+        video_id=video_id,
+        attrs=video.attrs,
+        texture=np.stack([x.texture for x in frames]),
+        range_points=[x.points for x in frames],
+        range_pixels=[x.pixels for x in frames],
+        feature_points=tracked.astype(np.float32),
+        coarse=coarse.astype(np.float32),
+        dense=dense.astype(np.float32),
+        rotation=rotation.astype(np.float32),
+        translation=translation.astype(np.float32),
+        intensity=intensity,
+        intensity_source=source,
+        apex_frame=apex,
+        valid=reason == 0,
+        reason=reason,
+        ground_truth=truth,
+        messages=[
+            f"frame {t}: {current_schema().enums['frame_reason'][c]}"
+            for t, c in enumerate(reason)
+            if c
+        ],
+    )

@@ -1,0 +1,39 @@
+"""What registration produces for one video: the contents of its part of the database."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+
+@dataclass
+class RegisteredVideo:
+    """One registered video, in the database's conventions (camera frame, mm, field pixels).
+
+    The head frame is the generic model's frame: `rotation`/`translation` map it to the
+    camera, and ``rotation.T @ (coarse - translation)`` is the local deformation.
+    """
+
+    video_id: str
+    attrs: dict[str, Any]  # subject, session, expression, kind, fps, style, ...
+    texture: np.ndarray  # (T, Hf, Wf, 3) uint8
+    range_points: list[np.ndarray]  # T arrays (n_t, 3) float32, camera frame
+    range_pixels: list[np.ndarray]  # T arrays (n_t, 2) float32, field-0 pixels
+    feature_points: np.ndarray  # (T, L, 2) float32, NaN where lost
+    coarse: np.ndarray  # (T, V, 3) float32, camera frame
+    dense: np.ndarray  # (T, Vd, 3) float32, camera frame
+    rotation: np.ndarray  # (T, 3, 3) float32, head -> camera
+    translation: np.ndarray  # (T, 3) float32, mm
+    intensity: np.ndarray  # (T,) float32, 0 neutral .. 1 apex
+    intensity_source: str  # "annotated" or "derived"
+    apex_frame: int
+    valid: np.ndarray  # (T,) bool
+    reason: np.ndarray  # (T,) uint8, the schema's frame_reason codes
+    ground_truth: dict[str, np.ndarray] | None = None  # copied along from the captures
+    messages: list[str] = field(default_factory=list)  # what was flagged, for the summary
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.coarse)
