@@ -1,11 +1,16 @@
 """Registration of one captured video (paper Sec. 3.2): from raw fields to fitted meshes.
 
 Per frame: decode the fields (texture, range points), smooth the range points into a surface
-(RBF), track the 22 feature points in the texture from the first frame's annotation, warp the
-generic coarse model's image projection by the tracked points, recover each vertex's depth
-from the range surface with a smoothness and a temporal term, carry the fit to the dense mesh
-through the fixed correspondence and refine it on the range data, and separate the rigid head
-pose from the local deformation. Frames without geometry are flagged and bridged.
+(RBF), track the 22 feature points in the texture from the first frame's annotation; the
+tracked points, lifted onto the range surface, pull the mesh (the generic coarse model placed
+on the subject, later its own reference frame moved with the head) with a smooth displacement,
+then every vertex the scanner saw is drawn onto the surface along its camera ray; the dense
+mesh follows through the fixed correspondence and is refined on the range data; the rigid head
+pose is separated from the local deformation. Frames without geometry are flagged, bridged.
+
+The paper warps the mesh's 2D projection by the 22 points and recovers depth; a 2D warp does
+not follow the mesh's topology (it closes the parted lips, drags the jaw), so the pull is done
+in 3D over the mesh instead.
 """
 
 from __future__ import annotations
@@ -14,14 +19,12 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.interpolate import RBFInterpolator
 from scipy.sparse.linalg import spsolve
 
 from gem3d.dataset.errors import GemFileError
 from gem3d.dataset.reader import GemFile
 from gem3d.dataset.schema import current_schema
 
-from .anatomy import measure_anatomy
 from .capture_file import decode_video, session_rig
 from .pose import robust_rigid_fit
 from .range_surface import fit_range_surface
@@ -31,7 +34,7 @@ from .topology import FaceModel, generic_model
 from .tracking import frame_texture, track_points
 
 REASON = {name: code for code, name in enumerate(current_schema().enums["frame_reason"])}
-MIN_TRACKED = 12  # feature points a frame needs for the image warp
+MIN_TRACKED = 12  # feature points a frame needs to be fitted
 
 
 @dataclass(frozen=True)
@@ -42,7 +45,8 @@ class RegistrationParams:
     temporal: float = 0.05  # pull toward the prior (the reference mesh moved with the head)
     dense_smoothness: float = 2.0  # the same for the dense refinement
     dense_prior: float = 0.2  # pull of the dense refinement toward the upsampled coarse fit
-    warp_smoothing: float = 1.0  # thin-plate-spline smoothing of the feature-point warp
+    feature_weight: float = 20.0  # tracked feature points against other vertices
+    iterations: int = 3  # alternations of drawing vertices onto the range surface
 
 
 def umeyama(source: np.ndarray, target: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
@@ -73,86 +77,66 @@ def rays(intrinsics: PinholeIntrinsics, pixels: np.ndarray) -> np.ndarray:
 
 
 def solve_displacement(
-    targets: np.ndarray, prior: np.ndarray, L: sp.csr_matrix, smooth: float, pull: float
+    targets: np.ndarray,
+    prior: np.ndarray,
+    L: sp.csr_matrix,
+    smooth: float,
+    pull: float,
+    weights: np.ndarray | None = None,
 ) -> np.ndarray:
     """Vertices (n, 3) near their targets (NaN rows: none) whose displacement from `prior`
     is smooth, so vertices the scanner did not see follow their seen neighbours.
 
     min sum_i w_i |x_i - p_i|^2 + smooth |L (x - prior)|^2 + pull |x - prior|^2
     """
-    w = np.isfinite(targets).all(axis=1).astype(float)
-    d = np.where(w[:, None] > 0, targets - prior, 0.0)
+    seen = np.isfinite(targets).all(axis=1)
+    w = seen * (1.0 if weights is None else weights)
+    d = np.where(seen[:, None], targets - prior, 0.0)
     A = (sp.diags(w + pull) + smooth * (L.T @ L)).tocsc()
     return prior + spsolve(A, w[:, None] * d).reshape(prior.shape)
 
 
-class _Warp:
-    """The generic model's image projection moved by the tracked feature points, with the
-    lips apart: vertices below the lip line follow a warp without the upper lip's point."""
-
-    def __init__(self, model: FaceModel, below: np.ndarray, smoothing: float) -> None:
-        names = list(model.feature_names)
-        self.upper = np.array([n not in ("lower_lip", "chin") for n in names])
-        self.lower = np.array([n != "upper_lip" for n in names])
-        self.below = below
-        self.smoothing = smoothing
-
-    def __call__(
-        self, source_features: np.ndarray, features: np.ndarray, points: np.ndarray
-    ) -> np.ndarray:
-        out = []
-        for keep in (self.upper, self.lower):
-            ok = keep & np.isfinite(features).all(axis=1)
-            shift = features[ok] - source_features[ok]
-            rbf = RBFInterpolator(
-                source_features[ok], shift, kernel="thin_plate_spline", smoothing=self.smoothing
-            )
-            out.append(points + rbf(points))
-        return (1 - self.below[:, None]) * out[0] + self.below[:, None] * out[1]
-
-
-@dataclass
-class _Placement:
-    """The generic coarse model placed on the reference frame (a similarity)."""
-
-    vertices: np.ndarray  # (V, 3) camera frame
-    pixels: np.ndarray  # (V, 2) its projection
-    feature_pixels: np.ndarray  # (L, 2)
-
-
-def _place(
-    model: FaceModel, intrinsics: PinholeIntrinsics, features: np.ndarray, surface
-) -> _Placement:
+def _place(model: FaceModel, features: np.ndarray, surface) -> np.ndarray:
+    """The generic coarse mesh (V, 3) placed by a similarity on the frame's feature points
+    lifted onto its range surface (the paper fits the first frame by hand)."""
     q = surface.point_at(features)
     ok = np.isfinite(q).all(axis=1) & np.isfinite(features).all(axis=1)
     if ok.sum() < 6:
         raise ValueError("no valid first frame: too few feature points on the range data")
     generic = model.coarse_vertices.astype(np.float64)
     s, R, t = umeyama(generic[np.asarray(model.coarse_features)][ok], q[ok])
-    placed = s * generic @ R.T + t
-    pixels = intrinsics.project(placed)
-    return _Placement(placed, pixels, pixels[np.asarray(model.coarse_features)])
+    return s * generic @ R.T + t
 
 
 @dataclass
 class _FrameFit:
-    """One frame's fit: warp a prior mesh's projection by the tracked points, take depths
-    from the range surface (smooth change from the prior), then the dense mesh likewise."""
+    """One frame's fit: the tracked feature points, lifted onto the range surface, pull a
+    prior mesh along (the displacement spreading smoothly over the mesh); then every vertex
+    the scanner saw is drawn onto the surface along its own ray; the dense mesh likewise."""
 
-    intrinsics: PinholeIntrinsics
-    warp: _Warp
     Lc: sp.csr_matrix
     Ld: sp.csr_matrix
     upsample: sp.csr_matrix
     params: RegistrationParams
+    features: np.ndarray  # (L,) coarse feature vertices
 
     def __call__(
-        self, prior, prior_features, prior_pixels, tracked, surface
+        self, prior: np.ndarray, tracked: np.ndarray, surface
     ) -> tuple[np.ndarray, np.ndarray]:
         p = self.params
-        pixels = self.warp(prior_features, tracked, prior_pixels)
-        seen = rays(self.intrinsics, pixels) * surface.depth_at(pixels)[:, None]  # NaN: unseen
-        coarse = solve_displacement(seen, prior, self.Lc, p.smoothness, p.temporal)
+        n = len(prior)
+        targets = np.full((n, 3), np.nan)
+        targets[self.features] = surface.point_at(tracked)
+        weights = np.zeros(n)
+        weights[self.features] = p.feature_weight
+        coarse = solve_displacement(targets, prior, self.Lc, p.smoothness, p.temporal, weights)
+        is_feature = np.zeros(n, bool)
+        is_feature[self.features] = True
+        for _ in range(p.iterations):
+            onto = surface.project_onto(coarse)
+            both = np.where(is_feature[:, None] & np.isfinite(targets), targets, onto)
+            w = np.where(is_feature, p.feature_weight, 1.0)
+            coarse = solve_displacement(both, prior, self.Lc, p.smoothness, p.temporal, w)
         D0 = self.upsample @ coarse
         dense = solve_displacement(
             surface.project_onto(D0), D0, self.Ld, p.dense_smoothness, p.dense_prior
@@ -236,33 +220,24 @@ def register_video(
         raise GemFileError(f.path, "unusable video: no frame with geometry", f"/videos/{video_id}")
 
     ref = int(np.flatnonzero(has_geometry)[0])
-    placement = _place(model, intrinsics, tracked[ref], surfaces[ref])
-    below = measure_anatomy(model, model.dense_vertices).below_lips[
-        np.asarray(model.coarse_to_dense)
-    ]
-    warp = _Warp(model, below, params.warp_smoothing)
-    Lc = mesh_laplacian(len(model.coarse_vertices), model.coarse_faces)
-    Ld = mesh_laplacian(len(model.dense_vertices), model.dense_faces)
-    upsample = model.upsample_matrix()
-
+    placed = _place(model, tracked[ref], surfaces[ref])
+    features = np.asarray(model.coarse_features)
+    fit = _FrameFit(
+        mesh_laplacian(len(model.coarse_vertices), model.coarse_faces),
+        mesh_laplacian(len(model.dense_vertices), model.dense_faces),
+        model.upsample_matrix(),
+        params,
+        features,
+    )
     coarse = np.zeros((n, len(model.coarse_vertices), 3))
     dense = np.zeros((n, len(model.dense_vertices), 3))
-    features = np.asarray(model.coarse_features)
-    fit = _FrameFit(intrinsics, warp, Lc, Ld, upsample, params)
-    # the reference frame: the generic model placed and warped onto the subject
-    coarse[ref], dense[ref] = fit(
-        placement.vertices, placement.feature_pixels, placement.pixels, tracked[ref], surfaces[ref]
-    )
+    # the reference frame: the generic model placed on the subject and pulled onto it
+    coarse[ref], dense[ref] = fit(placed, tracked[ref], surfaces[ref])
     reference = coarse[ref]
     for t in np.flatnonzero(has_geometry):
-        if t == ref:
-            continue
-        # the reference mesh moved rigidly with the head, then warped by the residual motion
-        q = surfaces[t].point_at(tracked[t])
-        R, tr = robust_rigid_fit(reference[features], q)
-        moved = reference @ R.T + tr
-        pixels = intrinsics.project(moved)
-        coarse[t], dense[t] = fit(moved, pixels[features], pixels, tracked[t], surfaces[t])
+        if t != ref:  # the reference mesh moved rigidly with the head, then pulled along
+            R, tr = robust_rigid_fit(reference[features], surfaces[t].point_at(tracked[t]))
+            coarse[t], dense[t] = fit(reference @ R.T + tr, tracked[t], surfaces[t])
     coarse, dense = _bridge(coarse, has_geometry), _bridge(dense, has_geometry)
     reason[~has_geometry & (reason == 0)] = REASON["bridged"]
 
