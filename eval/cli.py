@@ -15,6 +15,7 @@ BENCHMARKS = {
 }
 ACCURACY = {
     "capture": "gem3d.eval.accuracy_capture",
+    "registration": "gem3d.eval.accuracy_registration",
 }
 
 

@@ -94,3 +94,11 @@ def test_similarity_and_robust_pose_recover_known_transforms():
     target[:3] += 25  # outliers
     R2, t2 = robust_rigid_fit(source, target)
     assert np.allclose(R2, R, atol=1e-6) and np.allclose(t2, [5, 0, 700], atol=1e-4)
+
+
+def test_accuracy_scores_against_the_truth(registered):
+    from gem3d.eval.accuracy_registration import score_video
+
+    s = score_video(registered)
+    assert s["frames"] >= 10 and s["drift_px"] < 1.0 and s["rotation_deg"] < 3.0
+    assert 0 < s["coarse_rms_mm"] < 8.0 and s["coarse_p95_mm"] >= s["coarse_rms_mm"] * 0.8

@@ -1,0 +1,118 @@
+"""Accuracy of registration against the simulator's ground truth (quick-preset captures).
+
+Per video: tracking drift (error growth over the first frame's annotation error, px), coarse
+and dense vertex error after rigid alignment of the local deformation to the truth (RMS and
+95th percentile, overall and for the mouth region, mm), head-pose error relative to the first
+fitted frame (degrees, mm). The captures' ground truth is only read here, after registering.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from gem3d.dataset.reader import GemFile
+from gem3d.tools import synth
+from gem3d.tools.capture_file import simulate_captures
+from gem3d.tools.realism import rigid_align
+from gem3d.tools.register import register_video
+from gem3d.tools.registered import RegisteredVideo
+from gem3d.tools.synth_file import write_subjects
+from gem3d.tools.topology import generic_model
+from gem3d.tools.tracking import tracking_drift
+
+TARGETS = {"coarse_rms_mm": 1.5, "mouth_p95_mm": 3.0, "drift_px": 1.0, "rotation_deg": 1.0}
+
+
+def _angle(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.degrees(np.arccos(np.clip((np.trace(a @ b.T) - 1) / 2, -1, 1))))
+
+
+def score_video(r: RegisteredVideo) -> dict:
+    """Errors of one registered video against the truth copied along with it."""
+    model, gt = generic_model(), r.ground_truth
+    mouth = np.asarray(model.coarse_regions["mouth"])
+    frames = np.flatnonzero(r.valid)
+    ref = frames[0]
+    coarse_err, dense_err, rot, trans = [], [], [], []
+    for name, out in (("coarse", coarse_err), ("dense", dense_err)):
+        local = np.einsum("tji,tvj->tvi", r.rotation, getattr(r, name) - r.translation[:, None, :])
+        for t in frames:
+            truth = gt[name][t].astype(np.float64)
+            out.append(
+                np.linalg.norm(rigid_align(local[t].astype(np.float64), truth) - truth, axis=1)
+            )
+    for t in frames:
+        rot.append(
+            _angle(r.rotation[t] @ r.rotation[ref].T, gt["rotation"][t] @ gt["rotation"][ref].T)
+        )
+        moved = r.translation[t] - r.rotation[t] @ r.rotation[ref].T @ r.translation[ref]
+        true = (
+            gt["translation"][t]
+            - gt["rotation"][t] @ gt["rotation"][ref].T @ gt["translation"][ref]
+        )
+        trans.append(float(np.linalg.norm(moved - true)))
+    c, d = np.stack(coarse_err), np.stack(dense_err)
+    drift = tracking_drift(r.feature_points, gt["feature_points"])
+    return {
+        "video": r.video_id,
+        "expression": r.attrs.get("expression"),
+        "frames": int(len(frames)),
+        "coarse_rms_mm": float(np.sqrt((c**2).mean())),
+        "coarse_p95_mm": float(np.percentile(c, 95)),
+        "mouth_rms_mm": float(np.sqrt((c[:, mouth] ** 2).mean())),
+        "mouth_p95_mm": float(np.percentile(c[:, mouth], 95)),
+        "dense_rms_mm": float(np.sqrt((d**2).mean())),
+        "dense_p95_mm": float(np.percentile(d, 95)),
+        "rotation_deg": float(np.mean(rot)),
+        "rotation_max_deg": float(np.max(rot)),
+        "translation_mm": float(np.mean(trans)),
+        "drift_px": float(drift["drift"]),
+        "lost": float(drift["lost"]),
+    }
+
+
+def run(seed: int = 0, videos: int = 6) -> dict:
+    """Simulate quick-preset captures of `videos` basic videos and score their registration."""
+    preset = replace(synth.PRESETS["quick"], probes_per_subject=0)
+    with tempfile.TemporaryDirectory() as tmp:
+        subjects, captures = Path(tmp) / "subjects.h5", Path(tmp) / "captures.h5"
+        write_subjects(subjects, synth.Plan(preset, seed))
+        with GemFile(subjects) as f:
+            ids = sorted(f.videos)
+        chosen = ids[:: max(1, len(ids) // videos)][:videos]
+        simulate_captures(subjects, captures, videos=chosen)
+        with GemFile(captures) as f:
+            rows = [score_video(register_video(f, vid)) for vid in chosen]
+    keys = [k for k in rows[0] if k.endswith(("_mm", "_deg", "_px")) or k == "lost"]
+    mean = {k: float(np.mean([r[k] for r in rows])) for k in keys}
+    checks = {k: mean[k] <= v for k, v in TARGETS.items()}
+    return {"seed": seed, "rows": rows, "mean": mean, "targets": TARGETS, "checks": checks}
+
+
+def format_report(result: dict) -> str:
+    head = "{:34s} {:>6s} {:>9s} {:>9s} {:>9s} {:>9s} {:>7s} {:>7s} {:>6s}".format(
+        "video", "frames", "coarse", "c p95", "mouth95", "dense", "rot deg", "drift", "lost"
+    )
+    lines = [
+        f"registration accuracy on quick-preset captures, seed {result['seed']} (mm)",
+        "",
+        head,
+    ]
+    for r in [*result["rows"], {"video": "mean", "frames": 0, **result["mean"]}]:
+        lines.append(
+            f"{r['video']:34s} {r['frames']:6d} {r['coarse_rms_mm']:9.2f} {r['coarse_p95_mm']:9.2f}"
+            f" {r['mouth_p95_mm']:9.2f} {r['dense_rms_mm']:9.2f} {r['rotation_deg']:7.2f}"
+            f" {r['drift_px']:7.2f} {r['lost']:6.1%}"
+        )
+    t = result["targets"]
+    verdict = ", ".join(f"{k} {'met' if ok else 'MISSED'}" for k, ok in result["checks"].items())
+    lines += [
+        "",
+        f"targets: coarse RMS <= {t['coarse_rms_mm']} mm, mouth p95 <= {t['mouth_p95_mm']} mm,"
+        f" drift <= {t['drift_px']} px, rotation <= {t['rotation_deg']} deg: {verdict}",
+    ]
+    return "\n".join(lines)
