@@ -27,7 +27,7 @@ def parse_version(text: str) -> tuple[int, int, int]:
     return int(parts[0]), int(parts[1]), int(parts[2])
 
 
-def is_placeholder(name: str) -> bool:
+def is_wildcard(name: str) -> bool:
     """A spec member named '{something}' stands for any number of members."""
     return name.startswith("{") and name.endswith("}")
 
@@ -98,13 +98,13 @@ class GroupSpec(Member):
     groups: tuple[GroupSpec, ...] = ()
 
     def member(self, name: str) -> DatasetSpec | GroupSpec | None:
-        """The spec of a member called `name`: a literal match first, then a placeholder."""
+        """The spec of a member called `name`: a literal match first, then a wildcard."""
         members = (*self.datasets, *self.groups)
         for spec in members:
             if spec.name == name:
                 return spec
         for spec in members:
-            if is_placeholder(spec.name):
+            if is_wildcard(spec.name):
                 return spec
         return None
 
@@ -161,7 +161,7 @@ class Schema:
         )
 
     def lookup(self, path: str) -> tuple[list[GroupSpec | DatasetSpec], dict[str, str]] | None:
-        """Specs along an absolute HDF5 path and the placeholder values it binds.
+        """Specs along an absolute HDF5 path and the wildcard values it binds.
 
         Returns None when some component of the path is not in the schema.
         """
@@ -174,7 +174,7 @@ class Schema:
             spec = node.member(part)
             if spec is None:
                 return None
-            if is_placeholder(spec.name):
+            if is_wildcard(spec.name):
                 scope[spec.name[1:-1]] = part
             node = spec
             chain.append(node)

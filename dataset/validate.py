@@ -26,7 +26,7 @@ from .schema import (
     GroupSpec,
     Schema,
     current_schema,
-    is_placeholder,
+    is_wildcard,
     parse_version,
 )
 
@@ -102,7 +102,7 @@ class _Validator:
                 self.issues.append(_warn(member_path, f"not part of a {self.kind!r} file"))
                 continue
             inner = dict(scope)
-            if is_placeholder(mspec.name):
+            if is_wildcard(mspec.name):
                 if not MEMBER_NAME.match(name):
                     self.issues.append(_err(member_path, f"bad id {name!r} (letters, digits, _-.)"))
                 inner[mspec.name[1:-1]] = name
@@ -116,7 +116,7 @@ class _Validator:
             else:
                 self.dataset(mspec, obj, member_path, inner)
         for mspec in (*spec.datasets, *spec.groups):
-            if is_placeholder(mspec.name) or mspec.name in names:
+            if is_wildcard(mspec.name) or mspec.name in names:
                 continue
             if mspec.is_required(self.kind, grp.attrs):
                 what = "group" if isinstance(mspec, GroupSpec) else "dataset"

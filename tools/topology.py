@@ -277,7 +277,7 @@ def mean_face(uv: np.ndarray, params: Mapping[str, float] | None = None) -> np.n
 # ---------------------------------------------------------------------------------------
 # Coarse layout, in the flattened frontal plane (mm). Core grid vertex (i, j), i = 0..8
 # from the subject's right to left, j = 0..6 from the chin up; the right half is listed,
-# the left half mirrors it. Entries at block interiors are placeholders (not vertices).
+# the left half mirrors it. Entries at block interiors are wildcards (not vertices).
 
 _CORE_RIGHT = np.array(
     [

@@ -28,7 +28,7 @@ DIMS = {
 
 
 def instances(spec: GroupSpec, kind: str, path: str = ""):
-    """Every dataset path a file of `kind` may hold, with placeholders filled in."""
+    """Every dataset path a file of `kind` may hold, with wildcards filled in."""
     for ds in spec.datasets:
         if ds.applies_to(kind):
             name = "1.0.0" if ds.name == "{version}" else ds.name.strip("{}")

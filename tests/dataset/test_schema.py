@@ -40,14 +40,14 @@ def test_every_member_is_documented_and_typed():
                 assert spec.index_into in schema.dimensions
 
 
-def test_dimension_scopes_name_placeholders():
+def test_dimension_scopes_name_wildcards():
     schema = current_schema()
-    placeholders = {s.name[1:-1] for s in walk(schema.root) if s.name.startswith("{")}
+    wildcards = {s.name[1:-1] for s in walk(schema.root) if s.name.startswith("{")}
     for dim in schema.dimensions.values():
-        assert dim.scope == "file" or dim.scope in placeholders, dim
+        assert dim.scope == "file" or dim.scope in wildcards, dim
 
 
-def test_lookup_binds_placeholders():
+def test_lookup_binds_wildcards():
     chain, scope = current_schema().lookup("/videos/S01_anger/pose/rotation")
     assert scope == {"video": "S01_anger"}
     assert chain[-1].name == "rotation" and chain[-1].shape == ("T", 3, 3)
