@@ -15,6 +15,7 @@ from .options import quiet_option
 COMMANDS = {
     "validate": "gem3d.tools.cli.validate:validate",
     "info": "gem3d.tools.cli.info:info",
+    "build": "gem3d.tools.cli.build:build_command",
     "capture": "gem3d.tools.cli.capture:capture",
     "curate": "gem3d.tools.cli.curate:curate",
     "export": "gem3d.tools.cli.export:export",

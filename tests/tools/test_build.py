@@ -1,0 +1,216 @@
+"""`gem3d build`: shards, assembly, resume, local and Dask workers, the command.
+
+Registration is injected: these tests use `truth_register`, which makes a RegisteredVideo from
+the captures' ground-truth copy (test scaffolding only: real registration never reads it).
+"""
+
+import functools
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from gem3d.dataset import GemFileError, open_file, validate
+from gem3d.tools import build as build_module
+from gem3d.tools import synth
+from gem3d.tools.build import build
+from gem3d.tools.capture_file import simulate_captures
+from gem3d.tools.cli import main
+from gem3d.tools.registered import RegisteredVideo
+from gem3d.tools.shards import shard_folder
+from gem3d.tools.synth_file import write_subjects
+from gem3d.tools.workers import DASK_MISSING
+
+ROOT = Path(__file__).resolve().parents[2]  # spawned workers import this module from here
+TINY = replace(
+    synth.PRESETS["quick"], name="tiny", n_subjects=2, texture_size=128, probes_per_subject=0
+)
+VIDEOS = ["S01_anger", "S01_happiness", "S02_anger", "S02_fear"]
+BRIDGED = 8  # frame_reason code
+
+
+def truth_register(captures, video_id, params=None, *, fail=None, unusable=None):
+    """A RegisteredVideo from the captures' ground truth (scaffolding, not registration)."""
+    if video_id == fail:
+        raise RuntimeError(f"simulated crash on {video_id}")
+    if video_id == unusable:
+        raise ValueError(f"{video_id}: no valid first frame (decode failed)")
+    video = captures.video(video_id)
+    gt = {name: video[f"ground_truth/{name}"][()] for name in video["ground_truth"]}
+    R, t = gt["rotation"].astype(np.float64), gt["translation"].astype(np.float64)
+    coarse = np.einsum("tij,tvj->tvi", R, gt["coarse"]) + t[:, None]
+    dense = np.einsum("tij,tvj->tvi", R, gt["dense"]) + t[:, None]
+    k = captures.h5[f"sessions/{video.attrs['session']}/calibration/camera/matrix"][()]
+    n = video.n_frames
+    points = [dense[i, :: 97 + i].astype(np.float32) for i in range(n)]  # ragged
+    pixels = [((p[:, :2] / p[:, 2:]) * k[[0, 1], [0, 1]] + k[:2, 2]) / [1, 2] for p in points]
+    reason = np.zeros(n, np.uint8)
+    reason[n // 2] = BRIDGED
+    texture = np.stack([video["raw_fields"][i].mean(axis=0) for i in range(n)]).astype(np.uint8)
+    return RegisteredVideo(
+        video_id=video_id,
+        attrs=video.attrs,
+        texture=texture,
+        range_points=points,
+        range_pixels=[p.astype(np.float32) for p in pixels],
+        feature_points=gt["feature_points"].astype(np.float32),
+        coarse=coarse.astype(np.float32),
+        dense=dense.astype(np.float32),
+        rotation=R.astype(np.float32),
+        translation=t.astype(np.float32),
+        intensity=gt["intensity"].astype(np.float32),
+        intensity_source="annotated",
+        apex_frame=int(np.argmax(gt["intensity"])),
+        valid=np.ones(n, bool),
+        reason=reason,
+        ground_truth=gt,
+        messages=[f"frame {n // 2}: bridged"],
+    )
+
+
+@pytest.fixture(scope="module")
+def captures(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("build")
+    write_subjects(folder / "subjects.h5", synth.Plan(TINY, 2))
+    simulate_captures(folder / "subjects.h5", folder / "captures.h5", videos=VIDEOS)
+    return folder / "captures.h5"
+
+
+@pytest.fixture(scope="module")
+def clean(captures, tmp_path_factory):
+    """A clean one-worker build, the reference for every other build."""
+    out = tmp_path_factory.mktemp("clean") / "db.h5"
+    return build(captures, out, register=truth_register)
+
+
+def leftovers(folder: Path) -> list[str]:
+    return [p.name for p in folder.iterdir() if p.name.endswith(".partial")]
+
+
+def test_clean_build_validates_and_is_laid_out(clean, captures):
+    assert validate(clean.output) == []
+    assert sorted(clean.built) == sorted(VIDEOS) and not clean.skipped
+    assert clean.flagged == {"bridged": len(VIDEOS)}
+    assert not shard_folder(clean.output).exists() and clean.shards is None
+    assert leftovers(clean.output.parent) == []
+    with open_file(clean.output) as db, open_file(captures) as cap:
+        assert list(db.videos) == VIDEOS and list(db.subjects) == ["S01", "S02"]
+        assert "raw_companion" not in db.attrs  # captures live in another folder
+        assert db.attrs["source_ids"] == [cap.content_id]
+        neutral = db["subjects/S01/neutral"]
+        assert neutral.attrs == {"source": "first_frame", "video": "S01_anger", "frame": 0}
+        truth = cap.video("S01_anger")["ground_truth/coarse"][0]
+        np.testing.assert_allclose(neutral["coarse"][()], truth, atol=1e-3)
+        video = db.video("S02_fear")
+        assert video.attrs["session"] == "simulated" and video.expression == "fear"
+        n = video.n_frames
+        assert video["range/offsets"].shape == (n + 1,)
+        assert video["labels"].attrs["source"] == "annotated"
+        assert video["ground_truth/intensity"].shape == (n,)
+        assert sorted(db["splits/loso"]) == ["fold0", "fold1"]
+
+
+def test_two_workers_give_the_same_database(clean, captures, tmp_path, monkeypatch):
+    monkeypatch.syspath_prepend(str(ROOT))
+    events = []
+    report = build(
+        captures, tmp_path / "db.h5", register=truth_register, workers_count=2, events=events.append
+    )
+    assert validate(report.output) == []
+    assert report.content_id == clean.content_id
+    frames = {e[1]: 0 for e in events if e[0] == "video"}
+    for e in events:
+        if e[0] == "frames":
+            frames[e[1]] += e[2]
+    assert sorted(frames) == sorted(VIDEOS) and all(frames.values())  # per-video progress
+
+
+def test_killed_build_resumes_to_the_same_database(clean, captures, tmp_path):
+    out = tmp_path / "db.h5"
+    crash = functools.partial(truth_register, fail=VIDEOS[2])
+    with pytest.raises(RuntimeError, match="simulated crash"):
+        build(captures, out, register=crash)
+    shards = shard_folder(out)
+    assert sorted(p.name for p in shards.iterdir()) == [f"{v}.h5" for v in VIDEOS[:2]]
+    assert all(validate(p) == [] for p in shards.iterdir())  # each shard is a database
+    assert not out.exists() and leftovers(tmp_path) == []
+    with pytest.raises(GemFileError, match="--resume"):
+        build(captures, out, register=truth_register)
+    done = []
+
+    def counting(captures, video_id, params=None):
+        done.append(video_id)
+        return truth_register(captures, video_id, params)
+
+    report = build(captures, out, register=counting, resume=True, keep_shards=True)
+    assert done == VIDEOS[2:] and report.reused == VIDEOS[:2]
+    assert report.content_id == clean.content_id and validate(out) == []
+    assert report.shards == shards and len(list(shards.iterdir())) == len(VIDEOS)
+    with pytest.raises(GemFileError, match="already exists"):
+        build(captures, out, register=truth_register, resume=True)
+
+
+def test_unusable_video_is_skipped(captures, tmp_path):
+    skip = functools.partial(truth_register, unusable="S02_anger")
+    report = build(captures, tmp_path / "db.h5", register=skip)
+    assert (
+        list(report.skipped) == ["S02_anger"]
+        and "no valid first frame" in report.skipped["S02_anger"]
+    )
+    with open_file(report.output) as db:
+        assert "S02_anger" not in db.videos and db["subjects/S02/neutral"].attrs["video"] == (
+            "S02_fear"
+        )
+    assert validate(report.output) == []
+
+
+def test_dask_local_cluster(clean, captures, tmp_path, monkeypatch):
+    distributed = pytest.importorskip("distributed")
+    monkeypatch.syspath_prepend(str(ROOT))  # the workers unpickle truth_register from here
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        address = cluster.scheduler_address
+        report = build(captures, tmp_path / "db.h5", register=truth_register, scheduler=address)
+    assert report.content_id == clean.content_id and validate(report.output) == []
+
+
+def test_command_line(clean, captures, tmp_path, monkeypatch):
+    monkeypatch.setattr(build_module, "default_register", lambda: truth_register)
+    monkeypatch.setitem(main.COMMANDS, "build", "gem3d.tools.cli.build:build_command")
+    local = tmp_path / "captures.h5"
+    local.symlink_to(captures)
+    out = tmp_path / "db.h5"
+    runner = CliRunner()
+    result = runner.invoke(main.cli, ["build", str(local), "-o", str(out)])
+    assert result.exit_code == 0, result.output
+    assert "flagged frames: bridged 4" in result.stderr
+    assert "removed the shards folder" in result.stderr
+    with open_file(out) as db, open_file(captures) as cap:
+        assert db.attrs["raw_companion"] == "captures.h5"
+        assert db.attrs["raw_companion_id"] == cap.content_id
+    assert validate(out) == []
+    again = runner.invoke(main.cli, ["build", str(local), "-o", str(out)])
+    assert again.exit_code == 1 and "already exists" in again.stderr
+    quiet = runner.invoke(main.cli, ["-q", "build", str(local), "-o", str(tmp_path / "q.h5"),
+                                     "--keep-shards"])  # fmt: skip
+    assert quiet.exit_code == 0 and quiet.stderr == ""
+    assert len(list(shard_folder(tmp_path / "q.h5").iterdir())) == len(VIDEOS)
+    both = runner.invoke(main.cli, ["build", str(local), "-o", "x.h5", "--workers", "2",
+                                          "--scheduler", "tcp://x:1"])  # fmt: skip
+    assert both.exit_code == 2
+
+
+def test_scheduler_without_dask_is_one_line(captures, tmp_path, monkeypatch):
+    monkeypatch.setattr(build_module, "default_register", lambda: truth_register)
+    monkeypatch.setitem(main.COMMANDS, "build", "gem3d.tools.cli.build:build_command")
+    monkeypatch.setitem(sys.modules, "dask.distributed", None)  # import fails as if missing
+    out = tmp_path / "db.h5"
+    args = ["build", str(captures), "-o", str(out), "--scheduler", "tcp://127.0.0.1:1"]
+    result = CliRunner().invoke(main.cli, args)
+    lines = result.stderr.strip().splitlines()
+    assert result.exit_code == 1 and lines == [f"Error: {DASK_MISSING}"]
+    assert not out.exists()

@@ -1,0 +1,269 @@
+"""Building a database from captures: register every video into a shard, assemble the shards.
+
+Videos are independent. Each is registered and written to its own shard
+(`<DB>.shards/<video>.h5`, atomically) by a worker that opens the captures file itself, so a
+worker holds one registered video at a time and a kill never corrupts finished work. The
+database is then assembled from the shards into a temporary file renamed into place when
+complete; `resume=True` redoes only the videos whose shard is missing.
+
+Progress goes to an optional event sink, as tuples:
+``("video", video_id, n_frames)`` when a video starts, ``("frames", video_id, n)`` as frames
+get done, ``("done", VideoOutcome)`` when it is finished or skipped, ``("assemble", n_shards)``.
+"""
+
+from __future__ import annotations
+
+import inspect
+import os
+import shutil
+import time
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gem3d.dataset.errors import GemFileError
+from gem3d.dataset.reader import GemFile
+from gem3d.dataset.schema import current_schema
+from gem3d.dataset.splits import leave_one_subject_out
+from gem3d.dataset.writer import STR, create
+
+from . import workers
+from .registered import RegisteredVideo
+from .shards import shard_folder, shard_path, write_shard
+
+Register = Callable[..., RegisteredVideo]
+Events = Callable[[tuple], None]
+UNUSABLE = "no valid first frame"
+
+
+@dataclass(frozen=True)
+class VideoOutcome:
+    """What became of one video in a build (small: sent back from the workers)."""
+
+    video_id: str
+    n_frames: int = 0
+    skipped: str | None = None  # why the video is unusable, if it is
+    messages: tuple[str, ...] = ()
+    seconds: float = 0.0
+
+
+@dataclass
+class BuildReport:
+    """The result of a build."""
+
+    output: Path
+    content_id: str
+    built: list[str] = field(default_factory=list)  # registered in this run
+    reused: list[str] = field(default_factory=list)  # shards of an earlier run (resume)
+    skipped: dict[str, str] = field(default_factory=dict)  # unusable video -> why
+    flagged: dict[str, int] = field(default_factory=dict)  # frame_reason name -> frames
+    subjects: list[str] = field(default_factory=list)
+    shards: Path | None = None  # the shards folder, if kept
+    seconds: float = 0.0
+
+
+def default_register() -> Register:
+    """The registration of Sec. 3.2 (`gem3d.tools.register.register_video`)."""
+    from .register import register_video
+
+    return register_video
+
+
+def is_unusable(exc: BaseException) -> bool:
+    """A registration failure that makes the video unusable (skipped) rather than the build."""
+    return isinstance(exc, GemFileError | ValueError) and UNUSABLE in str(exc)
+
+
+def _takes_progress(register: Register) -> bool:
+    try:
+        return "progress" in inspect.signature(register).parameters
+    except (TypeError, ValueError):
+        return False
+
+
+def build_video(
+    captures_path: str, video_id: str, shard: str, register: Register, params: Any = None
+) -> VideoOutcome:
+    """Register one video and write its shard (a worker's job: paths in, a summary out).
+
+    Parameters
+    ----------
+    captures_path : the captures file, opened here
+    video_id : the video to register
+    shard : the shard file to write
+    register : ``register(captures, video_id, params) -> RegisteredVideo``; when it takes a
+        ``progress`` keyword, it is called with the number of frames just registered and
+        drives the video's bar, otherwise writing the shard does
+    params : registration parameters, passed on
+    """
+    start = time.perf_counter()
+    with GemFile(captures_path, ("captures",)) as captures:
+        n_frames = captures.video(video_id).n_frames
+        workers.report(("video", video_id, n_frames))
+
+        def step(n: int) -> None:
+            workers.report(("frames", video_id, int(n)))
+
+        kwargs = {"progress": step} if _takes_progress(register) else {}
+        try:
+            reg = register(captures, video_id, params, **kwargs)
+        except (GemFileError, ValueError) as exc:
+            if not is_unusable(exc):
+                raise
+            return VideoOutcome(video_id, n_frames, skipped=str(exc))
+        write_shard(shard, captures, reg, progress=None if kwargs else step)
+        messages = tuple(reg.messages)
+        del reg
+    return VideoOutcome(video_id, n_frames, messages=messages, seconds=time.perf_counter() - start)
+
+
+def _plan(captures_path: Path) -> tuple[list[str], str | None]:
+    with GemFile(captures_path, ("captures",)) as f:
+        return list(f.videos), f.content_id
+
+
+def _partials(folder: Path, name: str = "*") -> list[Path]:
+    return sorted(folder.glob(f".{name}.*.partial"))
+
+
+def _prepare_shards(folder: Path, videos: list[str], resume: bool) -> set[str]:
+    """Check the shards folder; return the videos already done (resume)."""
+    if folder.exists() and not folder.is_dir():
+        raise GemFileError(folder, "is not a folder (the build keeps its shards there)")
+    if folder.exists() and any(folder.iterdir()) and not resume:
+        raise GemFileError(
+            folder, "shards of an earlier build exist: pass --resume to finish it, or remove it"
+        )
+    folder.mkdir(parents=True, exist_ok=True)
+    for stale in _partials(folder):  # left by a killed worker: never complete
+        stale.unlink()
+    return {v for v in videos if shard_path(folder, v).exists()}
+
+
+def assemble(
+    captures_path: str | os.PathLike,
+    folder: str | os.PathLike,
+    videos: list[str],
+    output: str | os.PathLike,
+) -> tuple[str, dict[str, int], list[str]]:
+    """Assemble a database from the shards of `videos` (in that order).
+
+    Returns
+    -------
+    content_id : str
+    flagged : dict mapping frame_reason names to flagged frame counts (reason != ok)
+    subjects : list of the subject ids in the database
+    """
+    captures_path, folder, output = Path(captures_path), Path(folder), Path(output)
+    names = current_schema().enums["frame_reason"]
+    shards = [(v, shard_path(folder, v)) for v in videos if shard_path(folder, v).exists()]
+    if not shards:
+        raise GemFileError(captures_path, "no video could be registered: nothing to build")
+    reasons: Counter[int] = Counter()
+    with (
+        GemFile(captures_path, ("captures",)) as captures,
+        create(output, "database", description=f"gem3d database of {captures_path.name}") as out,
+    ):
+        first: dict[str, Path] = {}
+        for vid, path in shards:
+            first.setdefault(captures.video(vid).subject, path)
+        with GemFile(shards[0][1], ("database",)) as shard:
+            shard.h5.copy(shard.h5["model"], out.h5, name="model")
+        sessions = out.h5.require_group("sessions")
+        for sid in captures.sessions:
+            captures.h5.copy(captures.h5[f"sessions/{sid}"], sessions, name=sid)
+        subjects = [s for s in captures.subjects if s in first]
+        group = out.h5.require_group("subjects")
+        for sid in subjects:
+            with GemFile(first[sid], ("database",)) as shard:
+                shard.h5.copy(shard.h5[f"subjects/{sid}"], group, name=sid)
+        group = out.h5.require_group("videos")
+        for vid, path in shards:
+            with GemFile(path, ("database",)) as shard:
+                shard.h5.copy(shard.h5[f"videos/{vid}"], group, name=vid)
+                reasons.update(np.asarray(shard.h5[f"videos/{vid}/flags/reason"][()]).tolist())
+        if len(subjects) >= 2:
+            out.add_split("loso", "leave_one_subject_out", leave_one_subject_out(subjects))
+        else:
+            out.require_splits()
+        if captures.content_id:
+            out.h5.attrs["source_ids"] = np.array([captures.content_id], dtype=STR)
+            if os.path.abspath(captures_path.parent) == os.path.abspath(output.parent):
+                out.set_attrs("/", raw_companion=captures_path.name)
+                out.set_attrs("/", raw_companion_id=captures.content_id)
+    flagged = {names[code]: n for code, n in sorted(reasons.items()) if code != 0}
+    return out.content_id, flagged, subjects
+
+
+def build(
+    captures: str | os.PathLike,
+    output: str | os.PathLike,
+    *,
+    register: Register | None = None,
+    params: Any = None,
+    workers_count: int = 1,
+    scheduler: str | None = None,
+    resume: bool = False,
+    keep_shards: bool = False,
+    events: Events | None = None,
+) -> BuildReport:
+    """Register every video of a captures file and write the database `output`.
+
+    Parameters
+    ----------
+    captures : the captures file
+    output : the database to write (must not exist)
+    register : ``register(captures: GemFile, video_id, params) -> RegisteredVideo``
+        (default: `gem3d.tools.register.register_video`); must be picklable for
+        ``workers_count > 1`` and cloudpicklable for a Dask scheduler
+    params : registration parameters, passed to `register`
+    workers_count : videos registered at once in local spawned processes (1: in this process)
+    scheduler : address of a Dask distributed scheduler to run the videos on instead
+    resume : finish an earlier build: keep its shards, redo only the videos without one
+    keep_shards : keep `<output>.shards` after a successful assembly
+    events : sink for progress events (see the module docstring)
+    """
+    start = time.perf_counter()
+    captures, output = Path(captures), Path(output)
+    emit = events or (lambda event: None)
+    if output.exists():
+        raise GemFileError(output, "already exists (choose another output or remove it)")
+    if workers_count < 1:
+        raise ValueError(f"workers must be at least 1, not {workers_count}")
+    register = register or default_register()
+    videos, _ = _plan(captures)
+    folder = shard_folder(output)
+    done = _prepare_shards(folder, videos, resume)
+    if resume:
+        for stale in _partials(output.parent, output.name):  # a killed assembly's temp file
+            stale.unlink()
+    jobs = [
+        (str(captures), v, str(shard_path(folder, v)), register, params)
+        for v in videos
+        if v not in done
+    ]
+    report = BuildReport(output, "", reused=[v for v in videos if v in done])
+    if scheduler is not None:
+        results = workers.run_dask(build_video, jobs, scheduler)
+    elif workers_count == 1:
+        results = workers.run_inline(build_video, jobs, emit)
+    else:
+        results = workers.run_local(build_video, jobs, workers_count, emit)
+    for outcome in results:
+        if outcome.skipped:
+            report.skipped[outcome.video_id] = outcome.skipped
+        else:
+            report.built.append(outcome.video_id)
+        emit(("done", outcome))
+    emit(("assemble", len(report.built) + len(report.reused)))
+    report.content_id, report.flagged, report.subjects = assemble(captures, folder, videos, output)
+    if keep_shards:
+        report.shards = folder
+    else:
+        shutil.rmtree(folder)
+    report.seconds = time.perf_counter() - start
+    return report

@@ -1,0 +1,125 @@
+"""`gem3d build CAPTURES -o DB`: register every video and write a complete database."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import click
+
+from ..build import BuildReport, VideoOutcome, build
+from ..workers import ClusterError, require_dask
+from .options import is_quiet, message, output_option, progress
+
+
+class Bars:
+    """Progress bars from build events: one per video (frames), one overall (videos)."""
+
+    def __init__(self, n_videos: int) -> None:
+        self.overall = progress(total=n_videos, desc="videos", unit="video", position=0)
+        self.videos: dict[str, Any] = {}
+        self.slots: dict[str, int] = {}  # screen line of each running video's bar
+
+    def __call__(self, event: tuple) -> None:
+        kind = event[0]
+        if kind == "video":
+            _, vid, n_frames = event
+            taken = set(self.slots.values())
+            slot = self.slots[vid] = next(i for i in range(1, len(taken) + 2) if i not in taken)
+            self.videos[vid] = progress(
+                total=n_frames, desc=vid, unit="frame", leave=False, position=slot
+            )
+        elif kind == "frames":
+            _, vid, n = event
+            if vid in self.videos:
+                self.videos[vid].update(n)
+        elif kind == "done":
+            outcome: VideoOutcome = event[1]
+            bar = self.videos.pop(outcome.video_id, None)
+            self.slots.pop(outcome.video_id, None)
+            if bar is not None:
+                bar.close()
+            if outcome.skipped:
+                self.overall.write(f"skipped {outcome.video_id}: {outcome.skipped}")
+            elif outcome.messages and not is_quiet():
+                for line in outcome.messages:
+                    self.overall.write(f"{outcome.video_id}: {line}")
+            self.overall.update(1)
+        elif kind == "assemble":
+            self.overall.set_postfix_str(f"assembling {event[1]} shards")
+
+    def close(self) -> None:
+        for bar in self.videos.values():
+            bar.close()
+        self.overall.close()
+
+
+def summary(report: BuildReport) -> list[str]:
+    """The lines the build ends with: what was written, flagged frames per reason, skips."""
+    lines = [
+        f"wrote {report.output} ({len(report.built) + len(report.reused)} videos, "
+        f"{len(report.subjects)} subjects, {report.content_id[:19]}) in {report.seconds:.1f} s"
+    ]
+    if report.reused:
+        lines.append(f"resumed: {len(report.reused)} videos from earlier shards")
+    if report.flagged:
+        counts = ", ".join(f"{name} {n}" for name, n in report.flagged.items())
+        lines.append(f"flagged frames: {counts}")
+    else:
+        lines.append("flagged frames: none")
+    for vid, why in report.skipped.items():
+        lines.append(f"skipped {vid}: {why}")
+    if report.shards is not None:
+        lines.append(f"kept the shards in {report.shards}")
+    else:
+        lines.append("removed the shards folder")
+    return lines
+
+
+@click.command("build")
+@click.argument("captures", type=click.Path(dir_okay=False))
+@output_option
+@click.option(
+    "--workers", type=click.IntRange(min=1), default=1, show_default=True,
+    help="Videos registered at once, in local processes (one BLAS thread each).",
+)  # fmt: skip
+@click.option(
+    "--scheduler", metavar="ADDRESS", help="Run the videos on this Dask distributed scheduler."
+)
+@click.option("--resume", is_flag=True, help="Finish a killed build: redo only missing shards.")
+@click.option("--keep-shards", is_flag=True, help="Keep DB.shards/ after assembling.")
+def build_command(
+    captures: str,
+    output: str,
+    workers: int,
+    scheduler: str | None,
+    resume: bool,
+    keep_shards: bool,
+) -> None:
+    """Register every video of CAPTURES (decode, smooth, track, fit, pose, label) into a database.
+
+    Each finished video goes to its own shard in OUTPUT.shards/; the database is assembled
+    from the shards when all are done, and appears at OUTPUT only when complete.
+    """
+    from gem3d.dataset.reader import GemFile
+
+    if scheduler is not None and workers != 1:
+        raise click.UsageError("give either --workers or --scheduler, not both")
+    try:
+        if scheduler is not None:
+            require_dask()
+    except ClusterError as exc:
+        raise click.ClickException(str(exc)) from None
+    with GemFile(captures, ("captures",)) as f:
+        n_videos = len(f.videos)
+    bars = Bars(n_videos)
+    try:
+        report = build(
+            captures, output, workers_count=workers, scheduler=scheduler, resume=resume,
+            keep_shards=keep_shards, events=bars,
+        )  # fmt: skip
+    except ClusterError as exc:
+        raise click.ClickException(str(exc)) from None
+    finally:
+        bars.close()
+    for line in summary(report):
+        message(line)
