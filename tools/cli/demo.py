@@ -13,11 +13,14 @@ from gem3d.dataset.summary import frames_table, summary
 from gem3d.dataset.validate import validate_isolated
 
 from .. import synth
+from ..build import build
 from ..capture_file import decode_video, simulate_captures
 from ..overlay import depth_overlay
 from ..preview import contact_sheet
-from ..synth_file import write_direct_database, write_subjects
+from ..synth_file import write_subjects
 from ..synth_stats import realism_report
+from .build import Bars
+from .build import summary as build_summary
 from .info import render_summary
 from .options import message, progress, seed_option
 
@@ -55,10 +58,10 @@ def decode_summary(captures: Path, overlay: Path) -> str:
 @seed_option
 def demo(out: str, seed: int) -> None:
     """Synthesise the quick preset (contact sheet, realism figures), film it with the
-    simulated scanner and decode the captures (texture with range points by depth), and
-    write, validate and summarise a database made from it.
+    simulated scanner, decode the captures (texture with range points by depth), build the
+    database from them (registration, two workers), then validate and summarise it.
 
-    Later stages (registration, training, editing, evaluation) join as they land.
+    Later stages (training, recognition, editing, evaluation) join as they land.
     """
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
@@ -78,8 +81,13 @@ def demo(out: str, seed: int) -> None:
     _check(captures)
     click.echo("")
     click.echo(decode_summary(captures, folder / "decoded-points.png"))
-    with progress(total=plan.n_videos(), desc="database (direct)", unit="video") as bar:
-        write_direct_database(database, plan, progress=bar.update)
+    bars = Bars(plan.n_videos())
+    try:
+        report = build(captures, database, workers_count=2, events=bars)
+    finally:
+        bars.close()
+    for line in build_summary(report):
+        message(line)
     _check(database)
     with GemFile(database) as f:
         click.echo("")
