@@ -9,8 +9,10 @@ import click
 
 # stage -> module with `run(**options) -> dict` and `format_report(result) -> str`
 BENCHMARKS = {
+    "build": "gem3d.eval.bench_build",
     "capture": "gem3d.eval.bench_capture",
     "dataset": "gem3d.eval.bench_dataset",
+    "registration": "gem3d.eval.bench_registration",
     "render": "gem3d.eval.bench_render",
 }
 ACCURACY = {
@@ -32,7 +34,7 @@ def eval_group() -> None:
 
 @eval_group.command()
 @click.argument("stage", type=click.Choice(sorted(BENCHMARKS)))
-@click.option("--repeat", type=int, default=5, show_default=True, help="Timed repetitions.")
+@click.option("--repeat", type=int, default=3, show_default=True, help="Timed repetitions.")
 @click.option("--json", "as_json", is_flag=True, help="Results as JSON.")
 def bench(stage: str, repeat: int, as_json: bool) -> None:
     """Time STAGE and report the ratio against a baseline measured in the same run."""

@@ -1,0 +1,88 @@
+"""Benchmark of registration (smoothing, tracking, coarse and dense fit) per frame.
+
+The baseline, measured in the same run on the same videos, is decoding alone (the first
+stage every frame goes through): the ratio says what registration adds to it.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+
+from gem3d.dataset.reader import GemFile
+from gem3d.tools import synth
+from gem3d.tools.capture_file import decode_video, simulate_captures
+from gem3d.tools.register import register_video
+from gem3d.tools.synth_file import write_subjects
+
+TARGET_MS = 300.0  # registration per frame, one core
+
+
+def _captures(folder: Path, seed: int, videos: int) -> tuple[Path, list[str]]:
+    preset = replace(synth.PRESETS["quick"], probes_per_subject=0)
+    subjects, captures = folder / "subjects.h5", folder / "captures.h5"
+    write_subjects(subjects, synth.Plan(preset, seed))
+    with GemFile(subjects) as f:
+        chosen = sorted(f.videos)[:: max(1, len(f.videos) // videos)][:videos]
+    simulate_captures(subjects, captures, videos=chosen)
+    return captures, chosen
+
+
+def _one_core() -> None:
+    """Pin this process to one CPU and its BLAS/OpenMP pools to one thread."""
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+    try:
+        from threadpoolctl import threadpool_limits
+
+        threadpool_limits(1)
+    except ImportError:
+        pass
+
+
+def run(repeat: int = 1, seed: int = 0, videos: int = 4) -> dict:
+    """Milliseconds per frame on one core: decoding alone, and the whole registration."""
+    _one_core()
+    with tempfile.TemporaryDirectory() as tmp:
+        captures, chosen = _captures(Path(tmp), seed, videos)
+        with GemFile(captures) as f:
+            frames = sum(f.video(v).n_frames for v in chosen)
+            register_video(f, chosen[0])  # warm-up: JIT caches, imports
+            best_decode, best_register = float("inf"), float("inf")
+            for _ in range(max(1, repeat)):
+                start = time.perf_counter()
+                for v in chosen:
+                    list(decode_video(f, v))
+                best_decode = min(best_decode, time.perf_counter() - start)
+                start = time.perf_counter()
+                for v in chosen:
+                    register_video(f, v)
+                best_register = min(best_register, time.perf_counter() - start)
+    decode_ms, register_ms = 1e3 * best_decode / frames, 1e3 * best_register / frames
+    return {
+        "videos": len(chosen),
+        "frames": frames,
+        "decode_ms": decode_ms,
+        "registration_ms": register_ms,
+        "registration_only_ms": register_ms - decode_ms,
+        "ratio_to_decoding": register_ms / decode_ms,
+        "target_ms": TARGET_MS,
+    }
+
+
+def format_report(r: dict) -> str:
+    verdict = "met" if r["registration_only_ms"] <= r["target_ms"] else "MISSED"
+    return "\n".join(
+        [
+            f"registration benchmark: {r['videos']} quick-preset videos, {r['frames']} frames,"
+            " one core",
+            f"  baseline: decoding alone            {r['decode_ms']:7.1f} ms/frame",
+            f"  decoding + registration             {r['registration_ms']:7.1f} ms/frame"
+            f"  (ratio {r['ratio_to_decoding']:.1f} x decoding)",
+            f"  registration (smoothing, tracking, fits) {r['registration_only_ms']:7.1f} ms/frame"
+            f"  (target {r['target_ms']:.0f}: {verdict})",
+        ]
+    )
