@@ -42,7 +42,8 @@ class Bars:
                 self.overall.write(f"skipped {outcome.video_id}: {outcome.skipped}")
             elif outcome.messages and not is_quiet():
                 for line in outcome.messages:
-                    self.overall.write(f"{outcome.video_id}: {line}")
+                    if not line.endswith(": first_frame"):  # every video has one; summary counts it
+                        self.overall.write(f"{outcome.video_id}: {line}")
             self.overall.update(1)
         elif kind == "assemble":
             self.overall.set_postfix_str(f"assembling {event[1]} shards")
