@@ -144,7 +144,8 @@ def code_table(window: CodeWindow, direction: int) -> np.ndarray:
     """
     b = window.code.n_colors
     if window.code.n_patterns != 2:
-        raise NotImplementedError("boundary tracking handles two-pattern codes only")
+        s = window.code.n_patterns
+        raise ValueError(f"the decoder reads two-pattern codes (s = 2, as the paper), not s = {s}")
     codes = np.array(np.unravel_index(np.arange(b**4), (b,) * 4)).T  # (b**4, 4)
     left, right = codes[:, :2], codes[:, 2:]
     table = window.decode(left, right) if direction > 0 else window.decode(right, left)

@@ -193,6 +193,9 @@ def decode_video(
         raise GemFileError(f.path, "no raw fields", f"/videos/{video_id}")
     raw = video["raw_fields"]
     dropped = video["dropped"][()] if "dropped" in video else np.zeros(len(raw), bool)
-    decoder = Decoder(rig, params)
+    try:
+        decoder = Decoder(rig, params)
+    except ValueError as exc:  # a code this decoder cannot read
+        raise GemFileError(f.path, str(exc), f"/sessions/{video.attrs.get('session')}") from exc
     for t in range(len(raw)):
         yield decoder.decode(None if dropped[t] else raw[t], frame_index=t)

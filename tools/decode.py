@@ -195,7 +195,7 @@ class Decoder:
 
     Raises
     ------
-    NotImplementedError
+    ValueError
         If the rig's code does not have two patterns.
     """
 
