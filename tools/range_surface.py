@@ -266,9 +266,9 @@ class RangeSurface:
         z = np.full(len(pixels), np.nan)
         if step > 1 and np.any(ok):
             z[ok] = self._coarse_depth(pixels[ok], row_offset, step, -(-step // 2))
-        todo = ok & np.isnan(z)
-        if np.any(todo):
-            z[todo] = self._rbf(uv[todo] * self.z_ref)
+        unfilled = ok & np.isnan(z)
+        if np.any(unfilled):
+            z[unfilled] = self._rbf(uv[unfilled] * self.z_ref)
         return z.reshape(h, w)
 
     def _coarse_depth(self, pixels: np.ndarray, row_offset: float, sx: int, sy: int):
