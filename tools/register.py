@@ -16,6 +16,7 @@ in 3D over the mesh instead.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 import scipy.sparse as sp
@@ -35,6 +36,14 @@ from .tracking import frame_texture, track_points
 
 REASON = {name: code for code, name in enumerate(current_schema().enums["frame_reason"])}
 MIN_TRACKED = 12  # feature points a frame needs to be fitted
+
+
+class Surface(Protocol):
+    """A frame's measured surface, as the fit queries it."""
+
+    def project_onto(self, points: np.ndarray) -> np.ndarray:
+        """The surface point (m, 3) matched to each point (m, 3); NaN rows where none."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -96,15 +105,14 @@ def solve_displacement(
     return prior + spsolve(A, w[:, None] * d).reshape(prior.shape)
 
 
-def _place(model: FaceModel, features: np.ndarray, surface) -> np.ndarray:
-    """The generic coarse mesh (V, 3) placed by a similarity on the frame's feature points
-    lifted onto its range surface (the paper fits the first frame by hand)."""
-    q = surface.point_at(features)
-    ok = np.isfinite(q).all(axis=1) & np.isfinite(features).all(axis=1)
+def place_generic(model: FaceModel, targets: np.ndarray) -> np.ndarray:
+    """The generic coarse mesh (V, 3) placed by a similarity on one frame's 3D feature
+    points (L, 3), NaN rows where unknown (the paper fits the first frame by hand)."""
+    ok = np.isfinite(targets).all(axis=1)
     if ok.sum() < 6:
         raise ValueError("no valid first frame: too few feature points on the range data")
     generic = model.coarse_vertices.astype(np.float64)
-    s, R, t = umeyama(generic[np.asarray(model.coarse_features)][ok], q[ok])
+    s, R, t = umeyama(generic[np.asarray(model.coarse_features)][ok], targets[ok])
     return s * generic @ R.T + t
 
 
@@ -121,12 +129,12 @@ class _FrameFit:
     features: np.ndarray  # (L,) coarse feature vertices
 
     def __call__(
-        self, prior: np.ndarray, tracked: np.ndarray, surface
+        self, prior: np.ndarray, feature_targets: np.ndarray, surface: Surface
     ) -> tuple[np.ndarray, np.ndarray]:
         p = self.params
         n = len(prior)
         targets = np.full((n, 3), np.nan)
-        targets[self.features] = surface.point_at(tracked)
+        targets[self.features] = feature_targets
         weights = np.zeros(n)
         weights[self.features] = p.feature_weight
         coarse = solve_displacement(targets, prior, self.Lc, p.smoothness, p.temporal, weights)
@@ -168,59 +176,55 @@ def derived_intensity(local: np.ndarray, reference: np.ndarray) -> tuple[np.ndar
     return intensity.astype(np.float32), int(np.argmax(smooth))
 
 
-def register_video(
-    f: GemFile, video_id: str, params: RegistrationParams | None = None
-) -> RegisteredVideo:
-    """Register one video of an open captures file; raises GemFileError if it is unusable."""
-    params = params or RegistrationParams()
-    model = generic_model()
-    video = f.video(video_id)
-    rig = session_rig(f, video.attrs.get("session", ""))
-    intrinsics = rig.camera_field(0)
-    if "annotation/feature_points" not in video:
-        raise GemFileError(
-            f.path, "no first-frame annotation of the feature points", f"/videos/{video_id}"
-        )
-    names = list(video["annotation/names"][()])
-    order = (
-        [names.index(n) for n in model.feature_names]
-        if set(model.feature_names) <= set(names)
-        else None
-    )
-    if order is None:
-        raise GemFileError(
-            f.path,
-            "annotation does not name the model's 22 feature points",
-            f"/videos/{video_id}/annotation",
-        )
-    annotation = video["annotation/feature_points"][()][order].astype(np.float64)
+@dataclass
+class SequenceFit:
+    """Fitted meshes and head pose of one video (camera frame), frames without geometry
+    bridged from their neighbours."""
 
-    frames = list(decode_video(f, video_id))
-    n = len(frames)
-    textures = [frame_texture(x) for x in frames]
-    if textures[0] is None:
-        raise GemFileError(f.path, "unusable video: no valid first frame", f"/videos/{video_id}")
-    tracked, track_status = track_points(textures, annotation)
-    surfaces = []
-    for x in frames:
-        try:
-            surfaces.append(
-                fit_range_surface(x.points, x.pixels, intrinsics, boundary=x.boundary)
-                if x.ok
-                else None
-            )
-        except ValueError:
-            surfaces.append(None)
-    reason = np.array([x.reason_code for x in frames], np.uint8)
-    n_tracked = np.isfinite(tracked).all(axis=2).sum(axis=1)
-    has_geometry = np.array([s is not None for s in surfaces]) & (n_tracked >= MIN_TRACKED)
-    reason[(reason == 0) & (n_tracked < MIN_TRACKED)] = REASON["tracking_lost"]
+    coarse: np.ndarray  # (T, V, 3) float64
+    dense: np.ndarray  # (T, Vd, 3) float64
+    rotation: np.ndarray  # (T, 3, 3) head -> camera
+    translation: np.ndarray  # (T, 3) mm
+    reason: np.ndarray  # (T,) uint8, with bridged frames marked
+    reference: int  # the first frame with geometry: the generic model is placed there
+
+    @property
+    def local(self) -> np.ndarray:
+        """The coarse local deformation (T, V, 3): head pose removed."""
+        return np.einsum("tji,tvj->tvi", self.rotation, self.coarse - self.translation[:, None])
+
+
+def fit_sequence(
+    model: FaceModel,
+    surfaces: list[Surface | None],
+    feature_targets: np.ndarray,
+    reason: np.ndarray,
+    params: RegistrationParams | None = None,
+) -> SequenceFit:
+    """Fit the generic model to every frame of a video and separate the head pose.
+
+    Parameters
+    ----------
+    model : the generic model
+    surfaces : per frame, the range surface (None: no geometry)
+    feature_targets : (T, L, 3) the feature points in 3D, NaN where lost
+    reason : (T,) uint8 frame reasons so far (0: fine)
+    params : the fit's weights
+
+    Frames with too few feature points get `tracking_lost`, frames with no surface
+    `fit_failed`; both are bridged. Raises ValueError (unusable) if no frame has geometry.
+    """
+    params = params or RegistrationParams()
+    reason = np.asarray(reason, np.uint8).copy()
+    n = len(surfaces)
+    n_found = np.isfinite(feature_targets).all(axis=2).sum(axis=1)
+    has_geometry = np.array([s is not None for s in surfaces]) & (n_found >= MIN_TRACKED)
+    reason[(reason == 0) & (n_found < MIN_TRACKED)] = REASON["tracking_lost"]
     reason[(reason == 0) & ~has_geometry] = REASON["fit_failed"]
     if not has_geometry.any():
-        raise GemFileError(f.path, "unusable video: no frame with geometry", f"/videos/{video_id}")
+        raise ValueError("unusable video: no valid first frame (no frame with geometry)")
 
     ref = int(np.flatnonzero(has_geometry)[0])
-    placed = _place(model, tracked[ref], surfaces[ref])
     features = np.asarray(model.coarse_features)
     fit = _FrameFit(
         mesh_laplacian(len(model.coarse_vertices), model.coarse_faces),
@@ -232,27 +236,97 @@ def register_video(
     coarse = np.zeros((n, len(model.coarse_vertices), 3))
     dense = np.zeros((n, len(model.dense_vertices), 3))
     # the reference frame: the generic model placed on the subject and pulled onto it
-    coarse[ref], dense[ref] = fit(placed, tracked[ref], surfaces[ref])
+    placed = place_generic(model, feature_targets[ref])
+    coarse[ref], dense[ref] = fit(placed, feature_targets[ref], surfaces[ref])
     reference = coarse[ref]
     for t in np.flatnonzero(has_geometry):
         if t != ref:  # the reference mesh moved rigidly with the head, then pulled along
-            R, tr = robust_rigid_fit(reference[features], surfaces[t].point_at(tracked[t]))
-            coarse[t], dense[t] = fit(reference @ R.T + tr, tracked[t], surfaces[t])
+            R, tr = robust_rigid_fit(reference[features], feature_targets[t])
+            coarse[t], dense[t] = fit(reference @ R.T + tr, feature_targets[t], surfaces[t])
     coarse, dense = _bridge(coarse, has_geometry), _bridge(dense, has_geometry)
     reason[~has_geometry & (reason == 0)] = REASON["bridged"]
+    rotation, translation = head_pose(model, coarse)
+    return SequenceFit(coarse, dense, rotation, translation, reason, ref)
 
+
+def head_pose(model: FaceModel, coarse: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-frame rigid pose (T, 3, 3), (T, 3) of the generic model's rigid vertices onto the
+    fitted coarse meshes (T, V, 3): robust weighted Kabsch, head -> camera."""
     rigid = np.asarray(model.coarse_rigid)
     generic_rigid = model.coarse_vertices[rigid].astype(np.float64)
-    rotation = np.zeros((n, 3, 3))
-    translation = np.zeros((n, 3))
-    for t in range(n):
+    rotation = np.zeros((len(coarse), 3, 3))
+    translation = np.zeros((len(coarse), 3))
+    for t in range(len(coarse)):
         rotation[t], translation[t] = robust_rigid_fit(generic_rigid, coarse[t][rigid])
-    local = np.einsum("tji,tvj->tvi", rotation, coarse - translation[:, None, :])
-    if "labels/intensity" in video:
-        intensity, source = video["labels/intensity"][()].astype(np.float32), "annotated"
+    return rotation, translation
+
+
+def video_labels(video, local: np.ndarray, reference: int) -> tuple[np.ndarray, int, str]:
+    """The video's intensity (T,), apex frame and label source: annotated where the input
+    carries per-frame intensity, else derived from the local deformation (T, V, 3)."""
+    if video is not None and "labels/intensity" in video:
+        intensity = video["labels/intensity"][()].astype(np.float32)
         apex = int(video["labels"].attrs.get("apex_frame", np.argmax(intensity)))
-    else:
-        (intensity, apex), source = derived_intensity(local, local[ref]), "derived"
+        return intensity, apex, "annotated"
+    intensity, apex = derived_intensity(local, local[reference])
+    return intensity, apex, "derived"
+
+
+def frame_messages(reason: np.ndarray) -> list[str]:
+    """One line per flagged frame, for the build's summary."""
+    names = current_schema().enums["frame_reason"]
+    return [f"frame {t}: {names[c]}" for t, c in enumerate(reason) if c]
+
+
+def register_video(
+    f: GemFile, video_id: str, params: RegistrationParams | None = None
+) -> RegisteredVideo:
+    """Register one video of an open captures file; raises GemFileError if it is unusable."""
+    model = generic_model()
+    video = f.video(video_id)
+    rig = session_rig(f, video.attrs.get("session", ""))
+    intrinsics = rig.camera_field(0)
+    if "annotation/feature_points" not in video:
+        raise GemFileError(
+            f.path, "no first-frame annotation of the feature points", f"/videos/{video_id}"
+        )
+    names = list(video["annotation/names"][()])
+    if not set(model.feature_names) <= set(names):
+        raise GemFileError(
+            f.path,
+            "annotation does not name the model's 22 feature points",
+            f"/videos/{video_id}/annotation",
+        )
+    order = [names.index(n) for n in model.feature_names]
+    annotation = video["annotation/feature_points"][()][order].astype(np.float64)
+
+    frames = list(decode_video(f, video_id))
+    textures = [frame_texture(x) for x in frames]
+    if textures[0] is None:
+        raise GemFileError(f.path, "unusable video: no valid first frame", f"/videos/{video_id}")
+    tracked, _ = track_points(textures, annotation)
+    surfaces = []
+    for x in frames:
+        try:
+            surfaces.append(
+                fit_range_surface(x.points, x.pixels, intrinsics, boundary=x.boundary)
+                if x.ok
+                else None
+            )
+        except ValueError:
+            surfaces.append(None)
+    lifted = np.stack(
+        [
+            s.point_at(p) if s is not None else np.full((len(p), 3), np.nan)
+            for s, p in zip(surfaces, tracked, strict=True)
+        ]
+    )
+    reason = np.array([x.reason_code for x in frames], np.uint8)
+    try:
+        seq = fit_sequence(model, surfaces, lifted, reason, params)
+    except ValueError as exc:
+        raise GemFileError(f.path, str(exc), f"/videos/{video_id}") from None
+    intensity, apex, source = video_labels(video, seq.local, seq.reference)
 
     truth = None
     if "ground_truth" in video:  # copied along for evaluation, never read by any step above
@@ -264,19 +338,15 @@ def register_video(
         range_points=[x.points for x in frames],
         range_pixels=[x.pixels for x in frames],
         feature_points=tracked.astype(np.float32),
-        coarse=coarse.astype(np.float32),
-        dense=dense.astype(np.float32),
-        rotation=rotation.astype(np.float32),
-        translation=translation.astype(np.float32),
+        coarse=seq.coarse.astype(np.float32),
+        dense=seq.dense.astype(np.float32),
+        rotation=seq.rotation.astype(np.float32),
+        translation=seq.translation.astype(np.float32),
         intensity=intensity,
         intensity_source=source,
         apex_frame=apex,
-        valid=reason == 0,
-        reason=reason,
+        valid=seq.reason == 0,
+        reason=seq.reason,
         ground_truth=truth,
-        messages=[
-            f"frame {t}: {current_schema().enums['frame_reason'][c]}"
-            for t, c in enumerate(reason)
-            if c
-        ],
+        messages=frame_messages(seq.reason),
     )
