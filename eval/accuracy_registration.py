@@ -4,6 +4,11 @@ Per video: tracking drift (error growth over the first frame's annotation error,
 and dense vertex error after rigid alignment of the local deformation to the truth (RMS and
 95th percentile, overall and for the mouth region, mm), head-pose error relative to the first
 fitted frame (degrees, mm). The captures' ground truth is only read here, after registering.
+
+The coarse error is also split by what the scanner saw: a vertex is *seen* in a frame when a
+decoded range point lies within `SEEN_MM` of its true position. Unseen vertices (under the
+chin, the jaw's sides, beyond the outer stripes) have no data: their error is the generic
+model's extrapolation, not the fit's.
 """
 
 from __future__ import annotations
@@ -13,6 +18,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from gem3d.dataset.reader import GemFile
 from gem3d.tools import synth
@@ -24,6 +30,7 @@ from gem3d.tools.synth_file import write_subjects
 from gem3d.tools.topology import generic_model
 from gem3d.tools.tracking import tracking_drift
 
+SEEN_MM = 4.0  # within half a stripe spacing (about 5 mm) and a bit of a decoded point
 TARGETS = {"coarse_rms_mm": 1.5, "mouth_p95_mm": 3.0, "drift_px": 1.0, "rotation_deg": 1.0}
 
 
@@ -37,7 +44,12 @@ def score_video(r: RegisteredVideo) -> dict:
     mouth = np.asarray(model.coarse_regions["mouth"])
     frames = np.flatnonzero(r.valid)
     ref = frames[0]
-    coarse_err, dense_err, rot, trans = [], [], [], []
+    coarse_err, dense_err, rot, trans, seen = [], [], [], [], []
+    for t in frames:
+        truth = gt["coarse"][t].astype(np.float64) @ gt["rotation"][t].T + gt["translation"][t]
+        points = np.asarray(r.range_points[t], np.float64).reshape(-1, 3)
+        near = cKDTree(points).query(truth)[0] if len(points) else np.full(len(truth), np.inf)
+        seen.append(near <= SEEN_MM)
     for name, out in (("coarse", coarse_err), ("dense", dense_err)):
         local = np.einsum("tji,tvj->tvi", r.rotation, getattr(r, name) - r.translation[:, None, :])
         for t in frames:
@@ -55,7 +67,8 @@ def score_video(r: RegisteredVideo) -> dict:
             - gt["rotation"][t] @ gt["rotation"][ref].T @ gt["translation"][ref]
         )
         trans.append(float(np.linalg.norm(moved - true)))
-    c, d = np.stack(coarse_err), np.stack(dense_err)
+    c, d, seen = np.stack(coarse_err), np.stack(dense_err), np.stack(seen)
+    mouth_seen = seen[:, mouth]
     drift = tracking_drift(r.feature_points, gt["feature_points"])
     return {
         "video": r.video_id,
@@ -63,7 +76,11 @@ def score_video(r: RegisteredVideo) -> dict:
         "frames": int(len(frames)),
         "coarse_rms_mm": float(np.sqrt((c**2).mean())),
         "coarse_p95_mm": float(np.percentile(c, 95)),
+        "seen_rms_mm": float(np.sqrt((c[seen] ** 2).mean())),
+        "unseen_rms_mm": float(np.sqrt((c[~seen] ** 2).mean())) if (~seen).any() else 0.0,
+        "seen_fraction": float(seen.mean()),
         "mouth_rms_mm": float(np.sqrt((c[:, mouth] ** 2).mean())),
+        "mouth_seen_p95_mm": float(np.percentile(c[:, mouth][mouth_seen], 95)),
         "mouth_p95_mm": float(np.percentile(c[:, mouth], 95)),
         "dense_rms_mm": float(np.sqrt((d**2).mean())),
         "dense_p95_mm": float(np.percentile(d, 95)),
@@ -87,15 +104,25 @@ def run(seed: int = 0, videos: int = 6) -> dict:
         simulate_captures(subjects, captures, videos=chosen)
         with GemFile(captures) as f:
             rows = [score_video(register_video(f, vid)) for vid in chosen]
-    keys = [k for k in rows[0] if k.endswith(("_mm", "_deg", "_px")) or k == "lost"]
+    keys = [k for k in rows[0] if k.endswith(("_mm", "_deg", "_px", "_fraction")) or k == "lost"]
     mean = {k: float(np.mean([r[k] for r in rows])) for k in keys}
     checks = {k: mean[k] <= v for k, v in TARGETS.items()}
     return {"seed": seed, "rows": rows, "mean": mean, "targets": TARGETS, "checks": checks}
 
 
 def format_report(result: dict) -> str:
-    head = "{:34s} {:>6s} {:>9s} {:>9s} {:>9s} {:>9s} {:>7s} {:>7s} {:>6s}".format(
-        "video", "frames", "coarse", "c p95", "mouth95", "dense", "rot deg", "drift", "lost"
+    head = "{:22s} {:>6s} {:>7s} {:>7s} {:>7s} {:>7s} {:>7s} {:>7s} {:>7s} {:>7s} {:>6s}".format(
+        "video",
+        "frames",
+        "coarse",
+        "c p95",
+        "seen",
+        "unseen",
+        "mouth95",
+        "dense",
+        "rot deg",
+        "drift",
+        "lost",
     )
     lines = [
         f"registration accuracy on quick-preset captures, seed {result['seed']} (mm)",
@@ -104,14 +131,18 @@ def format_report(result: dict) -> str:
     ]
     for r in [*result["rows"], {"video": "mean", "frames": 0, **result["mean"]}]:
         lines.append(
-            f"{r['video']:34s} {r['frames']:6d} {r['coarse_rms_mm']:9.2f} {r['coarse_p95_mm']:9.2f}"
-            f" {r['mouth_p95_mm']:9.2f} {r['dense_rms_mm']:9.2f} {r['rotation_deg']:7.2f}"
-            f" {r['drift_px']:7.2f} {r['lost']:6.1%}"
+            f"{r['video']:22s} {r['frames']:6d} {r['coarse_rms_mm']:7.2f} {r['coarse_p95_mm']:7.2f}"
+            f" {r['seen_rms_mm']:7.2f} {r['unseen_rms_mm']:7.2f} {r['mouth_p95_mm']:7.2f}"
+            f" {r['dense_rms_mm']:7.2f} {r['rotation_deg']:7.2f} {r['drift_px']:7.2f}"
+            f" {r['lost']:6.1%}"
         )
     t = result["targets"]
     verdict = ", ".join(f"{k} {'met' if ok else 'MISSED'}" for k, ok in result["checks"].items())
+    m = result["mean"]
     lines += [
         "",
+        f"seen vertices: {m['seen_fraction']:.0%} of vertex-frames; mouth p95 over seen mouth"
+        f" vertices {m['mouth_seen_p95_mm']:.2f} mm",
         f"targets: coarse RMS <= {t['coarse_rms_mm']} mm, mouth p95 <= {t['mouth_p95_mm']} mm,"
         f" drift <= {t['drift_px']} px, rotation <= {t['rotation_deg']} deg: {verdict}",
     ]

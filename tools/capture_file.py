@@ -27,7 +27,9 @@ from .rig import Rig, default_rig
 from .rig_file import add_simulated_session, rig_from_calibration
 
 SESSION = "simulated"
-ANNOTATION_SD_PX = 1.8  # per axis: about 2.5 px RMS, as careful hand annotation of a frame
+ANNOTATION_SD_PX = 1.8  # per axis, frame pixels: about 2.5 px RMS, as careful hand annotation
+# of a whole (interlaced) frame; a frame pixel is half a field row high
+FRAME_ROWS_PER_FIELD_ROW = 2.0
 BRIGHT_SKIN_SIGNAL = 0.42  # the operator opens the iris until bright skin gives this signal
 EXPOSURE_RANGE = (0.3, 2.5)  # what the camera's iris and gain allow, relative to nominal
 
@@ -114,7 +116,8 @@ class _Film:
                 }
             if t == 0:
                 annotated = field0.project(reference[self.features])
-                annotated += rng.normal(0.0, self.options.annotation_sd_px, annotated.shape)
+                noise = rng.normal(0.0, self.options.annotation_sd_px, annotated.shape)
+                annotated += noise / [1.0, FRAME_ROWS_PER_FIELD_ROW]  # frame px -> field px
             writer.append(frame)
         writer.write("annotation/names", self.feature_names)
         writer.write("annotation/feature_points", annotated)

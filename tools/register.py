@@ -16,11 +16,12 @@ in 3D over the mesh instead.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Protocol
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.linalg import spsolve
+from scipy.sparse.linalg import SuperLU, splu, spsolve
 
 from gem3d.dataset.errors import GemFileError
 from gem3d.dataset.reader import GemFile
@@ -79,6 +80,26 @@ def mesh_laplacian(n: int, faces: np.ndarray) -> sp.csr_matrix:
     return (sp.diags(degree) - A).tocsr()
 
 
+def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Unit vertex normals (n, 3) of a quad mesh: the sum of its quads' diagonal crosses."""
+    q = vertices[faces]
+    face_normals = np.cross(q[:, 2] - q[:, 0], q[:, 3] - q[:, 1])
+    n = np.zeros_like(vertices)
+    for k in range(4):
+        np.add.at(n, faces[:, k], face_normals)
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+
+
+def normal_foot(surface: Surface, vertices: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """Surface points matched to vertices (n, 3) along their normals, not their camera rays:
+    a vertex drawn along its ray slides sideways on slanted skin, differently as the head
+    turns. One step: the ray foot's tangent plane (the vertex normal's) is met, then
+    the surface point on that point's ray is taken."""
+    foot = surface.project_onto(vertices)
+    step = ((vertices - foot) * normals).sum(axis=1, keepdims=True) * normals
+    return surface.project_onto(np.where(np.isfinite(foot), vertices - step, vertices))
+
+
 def rays(intrinsics: PinholeIntrinsics, pixels: np.ndarray) -> np.ndarray:
     """Ray directions (n, 3) with z = 1 through field pixels (n, 2)."""
     uv = intrinsics.undistort_points(pixels)
@@ -127,6 +148,8 @@ class _FrameFit:
     upsample: sp.csr_matrix
     params: RegistrationParams
     features: np.ndarray  # (L,) coarse feature vertices
+    coarse_faces: np.ndarray
+    dense_faces: np.ndarray
 
     def __call__(
         self, prior: np.ndarray, feature_targets: np.ndarray, surface: Surface
@@ -141,15 +164,23 @@ class _FrameFit:
         is_feature = np.zeros(n, bool)
         is_feature[self.features] = True
         for _ in range(p.iterations):
-            onto = surface.project_onto(coarse)
+            onto = normal_foot(surface, coarse, vertex_normals(coarse, self.coarse_faces))
             both = np.where(is_feature[:, None] & np.isfinite(targets), targets, onto)
             w = np.where(is_feature, p.feature_weight, 1.0)
             coarse = solve_displacement(both, prior, self.Lc, p.smoothness, p.temporal, w)
         D0 = self.upsample @ coarse
-        dense = solve_displacement(
-            surface.project_onto(D0), D0, self.Ld, p.dense_smoothness, p.dense_prior
-        )
-        return coarse, dense
+        onto = normal_foot(surface, D0, vertex_normals(D0, self.dense_faces))
+        return coarse, D0 + self._dense_solver.solve(np.nan_to_num(onto - D0))
+
+    @cached_property
+    def _dense_solver(self) -> SuperLU:
+        """The dense refinement's system, factorised once: every dense vertex is drawn
+        toward its surface point, or where it has none toward the upsampled coarse fit
+        (min |x - onto|^2 + smooth |L (x - D0)|^2 + prior |x - D0|^2)."""
+        p = self.params
+        n = self.Ld.shape[0]
+        A = sp.identity(n) * (1.0 + p.dense_prior) + p.dense_smoothness * (self.Ld.T @ self.Ld)
+        return splu(A.tocsc())
 
 
 def _bridge(values: np.ndarray, good: np.ndarray) -> np.ndarray:
@@ -232,6 +263,8 @@ def fit_sequence(
         model.upsample_matrix(),
         params,
         features,
+        model.coarse_faces,
+        model.dense_faces,
     )
     coarse = np.zeros((n, len(model.coarse_vertices), 3))
     dense = np.zeros((n, len(model.dense_vertices), 3))
