@@ -11,8 +11,9 @@ the texture upsampled 2x vertically (square pixels, round LK windows); with
 
 Each frame and point gets a status code (:data:`STATUS`). Positions are NaN wherever the
 status is not ``ok``: a lost point is never filled in silently. A lost point is re-tested on
-every later good frame, from its last good appearance, at the position its neighbours predict,
-and comes back (``ok``) only if it passes the same forward-backward check.
+every later good frame at the position its neighbours predict, from its last good appearance
+and from the first frame's, and comes back (``ok``) only if it passes the same
+forward-backward check.
 """
 
 from __future__ import annotations
@@ -340,24 +341,28 @@ def _refine_to_first(state: _State, image: np.ndarray, points: np.ndarray, param
 
 
 def _reacquire(state: _State, image: np.ndarray, points, status, params: TrackerParams):
-    """Re-test lost points from their last good appearance at the predicted position."""
-    for j, memory in state.memory.items():
-        if status[j] == STATUS["ok"]:
-            continue
-        others = memory.others.copy()
-        others[j] = np.nan
-        guess = predict_from_neighbours(others, points, memory.position, params.min_neighbours)
-        if guess is None:
-            continue
-        if not _inside(guess[None], image.shape, params)[0]:
-            status[j] = STATUS["outside"]
-            continue
-        p1, st = lk_forward_backward(
-            memory.image, image, memory.position[None], params, guess=guess[None]
-        )
-        near = _fb_distance(p1, guess[None], params)[0] <= params.reacquire_radius_px
-        if st[0] == STATUS["ok"] and near:
-            points[j], status[j] = p1[0], STATUS["ok"]
+    """Re-test lost points at the position their neighbours predict: from their last good
+    appearance, then from the first frame's (the face comes back to its neutral look)."""
+    for j in np.flatnonzero(status != STATUS["ok"]):
+        memory = state.memory.get(int(j))
+        views = [(memory.image, memory.position, memory.others)] if memory else []
+        views.append((state.first, state.first_points[j], state.first_points))
+        for view_image, position, others in views:
+            others = others.copy()
+            others[j] = np.nan
+            guess = predict_from_neighbours(others, points, position, params.min_neighbours)
+            if guess is None:
+                continue
+            if not _inside(guess[None], image.shape, params)[0]:
+                status[j] = STATUS["outside"]
+                break
+            p1, st = lk_forward_backward(
+                view_image, image, position[None], params, guess=guess[None]
+            )
+            near = _fb_distance(p1, guess[None], params)[0] <= params.reacquire_radius_px
+            if st[0] == STATUS["ok"] and near:
+                points[j], status[j] = p1[0], STATUS["ok"]
+                break
     return points, status
 
 
