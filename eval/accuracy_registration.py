@@ -22,7 +22,8 @@ from scipy.spatial import cKDTree
 
 from gem3d.dataset.reader import GemFile
 from gem3d.tools import synth
-from gem3d.tools.capture_file import simulate_captures
+from gem3d.tools.capture_file import SimulationOptions, simulate_captures
+from gem3d.tools.capture_sim import CaptureParams
 from gem3d.tools.realism import rigid_align
 from gem3d.tools.register import register_video
 from gem3d.tools.registered import RegisteredVideo
@@ -68,6 +69,18 @@ def score_video(r: RegisteredVideo) -> dict:
         )
         trans.append(float(np.linalg.norm(moved - true)))
     c, d, seen = np.stack(coarse_err), np.stack(dense_err), np.stack(seen)
+    local = np.einsum("tji,tvj->tvi", r.rotation, r.coarse - r.translation[:, None, :])
+    truth = gt["coarse"].astype(np.float64)
+    base = rigid_align(local[ref].astype(np.float64), truth[ref])
+    deformation = np.stack(
+        [
+            np.linalg.norm(
+                rigid_align(local[t].astype(np.float64), truth[t]) - base - (truth[t] - truth[ref]),
+                axis=1,
+            )
+            for t in frames
+        ]
+    )
     mouth_seen = seen[:, mouth]
     drift = tracking_drift(r.feature_points, gt["feature_points"])
     return {
@@ -79,6 +92,10 @@ def score_video(r: RegisteredVideo) -> dict:
         "seen_rms_mm": float(np.sqrt((c[seen] ** 2).mean())),
         "unseen_rms_mm": float(np.sqrt((c[~seen] ** 2).mean())) if (~seen).any() else 0.0,
         "seen_fraction": float(seen.mean()),
+        "deformation_rms_mm": float(np.sqrt((deformation**2).mean())),
+        "true_deformation_rms_mm": float(
+            np.sqrt(((truth[frames] - truth[ref]) ** 2).sum(axis=2).mean())
+        ),
         "mouth_rms_mm": float(np.sqrt((c[:, mouth] ** 2).mean())),
         "mouth_seen_p95_mm": float(np.percentile(c[:, mouth][mouth_seen], 95)),
         "mouth_p95_mm": float(np.percentile(c[:, mouth], 95)),
@@ -92,22 +109,61 @@ def score_video(r: RegisteredVideo) -> dict:
     }
 
 
-def run(seed: int = 0, videos: int = 6) -> dict:
-    """Simulate quick-preset captures of `videos` basic videos and score their registration."""
+def one_per_expression(ids: list[str], expressions: dict[str, str], n: int) -> list[str]:
+    """`n` videos covering the expressions in turn, each from the next subject."""
+    by_expression: dict[str, list[str]] = {}
+    for vid in ids:
+        by_expression.setdefault(expressions[vid], []).append(vid)
+    names = sorted(by_expression)
+    chosen = []
+    for k in range(min(n, len(ids))):
+        group = by_expression[names[k % len(names)]]
+        chosen.append(group[k % len(group)])
+    return chosen
+
+
+def _score_captures(
+    subjects: Path, captures: Path, chosen: list[str], noise: float, seed: int
+) -> list[dict]:
+    options = SimulationOptions(params=CaptureParams().with_noise_scale(noise), seed=seed)
+    simulate_captures(subjects, captures, videos=chosen, options=options)
+    with GemFile(captures) as f:
+        rows = [score_video(register_video(f, vid)) for vid in chosen]
+    captures.unlink()
+    return rows
+
+
+def _mean(rows: list[dict]) -> dict:
+    keys = [k for k in rows[0] if k.endswith(("_mm", "_deg", "_px", "_fraction")) or k == "lost"]
+    return {k: float(np.mean([r[k] for r in rows])) for k in keys}
+
+
+def run(seed: int = 0, videos: int = 6, noise_levels: tuple[float, ...] = (0.5, 2.0)) -> dict:
+    """Simulate quick-preset captures of `videos` basic videos (every expression in turn) and
+    score their registration at default camera noise, then at the other noise scales."""
     preset = replace(synth.PRESETS["quick"], probes_per_subject=0)
     with tempfile.TemporaryDirectory() as tmp:
         subjects, captures = Path(tmp) / "subjects.h5", Path(tmp) / "captures.h5"
         write_subjects(subjects, synth.Plan(preset, seed))
         with GemFile(subjects) as f:
             ids = sorted(f.videos)
-        chosen = ids[:: max(1, len(ids) // videos)][:videos]
-        simulate_captures(subjects, captures, videos=chosen)
-        with GemFile(captures) as f:
-            rows = [score_video(register_video(f, vid)) for vid in chosen]
-    keys = [k for k in rows[0] if k.endswith(("_mm", "_deg", "_px", "_fraction")) or k == "lost"]
-    mean = {k: float(np.mean([r[k] for r in rows])) for k in keys}
+            expressions = {v: f.video(v).attrs["expression"] for v in ids}
+        chosen = one_per_expression(ids, expressions, videos)
+        rows = _score_captures(subjects, captures, chosen, 1.0, seed)
+        sweep = {
+            noise: _mean(_score_captures(subjects, captures, chosen, noise, seed))
+            for noise in noise_levels
+        }
+    mean = _mean(rows)
     checks = {k: mean[k] <= v for k, v in TARGETS.items()}
-    return {"seed": seed, "rows": rows, "mean": mean, "targets": TARGETS, "checks": checks}
+    return {
+        "seed": seed,
+        "rows": rows,
+        "mean": mean,
+        "noise_sweep": {str(k): v for k, v in sweep.items()},
+        "targets": TARGETS,
+        "checks": checks,
+    }
 
 
 def format_report(result: dict) -> str:
@@ -139,8 +195,18 @@ def format_report(result: dict) -> str:
     t = result["targets"]
     verdict = ", ".join(f"{k} {'met' if ok else 'MISSED'}" for k, ok in result["checks"].items())
     m = result["mean"]
+    lines += ["", "camera noise scale: coarse, seen, mouth p95, deformation, rotation"]
+    for noise, n in [("1.0", m), *result["noise_sweep"].items()]:
+        lines.append(
+            f"  {float(noise):4.1f}: {n['coarse_rms_mm']:.2f} mm, {n['seen_rms_mm']:.2f} mm,"
+            f" {n['mouth_p95_mm']:.2f} mm, {n['deformation_rms_mm']:.2f} mm,"
+            f" {n['rotation_deg']:.2f} deg"
+        )
     lines += [
         "",
+        f"deformation (each frame's change since the first fitted frame, what later stages"
+        f" use): error {m['deformation_rms_mm']:.2f} mm RMS against a true change of"
+        f" {m['true_deformation_rms_mm']:.2f} mm RMS",
         f"seen vertices: {m['seen_fraction']:.0%} of vertex-frames; mouth p95 over seen mouth"
         f" vertices {m['mouth_seen_p95_mm']:.2f} mm",
         f"targets: coarse RMS <= {t['coarse_rms_mm']} mm, mouth p95 <= {t['mouth_p95_mm']} mm,"
