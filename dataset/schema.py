@@ -50,7 +50,7 @@ class Member:
     required: bool = True
     kinds: tuple[str, ...] | None = None
     required_in: tuple[str, ...] | None = None
-    optional_if: str | None = None
+    optional_if: tuple[str, ...] = ()  # any of these true attributes of the parent relaxes it
     identity: bool = True
 
     def applies_to(self, kind: str) -> bool:
@@ -60,7 +60,7 @@ class Member:
         """Whether the member must exist in a file of `kind`, given its parent's attributes."""
         if not self.applies_to(kind):
             return False
-        if self.optional_if is not None and bool(parent_attrs.get(self.optional_if, False)):
+        if any(bool(parent_attrs.get(name, False)) for name in self.optional_if):
             return False
         if self.required_in is not None:
             return kind in self.required_in
@@ -204,9 +204,16 @@ def _common(d: dict) -> dict:
         "required": d.get("required", True),
         "kinds": tuple(d["kinds"]) if "kinds" in d else None,
         "required_in": tuple(d["required_in"]) if "required_in" in d else None,
-        "optional_if": d.get("optional_if"),
+        "optional_if": _names(d.get("optional_if")),
         "identity": d.get("identity", True),
     }
+
+
+def _names(value: Any) -> tuple[str, ...]:
+    """`optional_if`: one attribute name or a list of them."""
+    if value is None:
+        return ()
+    return (value,) if isinstance(value, str) else tuple(str(v) for v in value)
 
 
 def _enum(value: Any, enums: dict[str, tuple[str, ...]]) -> tuple[str, ...] | None:

@@ -18,7 +18,7 @@ def _where(spec) -> str:
     elif not spec.required:
         notes.append("optional")
     if spec.optional_if:
-        notes.append(f"optional if @{spec.optional_if}")
+        notes.append("optional if " + " or ".join(f"@{name}" for name in spec.optional_if))
     if not spec.identity:
         notes.append("not in the content id")
     return "; ".join(notes)

@@ -12,14 +12,18 @@
 #   value across its scope (e.g. every per-frame dataset of one video shares that video's T).
 #   "T+1" means one more than T. "*" is any length.
 # - `required` is true unless written otherwise; `kinds` limits a member to some file kinds;
-#   `required_in` makes it required only in those kinds; `optional_if: ATTR` relaxes the
-#   requirement when the enclosing group has a true attribute ATTR.
+#   `required_in` makes it required only in those kinds; `optional_if: ATTR` (or a list
+#   `[ATTR, ...]`) relaxes the requirement when the enclosing group has a true attribute ATTR
+#   (any of them).
 # - `units` and `frame` say what numbers mean. Frames: `head` (a subject's head frame:
 #   x toward the subject's left, y up, z out of the face; mm), `camera` (right-handed, OpenCV:
 #   x right, y down, +z into the scene; mm), `world` (the generator's scene frame, y up,
 #   z toward the viewer, origin at the head's rest position; mm), `field_px` (pixels of one
-#   640x240 NTSC field, integer values at pixel centres), `uv` (texture coordinates in [0,1],
+#   640x240 NTSC field, integer values at pixel centres; in a video scanned by another
+#   scanner, pixels of its texture camera, /videos/{video}/camera), `uv` (texture coordinates in [0,1],
 #   v = 0 at the bottom row of the texture image, as in OBJ), `projector_px` (projector pixels).
+#   A scanned video without a camera has its meshes, pose and landmarks in the scanner's own
+#   frame where this document says `camera`.
 # - `storage` is how writers lay a dataset out: chunked per frame (`chunk: frame`) with
 #   HDF5's fletcher32 checksum, gzip for meshes and small arrays, none for images.
 # - `ref` names the group whose members a string value must be (e.g. a video's subject).
@@ -27,7 +31,7 @@
 #   a non-finite value where `finite` is set, a broken reference or an out-of-range index is
 #   an error; an item the schema does not know is a warning.
 name: gem3d
-version: 1.0.0
+version: 1.1.0
 doc: >-
   Files of the gem3d toolkit for 3D facial-expression video: generator ground truth,
   structured-light captures, the registered expression database, and (in later versions)
@@ -52,6 +56,8 @@ enums:
     - fit_failed      # 7: mesh fitting did not converge
     - bridged         # 8: mesh interpolated from neighbouring frames
     - scan_unreadable # 9: an input scan file did not parse
+  # What a scanned video's folder held (gem3d build on a folder of per-frame scans).
+  scan_layout: [textured, landmarks, registered]
 
 dimensions:
   T: {scope: video, doc: frames in one video}
@@ -67,8 +73,8 @@ dimensions:
   Rid: {scope: region, doc: dense vertices of one region}
   A: {scope: file, doc: action units of the generator}
   P: {scope: subject, doc: identity parameters of a generated subject}
-  Hf: {scope: file, doc: rows of one camera field (240 for NTSC)}
-  Wf: {scope: file, doc: columns of one camera field (640 for NTSC)}
+  Hf: {scope: file, doc: "rows of one camera field (240 for NTSC; a database of scans: rows of their texture images)"}
+  Wf: {scope: file, doc: "columns of one camera field (640 for NTSC; a database of scans: columns of their texture images)"}
   Ht: {scope: subject, doc: rows of a subject's albedo texture image}
   Wt: {scope: subject, doc: columns of a subject's albedo texture image}
 
@@ -89,7 +95,10 @@ kinds:
       The registered 3D expression database: calibration, the generic model, subjects with
       their neutral meshes, and per video texture, range data, tracked feature points,
       fitted coarse and dense meshes, head pose, labels and validity flags; named splits.
-      Raw fields are kept inside or in a companion captures file in the same folder.
+      Raw fields are kept inside or in a companion captures file in the same folder. Videos
+      registered from per-frame scans of other scanners (`scanned`) have no session or raw
+      fields, and texture, range data and tracked points only where the scanner gave images
+      and a camera.
 
 root:
   doc: The file's root group.
@@ -245,10 +254,11 @@ root:
                 - {name: source, dtype: str, enum: neutral_source, kinds: [database], doc: where the neutral frame comes from}
                 - {name: video, dtype: str, kinds: [database], doc: "video of the neutral frame (provenance: it may have been dropped since)"}
                 - {name: frame, dtype: int64, kinds: [database], doc: frame index of the neutral frame}
+                - {name: scanned, dtype: bool, required: false, kinds: [database], doc: "the neutral frame comes from a scanned video (its texture only where the scanner gave images)"}
               datasets:
                 - {name: coarse, dtype: float32, shape: [V, 3], units: mm, frame: head, finite: true, storage: mesh, doc: neutral coarse mesh}
                 - {name: dense, dtype: float32, shape: [Vd, 3], units: mm, frame: head, finite: true, storage: mesh, doc: neutral dense mesh}
-                - {name: texture, dtype: uint8, shape: [Hf, Wf, 3], frame: field_px, kinds: [database], storage: image, doc: texture image of the neutral frame}
+                - {name: texture, dtype: uint8, shape: [Hf, Wf, 3], frame: field_px, kinds: [database], optional_if: scanned, storage: image, doc: texture image of the neutral frame}
                 - {name: rotation, dtype: float32, shape: [3, 3], finite: true, kinds: [database], storage: small, doc: head pose of the neutral frame (head to camera)}
                 - {name: translation, dtype: float32, shape: [3], units: mm, finite: true, kinds: [database], storage: small, doc: head position of the neutral frame (camera frame)}
 
@@ -259,7 +269,7 @@ root:
           doc: One video of one subject.
           attributes:
             - {name: subject, dtype: str, ref: /subjects, doc: the subject performing}
-            - {name: session, dtype: str, ref: /sessions, kinds: [captures, database], doc: the capture session}
+            - {name: session, dtype: str, ref: /sessions, kinds: [captures, database], optional_if: scanned, doc: the capture session}
             - {name: expression, dtype: str, enum: expression, optional_if: labels_withheld, doc: the expression asked for (the first one of a transition)}
             - {name: kind, dtype: str, enum: video_kind, doc: "basic (neutral-apex-neutral), transition (neutral-A-B-neutral) or blend (A and B mixed)"}
             - {name: second_expression, dtype: str, enum: expression, required: false, doc: the second expression of a transition or blend}
@@ -267,6 +277,9 @@ root:
             - {name: fps, dtype: float64, units: Hz, doc: frame rate}
             - {name: labels_withheld, dtype: bool, required: false, kinds: [captures, database], doc: "true in a published hidden test split: expression, style, labels and ground truth removed"}
             - {name: direct, dtype: bool, required: false, kinds: [database], doc: "written straight from generator ground truth (gem3d synth --direct): no texture or range data"}
+            - {name: scanned, dtype: bool, required: false, kinds: [database], doc: "registered from a folder of per-frame scans of another scanner (gem3d build SCANS): no session or raw fields"}
+            - {name: scan_layout, dtype: str, enum: scan_layout, required: false, kinds: [database], doc: "what the scans came with: textured (texture images and a camera), landmarks (per-frame 3D feature points) or registered (meshes already in the generic model's topology)"}
+            - {name: scan_folder, dtype: str, required: false, kinds: [database], doc: "the video's folder inside the scans folder, e.g. F001/Angry"}
           datasets:
             # generator truth (subjects kind)
             - {name: coarse, dtype: float32, shape: [T, V, 3], units: mm, finite: true, storage: mesh, kinds: [subjects, database], doc: "coarse vertices per frame. subjects: head frame, local deformation without pose; database: registered, camera frame"}
@@ -276,8 +289,9 @@ root:
             - {name: dropped, dtype: bool, shape: [T], storage: small, kinds: [captures], required: false, doc: frames the capture lost (their fields are zero)}
             - {name: timestamps, dtype: float64, shape: [T], units: s, finite: true, storage: small, kinds: [captures, database], required: false, doc: frame times from the start of the video}
             # registered (database kind)
-            - {name: texture, dtype: uint8, shape: [T, Hf, Wf, 3], frame: field_px, storage: image, kinds: [database], optional_if: direct, doc: texture per frame (sum of the two fields)}
-            - {name: feature_points, dtype: float32, shape: [T, L, 2], units: px, frame: field_px, storage: mesh, kinds: [database], doc: "tracked feature points per frame (NaN where lost)"}
+            - {name: texture, dtype: uint8, shape: [T, Hf, Wf, 3], frame: field_px, storage: image, kinds: [database], optional_if: [direct, scanned], doc: "texture per frame (sum of the two fields; a scanned video: the scanner's image)"}
+            - {name: feature_points, dtype: float32, shape: [T, L, 2], units: px, frame: field_px, storage: mesh, kinds: [database], optional_if: scanned, doc: "tracked feature points per frame (NaN where lost)"}
+            - {name: landmarks, dtype: float32, shape: [T, L, 3], units: mm, frame: camera, storage: mesh, kinds: [database], required: false, doc: "3D feature points per frame given with the scans (scan_layout landmarks), NaN where missing"}
           groups:
             - name: pose
               kinds: [subjects, database]
@@ -304,7 +318,7 @@ root:
                 - {name: expression_weights, dtype: float32, shape: [T, 6], finite: true, storage: small, required: false, doc: "per-frame intensity of each expression in the fixed order (transitions, blends)"}
             - name: range
               kinds: [database]
-              optional_if: direct
+              optional_if: [direct, scanned]
               doc: "Range points of all frames as one ragged array: frame t owns points[offsets[t]:offsets[t+1]]."
               datasets:
                 - {name: points, dtype: float32, shape: [N, 3], units: mm, frame: camera, finite: true, storage: ragged, doc: triangulated points}
@@ -316,6 +330,14 @@ root:
               datasets:
                 - {name: valid, dtype: bool, shape: [T], storage: small, doc: frame usable by later stages}
                 - {name: reason, dtype: uint8, shape: [T], enum: frame_reason, storage: small, doc: reason code (see enums.frame_reason)}
+            - name: camera
+              kinds: [database]
+              required: false
+              doc: "The camera of a scanned video's texture images (OpenCV pinhole model, camera frame as the meshes): texture, range pixels and feature points refer to it."
+              datasets:
+                - {name: matrix, dtype: float64, shape: [3, 3], units: px, finite: true, storage: small, doc: intrinsic matrix K}
+                - {name: distortion, dtype: float64, shape: [5], finite: true, storage: small, doc: "k1, k2, p1, p2, k3"}
+                - {name: resolution, dtype: int32, shape: [2], units: px, storage: small, doc: "image width and height"}
             - name: annotation
               kinds: [captures]
               doc: Hand annotation of the first frame (the paper fits the first frame by hand).

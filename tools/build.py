@@ -1,10 +1,12 @@
-"""Building a database from captures: register every video into a shard, assemble the shards.
+"""Building a database: register every video into a shard, assemble the shards.
 
-Videos are independent. Each is registered and written to its own shard
-(`<DB>.shards/<video>.h5`, atomically) by a worker that opens the captures file itself, so a
-worker holds one registered video at a time and a kill never corrupts finished work. The
-database is then assembled from the shards into a temporary file renamed into place when
-complete; `resume=True` redoes only the videos whose shard is missing.
+The source is a captures file (structured-light raw fields) or a folder of per-frame scans of
+another scanner (`gem3d.tools.scans`); `gem3d.tools.sources` hides which. Videos are
+independent. Each is registered and written to its own shard (`<DB>.shards/<video>.h5`,
+atomically) by a worker that opens the source itself, so a worker holds one registered video
+at a time and a kill never corrupts finished work. The database is then assembled from the
+shards into a temporary file renamed into place when complete; `resume=True` redoes only the
+videos whose shard is missing.
 
 Progress goes to an optional event sink, as tuples:
 ``("video", video_id, n_frames)`` when a video starts, ``("frames", video_id, n)`` as frames
@@ -29,11 +31,12 @@ from gem3d.dataset.errors import GemFileError
 from gem3d.dataset.reader import GemFile
 from gem3d.dataset.schema import current_schema
 from gem3d.dataset.splits import leave_one_subject_out
-from gem3d.dataset.writer import STR, create
+from gem3d.dataset.writer import create
 
 from . import workers
 from .registered import RegisteredVideo
 from .shards import shard_folder, shard_path, write_shard
+from .sources import open_source
 
 Register = Callable[..., RegisteredVideo]
 Events = Callable[[tuple], None]
@@ -73,6 +76,17 @@ def default_register() -> Register:
     return register_video
 
 
+def default_scan_register() -> Register:
+    """The registration of scanned videos (`gem3d.tools.register_scans.register_scan_video`)."""
+    from .register_scans import register_scan_video
+
+    return register_scan_video
+
+
+def _default_for(kind: str) -> Register:
+    return default_register() if kind == "captures" else default_scan_register()
+
+
 def is_unusable(exc: BaseException) -> bool:
     """A registration failure that makes the video unusable (skipped) rather than the build."""
     return isinstance(exc, GemFileError | ValueError) and UNUSABLE in str(exc)
@@ -86,23 +100,29 @@ def _takes_progress(register: Register) -> bool:
 
 
 def build_video(
-    captures_path: str, video_id: str, shard: str, register: Register, params: Any = None
+    source_path: str,
+    video_id: str,
+    shard: str,
+    register: Register | None = None,
+    params: Any = None,
 ) -> VideoOutcome:
     """Register one video and write its shard (a worker's job: paths in, a summary out).
 
     Parameters
     ----------
-    captures_path : the captures file, opened here
+    source_path : the captures file or scans folder, opened here
     video_id : the video to register
     shard : the shard file to write
-    register : ``register(captures, video_id, params) -> RegisteredVideo``; when it takes a
-        ``progress`` keyword, it is called with the number of frames just registered and
-        drives the video's bar, otherwise writing the shard does
+    register : ``register(handle, video_id, params) -> RegisteredVideo``, the handle being
+        the open captures `GemFile` or `ScanFolder` (None: the default for the source);
+        when it takes a ``progress`` keyword, it is called with the number of frames just
+        registered and drives the video's bar, otherwise writing the shard does
     params : registration parameters, passed on
     """
     start = time.perf_counter()
-    with GemFile(captures_path, ("captures",)) as captures:
-        n_frames = captures.video(video_id).n_frames
+    with open_source(source_path) as source:
+        register = register or _default_for(source.kind)
+        n_frames = source.n_frames(video_id)
         workers.report(("video", video_id, n_frames))
 
         def step(n: int) -> None:
@@ -110,20 +130,21 @@ def build_video(
 
         kwargs = {"progress": step} if _takes_progress(register) else {}
         try:
-            reg = register(captures, video_id, params, **kwargs)
+            reg = register(source.handle, video_id, params, **kwargs)
         except (GemFileError, ValueError) as exc:
             if not is_unusable(exc):
                 raise
             return VideoOutcome(video_id, n_frames, skipped=str(exc))
-        write_shard(shard, captures, reg, progress=None if kwargs else step)
+        write_shard(shard, source, reg, progress=None if kwargs else step)
         messages = tuple(reg.messages)
         del reg
     return VideoOutcome(video_id, n_frames, messages=messages, seconds=time.perf_counter() - start)
 
 
-def _plan(captures_path: Path) -> tuple[list[str], str | None]:
-    with GemFile(captures_path, ("captures",)) as f:
-        return list(f.videos), f.content_id
+def _plan(source_path: Path) -> tuple[list[str], str]:
+    """The source's videos and kind (bad input raises GemFileError here, before any work)."""
+    with open_source(source_path) as source:
+        return source.videos, source.kind
 
 
 def _partials(folder: Path, name: str = "*") -> list[Path]:
@@ -145,12 +166,12 @@ def _prepare_shards(folder: Path, videos: list[str], resume: bool) -> set[str]:
 
 
 def assemble(
-    captures_path: str | os.PathLike,
+    source_path: str | os.PathLike,
     folder: str | os.PathLike,
     videos: list[str],
     output: str | os.PathLike,
 ) -> tuple[str, dict[str, int], list[str]]:
-    """Assemble a database from the shards of `videos` (in that order).
+    """Assemble a database from the shards of `videos` (in that order) of a source.
 
     Returns
     -------
@@ -158,25 +179,25 @@ def assemble(
     flagged : dict mapping frame_reason names to flagged frame counts (reason != ok)
     subjects : list of the subject ids in the database
     """
-    captures_path, folder, output = Path(captures_path), Path(folder), Path(output)
+    source_path, folder, output = Path(source_path), Path(folder), Path(output)
     names = current_schema().enums["frame_reason"]
     shards = [(v, shard_path(folder, v)) for v in videos if shard_path(folder, v).exists()]
     if not shards:
-        raise GemFileError(captures_path, "no video could be registered: nothing to build")
+        raise GemFileError(source_path, "no video could be registered: nothing to build")
     reasons: Counter[int] = Counter()
     with (
-        GemFile(captures_path, ("captures",)) as captures,
-        create(output, "database", description=f"gem3d database of {captures_path.name}") as out,
+        open_source(source_path) as source,
+        create(output, "database", description=f"gem3d database of {source_path.name}") as out,
     ):
         first: dict[str, Path] = {}
         for vid, path in shards:
-            first.setdefault(captures.video(vid).subject, path)
+            first.setdefault(source.subject_of(vid), path)
         with GemFile(shards[0][1], ("database",)) as shard:
             shard.h5.copy(shard.h5["model"], out.h5, name="model")
         sessions = out.h5.require_group("sessions")
-        for sid in captures.sessions:
-            captures.h5.copy(captures.h5[f"sessions/{sid}"], sessions, name=sid)
-        subjects = [s for s in captures.subjects if s in first]
+        for sid in source.sessions:
+            source.copy_session(sid, sessions)
+        subjects = [s for s in source.subjects if s in first]
         group = out.h5.require_group("subjects")
         for sid in subjects:
             with GemFile(first[sid], ("database",)) as shard:
@@ -190,17 +211,14 @@ def assemble(
             out.add_split("loso", "leave_one_subject_out", leave_one_subject_out(subjects))
         else:
             out.require_splits()
-        if captures.content_id:
-            out.h5.attrs["source_ids"] = np.array([captures.content_id], dtype=STR)
-            if os.path.abspath(captures_path.parent) == os.path.abspath(output.parent):
-                out.set_attrs("/", raw_companion=captures_path.name)
-                out.set_attrs("/", raw_companion_id=captures.content_id)
+        for name, value in source.provenance(output).items():
+            out.h5.attrs[name] = value
     flagged = {names[code]: n for code, n in sorted(reasons.items()) if code != 0}
     return out.content_id, flagged, subjects
 
 
 def build(
-    captures: str | os.PathLike,
+    source: str | os.PathLike,
     output: str | os.PathLike,
     *,
     register: Register | None = None,
@@ -211,15 +229,16 @@ def build(
     keep_shards: bool = False,
     events: Events | None = None,
 ) -> BuildReport:
-    """Register every video of a captures file and write the database `output`.
+    """Register every video of a captures file or scans folder and write the database `output`.
 
     Parameters
     ----------
-    captures : the captures file
+    source : the captures file, or a folder of per-frame scans (`gem3d.tools.scans`)
     output : the database to write (must not exist)
-    register : ``register(captures: GemFile, video_id, params) -> RegisteredVideo``
-        (default: `gem3d.tools.register.register_video`); must be picklable for
-        ``workers_count > 1`` and cloudpicklable for a Dask scheduler
+    register : ``register(handle, video_id, params) -> RegisteredVideo``, the handle being
+        the open captures `GemFile` or `ScanFolder` (default: `register_video` for captures,
+        `register_scan_video` for scans); must be picklable for ``workers_count > 1`` and
+        cloudpicklable for a Dask scheduler
     params : registration parameters, passed to `register`
     workers_count : videos registered at once in local spawned processes (1: in this process)
     scheduler : address of a Dask distributed scheduler to run the videos on instead
@@ -228,21 +247,21 @@ def build(
     events : sink for progress events (see the module docstring)
     """
     start = time.perf_counter()
-    captures, output = Path(captures), Path(output)
+    source, output = Path(source), Path(output)
     emit = events or (lambda event: None)
     if output.exists():
         raise GemFileError(output, "already exists (choose another output or remove it)")
     if workers_count < 1:
         raise ValueError(f"workers must be at least 1, not {workers_count}")
-    register = register or default_register()
-    videos, _ = _plan(captures)
+    videos, kind = _plan(source)
+    register = register or _default_for(kind)
     folder = shard_folder(output)
     done = _prepare_shards(folder, videos, resume)
     if resume:
         for stale in _partials(output.parent, output.name):  # a killed assembly's temp file
             stale.unlink()
     jobs = [
-        (str(captures), v, str(shard_path(folder, v)), register, params)
+        (str(source), v, str(shard_path(folder, v)), register, params)
         for v in videos
         if v not in done
     ]
@@ -260,7 +279,7 @@ def build(
             report.built.append(outcome.video_id)
         emit(("done", outcome))
     emit(("assemble", len(report.built) + len(report.reused)))
-    report.content_id, report.flagged, report.subjects = assemble(captures, folder, videos, output)
+    report.content_id, report.flagged, report.subjects = assemble(source, folder, videos, output)
     if keep_shards:
         report.shards = folder
     else:

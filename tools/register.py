@@ -183,7 +183,7 @@ class _FrameFit:
         return splu(A.tocsc())
 
 
-def _bridge(values: np.ndarray, good: np.ndarray) -> np.ndarray:
+def bridge(values: np.ndarray, good: np.ndarray) -> np.ndarray:
     """Frames (T, ...) not good, interpolated linearly from the nearest good ones."""
     idx = np.flatnonzero(good)
     out = values.copy()
@@ -276,7 +276,7 @@ def fit_sequence(
         if t != ref:  # the reference mesh moved rigidly with the head, then pulled along
             R, tr = robust_rigid_fit(reference[features], feature_targets[t])
             coarse[t], dense[t] = fit(reference @ R.T + tr, feature_targets[t], surfaces[t])
-    coarse, dense = _bridge(coarse, has_geometry), _bridge(dense, has_geometry)
+    coarse, dense = bridge(coarse, has_geometry), bridge(dense, has_geometry)
     reason[~has_geometry & (reason == 0)] = REASON["bridged"]
     rotation, translation = head_pose(model, coarse)
     return SequenceFit(coarse, dense, rotation, translation, reason, ref)

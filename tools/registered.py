@@ -10,7 +10,8 @@ import numpy as np
 
 @dataclass
 class RegisteredVideo:
-    """One registered video, in the database's conventions (camera frame, mm, field pixels).
+    """One registered video, in the database's conventions (camera frame, mm, field pixels;
+    a scanned video: its camera's pixels, or the scanner's frame when it has no camera).
 
     The head frame is the generic model's frame: `rotation`/`translation` map it to the
     camera, and ``rotation.T @ (coarse - translation)`` is the local deformation.
@@ -18,10 +19,10 @@ class RegisteredVideo:
 
     video_id: str
     attrs: dict[str, Any]  # subject, session, expression, kind, fps, style, ...
-    texture: np.ndarray  # (T, Hf, Wf, 3) uint8
-    range_points: list[np.ndarray]  # T arrays (n_t, 3) float32, camera frame
-    range_pixels: list[np.ndarray]  # T arrays (n_t, 2) float32, field-0 pixels
-    feature_points: np.ndarray  # (T, L, 2) float32, NaN where lost
+    texture: np.ndarray | None  # (T, Hf, Wf, 3) uint8; None: no images (some scans)
+    range_points: list[np.ndarray] | None  # T arrays (n_t, 3) float32, camera frame
+    range_pixels: list[np.ndarray] | None  # T arrays (n_t, 2) float32, field-0 pixels
+    feature_points: np.ndarray | None  # (T, L, 2) float32, NaN where lost; None: not tracked
     coarse: np.ndarray  # (T, V, 3) float32, camera frame
     dense: np.ndarray  # (T, Vd, 3) float32, camera frame
     rotation: np.ndarray  # (T, 3, 3) float32, head -> camera
@@ -33,6 +34,9 @@ class RegisteredVideo:
     reason: np.ndarray  # (T,) uint8, the schema's frame_reason codes
     ground_truth: dict[str, np.ndarray] | None = None  # copied along from the captures
     messages: list[str] = field(default_factory=list)  # what was flagged, for the summary
+    landmarks: np.ndarray | None = None  # (T, L, 3) float32 given with scans, NaN where missing
+    camera: dict[str, np.ndarray] | None = None  # a scanned video's camera: matrix, distortion,
+    # resolution (its texture, range pixels and feature points refer to it)
 
     @property
     def n_frames(self) -> int:

@@ -2,8 +2,8 @@
 
 A build writes each finished video to `<DB>.shards/<video>.h5` (atomically: a shard exists
 only if complete) and assembles the database from the shards. A shard holds the generic model,
-the video's session, its subject with a neutral from this video's frame 0, an empty /splits
-and the video itself, so it passes `gem3d.dataset.validate` on its own.
+the video's session (none for scans), its subject with a neutral from this video's frame 0,
+an empty /splits and the video itself, so it passes `gem3d.dataset.validate` on its own.
 """
 
 from __future__ import annotations
@@ -15,10 +15,10 @@ from typing import Any
 
 import numpy as np
 
-from gem3d.dataset.reader import GemFile
 from gem3d.dataset.writer import FileWriter, VideoWriter, create
 
 from .registered import RegisteredVideo
+from .sources import Source, as_source
 from .synth_file import MODEL_NAME, model_tree
 from .topology import generic_model
 
@@ -43,7 +43,8 @@ def neutral_from_frame(reg: RegisteredVideo, t: int = 0) -> dict[str, np.ndarray
     Returns
     -------
     dict with 'coarse' (V, 3) and 'dense' (Vd, 3) float32 in the head frame
-    (``R^T (X - t)``), 'texture' (Hf, Wf, 3) uint8, 'rotation' (3, 3), 'translation' (3,).
+    (``R^T (X - t)``), 'texture' (Hf, Wf, 3) uint8 (when the video has images),
+    'rotation' (3, 3), 'translation' (3,).
     """
     rotation = np.asarray(reg.rotation[t], np.float64)
     translation = np.asarray(reg.translation[t], np.float64)
@@ -51,13 +52,14 @@ def neutral_from_frame(reg: RegisteredVideo, t: int = 0) -> dict[str, np.ndarray
     def local(x: np.ndarray) -> np.ndarray:
         return ((np.asarray(x, np.float64) - translation) @ rotation).astype(np.float32)
 
-    return {
+    out = {
         "coarse": local(reg.coarse[t]),
         "dense": local(reg.dense[t]),
-        "texture": np.asarray(reg.texture[t]),
+        "texture": None if reg.texture is None else np.asarray(reg.texture[t]),
         "rotation": rotation.astype(np.float32),
         "translation": translation.astype(np.float32),
     }
+    return {k: v for k, v in out.items() if v is not None}
 
 
 def write_neutral(out: FileWriter, subject: str, reg: RegisteredVideo) -> None:
@@ -65,22 +67,30 @@ def write_neutral(out: FileWriter, subject: str, reg: RegisteredVideo) -> None:
     base = f"/subjects/{subject}/neutral"
     for name, value in neutral_from_frame(reg, 0).items():
         out.write(f"{base}/{name}", value)
-    out.set_attrs(base, source="first_frame", video=reg.video_id, frame=0)
+    scanned = True if reg.attrs.get("scanned") else None
+    out.set_attrs(base, source="first_frame", video=reg.video_id, frame=0, scanned=scanned)
 
 
 def stream_video(
     video: VideoWriter, reg: RegisteredVideo, progress: Callable[[int], None] | None = None
 ) -> None:
-    """Write a registered video's per-frame arrays frame by frame, then its labels."""
+    """Write a registered video's per-frame arrays frame by frame, then its labels (texture,
+    range, tracked points and landmarks where the video has them)."""
     truth = reg.ground_truth or {}
     for t in range(reg.n_frames):
-        frame: dict[str, Any] = {
-            "texture": reg.texture[t],
-            "range": {
+        frame: dict[str, Any] = {}
+        if reg.texture is not None:
+            frame["texture"] = reg.texture[t]
+        if reg.range_points is not None and reg.range_pixels is not None:
+            frame["range"] = {
                 "points": np.asarray(reg.range_points[t], np.float32).reshape(-1, 3),
                 "pixels": np.asarray(reg.range_pixels[t], np.float32).reshape(-1, 2),
-            },
-            "feature_points": reg.feature_points[t],
+            }
+        if reg.feature_points is not None:
+            frame["feature_points"] = reg.feature_points[t]
+        if reg.landmarks is not None:
+            frame["landmarks"] = reg.landmarks[t]
+        frame |= {
             "coarse": reg.coarse[t],
             "dense": reg.dense[t],
             "pose/rotation": reg.rotation[t],
@@ -92,13 +102,15 @@ def stream_video(
         video.append(frame)
         if progress:
             progress(1)
+    for name, value in (reg.camera or {}).items():
+        video.write(f"camera/{name}", value)
     video.write("labels/intensity", np.asarray(reg.intensity, np.float32))
     video.set_attrs("labels", source=reg.intensity_source, apex_frame=int(reg.apex_frame))
 
 
 def write_shard(
     path: str | os.PathLike,
-    captures: GemFile,
+    source: Source | Any,
     reg: RegisteredVideo,
     *,
     progress: Callable[[int], None] | None = None,
@@ -108,19 +120,20 @@ def write_shard(
     Parameters
     ----------
     path : the shard file (written to a temporary file, renamed into place when complete)
-    captures : the open captures file the video comes from (for its session and subject)
+    source : where the video comes from (for its session and subject): an open source
+        (`gem3d.tools.sources`), captures `GemFile` or `ScanFolder`
     reg : the registered video
     progress : called with 1 after each frame written
     """
+    source = as_source(source)
     attrs = dict(reg.attrs)
     subject, session = attrs["subject"], attrs.get("session")
     with create(path, "database", description=f"gem3d build shard of {reg.video_id}") as out:
         out.set_model(model_tree(generic_model()), name=MODEL_NAME)
+        sessions = out.h5.require_group("sessions")
         if session is not None:
-            out.h5.require_group("sessions")
-            captures.h5.copy(captures.h5[f"sessions/{session}"], out.h5["sessions"], name=session)
-        sex = captures.subjects[subject].attrs.get("sex") if subject in captures.subjects else None
-        out.add_subject(subject, sex=sex or "unknown")
+            source.copy_session(session, sessions)
+        out.add_subject(subject, sex=source.sex(subject))
         write_neutral(out, subject, reg)
         out.require_splits()
         video = out.add_video(

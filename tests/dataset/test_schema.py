@@ -1,7 +1,13 @@
-import pytest
+from pathlib import Path
 
+import h5py
+import pytest
+import yaml
+
+from gem3d.dataset import open_file, validate
 from gem3d.dataset.schema import (
     EXPRESSIONS,
+    SPEC_GROUP,
     DatasetSpec,
     GroupSpec,
     Schema,
@@ -19,7 +25,7 @@ def walk(spec: GroupSpec):
 
 def test_current_schema_loads_and_round_trips_json():
     schema = current_schema()
-    assert schema.version == "1.0.0" and schema.major == 1
+    assert schema.version == "1.1.0" and schema.major == 1
     assert set(schema.kinds) == {"subjects", "captures", "database"}
     again = Schema.from_json(schema.to_json())
     assert again.root == schema.root
@@ -57,7 +63,7 @@ def test_lookup_binds_wildcards():
 def test_ground_truth_and_specs_are_outside_the_content_id():
     schema = current_schema()
     assert not schema.in_identity("/videos/V/ground_truth/coarse")
-    assert not schema.in_identity("/specifications/gem3d/1.0.0")
+    assert not schema.in_identity("/specifications/gem3d/1.1.0")
     assert schema.in_identity("/videos/V/coarse")
 
 
@@ -69,3 +75,28 @@ def test_expression_enum_is_the_fixed_order():
 def test_parse_version_rejects_malformed(text):
     with pytest.raises(ValueError):
         parse_version(text)
+
+
+def test_optional_if_takes_one_name_or_a_list():
+    texture = current_schema().lookup("/videos/V/texture")[0][-1]
+    assert texture.optional_if == ("direct", "scanned")
+    assert not texture.is_required("database", {"scanned": True})
+    assert texture.is_required("database", {"direct": False})
+    labels = current_schema().lookup("/videos/V/labels")[0][-1]
+    assert labels.optional_if == ("labels_withheld",)
+
+
+def test_files_of_schema_1_0_0_still_open_and_validate(example):
+    """1.1.0 only adds optional members: a file written with 1.0.0 reads and validates."""
+    old = yaml.safe_load((Path(__file__).parent / "data" / "gem3d-1.0.0.yaml").read_text())
+    assert old["version"] == "1.0.0"
+    p = example()
+    with h5py.File(p, "r+") as f:
+        del f[SPEC_GROUP]
+        f.require_group(SPEC_GROUP).create_dataset(
+            "1.0.0", data=Schema.from_document(old).to_json(), dtype=h5py.string_dtype()
+        )
+        f.attrs["gem3d_schema_version"] = "1.0.0"
+    assert validate(p) == [] and validate(p, against="current") == []
+    with open_file(p) as f:
+        assert f.schema_version == "1.0.0" and len(f.videos) == 4

@@ -1,4 +1,5 @@
-"""`gem3d build CAPTURES -o DB`: register every video and write a complete database."""
+"""`gem3d build SOURCE -o DB`: register every video of a captures file or a folder of scans and
+write a complete database."""
 
 from __future__ import annotations
 
@@ -77,7 +78,7 @@ def summary(report: BuildReport) -> list[str]:
 
 
 @click.command("build")
-@click.argument("captures", type=click.Path(dir_okay=False))
+@click.argument("source", metavar="SOURCE", type=click.Path())
 @output_option
 @click.option(
     "--workers", type=click.IntRange(min=1), default=1, show_default=True,
@@ -89,19 +90,22 @@ def summary(report: BuildReport) -> list[str]:
 @click.option("--resume", is_flag=True, help="Finish a killed build: redo only missing shards.")
 @click.option("--keep-shards", is_flag=True, help="Keep DB.shards/ after assembling.")
 def build_command(
-    captures: str,
+    source: str,
     output: str,
     workers: int,
     scheduler: str | None,
     resume: bool,
     keep_shards: bool,
 ) -> None:
-    """Register every video of CAPTURES (decode, smooth, track, fit, pose, label) into a database.
+    """Register every video of SOURCE (fit, pose, label) into a database.
 
-    Each finished video goes to its own shard in OUTPUT.shards/; the database is assembled
-    from the shards when all are done, and appears at OUTPUT only when complete.
+    SOURCE is a captures file (decoded, smoothed, tracked, fitted) or a folder of per-frame
+    scans of another scanner, SUBJECT/EXPRESSION/NNNN.ply|.obj|.wrl (with images and a camera,
+    with 3D landmarks, or already in the generic model's topology). Each finished video goes
+    to its own shard in OUTPUT.shards/; the database is assembled from the shards when all are
+    done, and appears at OUTPUT only when complete.
     """
-    from gem3d.dataset.reader import GemFile
+    from ..sources import open_source
 
     if scheduler is not None and workers != 1:
         raise click.UsageError("give either --workers or --scheduler, not both")
@@ -110,12 +114,12 @@ def build_command(
             require_dask()
     except ClusterError as exc:
         raise click.ClickException(str(exc)) from None
-    with GemFile(captures, ("captures",)) as f:
+    with open_source(source) as f:
         n_videos = len(f.videos)
     bars = Bars(n_videos)
     try:
         report = build(
-            captures, output, workers_count=workers, scheduler=scheduler, resume=resume,
+            source, output, workers_count=workers, scheduler=scheduler, resume=resume,
             keep_shards=keep_shards, events=bars,
         )  # fmt: skip
     except ClusterError as exc:

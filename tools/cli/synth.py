@@ -1,4 +1,5 @@
-"""`gem3d synth`: synthetic subjects (the embedded default), contact sheets, realism figures."""
+"""`gem3d synth`: synthetic subjects (the embedded default), contact sheets, realism figures,
+and per-frame scans of them as other scanners would give."""
 
 from __future__ import annotations
 
@@ -10,6 +11,8 @@ from gem3d.dataset.export import write_png
 
 from .. import synth
 from ..preview import contact_sheet
+from ..scan_sim import FORMATS
+from ..scans import LAYOUTS
 from ..synth_file import write_direct_database, write_subjects
 from ..synth_stats import realism_report
 from .options import message, output_option, progress, seed_option
@@ -56,6 +59,54 @@ def preview(file: str, output: str) -> None:
     """Render a contact sheet: subjects x expressions at apex, textured."""
     write_png(output, contact_sheet(file))
     message(f"wrote {output}")
+
+
+@synth_group.command()
+@click.argument("subjects_file", metavar="SUBJECTS", type=click.Path(dir_okay=False))
+@click.option(
+    "-o", "--output", type=click.Path(file_okay=False), required=True,
+    help="Folder to write (must not exist, or be empty).",
+)  # fmt: skip
+@click.option(
+    "--layout", type=click.Choice(LAYOUTS), default="textured", show_default=True,
+    help="textured: meshes, images, camera, first-frame annotation; landmarks: meshes and 3D "
+    "feature points per frame; registered: meshes in the generic model's topology.",
+)  # fmt: skip
+@click.option(
+    "--format", "fmt", type=click.Choice(FORMATS), default="ply", show_default=True,
+    help="Mesh file format (read back through pymeshlab).",
+)  # fmt: skip
+@click.option(
+    "--videos", multiple=True, metavar="ID",
+    help="Subjects-file video to scan (repeat; default: every basic video).",
+)  # fmt: skip
+@click.option(
+    "--topology", type=click.Choice(["dense", "coarse"]), default="dense", show_default=True,
+    help="registered layout: the generic model's dense or coarse vertices.",
+)  # fmt: skip
+@click.option("--no-truth", is_flag=True, help="Write no ground_truth.npz beside the scans.")
+@seed_option
+def scans(
+    subjects_file: str, output: str, layout: str, fmt: str, videos: tuple[str, ...],
+    topology: str, no_truth: bool, seed: int,
+) -> None:  # fmt: skip
+    """Write per-frame scans of the videos of SUBJECTS in a SUBJECT/EXPRESSION/NNNN.<format>
+    folder layout (BU-4DFE-like names), for `gem3d build FOLDER`."""
+    from gem3d.dataset.reader import GemFile
+
+    from ..scan_sim import ScanParams, simulate_scans
+
+    with GemFile(subjects_file, ("subjects",)) as f:
+        total = len(videos) or sum(v.attrs.get("kind") == "basic" for v in f.videos.values())
+    with progress(total=total, desc=f"{layout} scans", unit="video") as bar:
+        result = simulate_scans(
+            subjects_file, output, layout=layout, fmt=fmt, videos=list(videos) or None,
+            params=ScanParams(topology=topology), seed=seed, truth=not no_truth,
+            progress=bar.update,
+        )  # fmt: skip
+    message(
+        f"wrote {output} ({layout}, .{fmt}, {len(result.videos)} videos, {result.frames} frames)"
+    )
 
 
 @synth_group.command()

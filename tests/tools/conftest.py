@@ -1,0 +1,65 @@
+"""Fixtures shared by the scan tests: small seeded subjects, their simulated scans, builds."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import pytest
+
+from gem3d.tools import synth
+from gem3d.tools.build import build
+from gem3d.tools.scan_sim import ScanParams, simulate_scans
+from gem3d.tools.synth_file import write_subjects
+
+SCAN_PRESET = replace(
+    synth.PRESETS["quick"], name="tiny", n_subjects=2, texture_size=128, probes_per_subject=0
+)
+#: A small scanner camera (320 x 240, 0.67 px per mm at the face) to keep the tests quick.
+SMALL_SCANNER = ScanParams(width=320, height=240, focal_px=500.0)
+SCAN_VIDEO = "S01_happiness"
+
+
+@pytest.fixture(scope="session")
+def small_scanner() -> ScanParams:
+    return SMALL_SCANNER
+
+
+@pytest.fixture(scope="session")
+def scan_subjects(tmp_path_factory):
+    path = tmp_path_factory.mktemp("scan-subjects") / "subjects.h5"
+    write_subjects(path, synth.Plan(SCAN_PRESET, 2))
+    return path
+
+
+@pytest.fixture(scope="session")
+def scans(scan_subjects, tmp_path_factory):
+    """make(layout, fmt, videos=(SCAN_VIDEO,), **scanner) -> a simulated scans folder (cached:
+    copy it before changing it)."""
+    cache = {}
+
+    def make(layout: str, fmt: str = "ply", videos=(SCAN_VIDEO,), **scanner):
+        key = (layout, fmt, tuple(videos), tuple(sorted(scanner.items())))
+        if key not in cache:
+            folder = tmp_path_factory.mktemp("scans") / f"{layout}-{fmt}"
+            simulate_scans(
+                scan_subjects, folder, layout=layout, fmt=fmt, videos=list(videos),
+                params=replace(SMALL_SCANNER, **scanner), seed=0,
+            )  # fmt: skip
+            cache[key] = folder
+        return cache[key]
+
+    return make
+
+
+@pytest.fixture(scope="session")
+def scan_builds(scans, tmp_path_factory):
+    """built(layout, fmt) -> the BuildReport of that scans folder (cached)."""
+    cache = {}
+
+    def built(layout: str, fmt: str = "ply"):
+        if (layout, fmt) not in cache:
+            out = tmp_path_factory.mktemp("scan-db") / f"{layout}.h5"
+            cache[layout, fmt] = build(scans(layout, fmt), out)
+        return cache[layout, fmt]
+
+    return built

@@ -1,0 +1,613 @@
+"""A folder of per-frame range scans from another scanner: its layout, its file formats, reading.
+
+Layout (BU-4DFE ships per-frame VRML like this)::
+
+    SCANS/
+      scans.json                      optional: {"fps": 25.0, "scanner": "...", ...}
+      F001/                           one folder per subject (F.../M...: sex, as in BU-4DFE)
+        Angry/                        one folder per expression (EXPRESSION_FOLDERS)
+          0000.wrl 0001.wrl ...       one mesh per frame: .ply, .obj or .wrl (read by pymeshlab)
+          0000.png ...                textured layout: the scanner's image of each frame
+          camera.json                 textured layout: the camera of those images
+          annotation.json             textured layout: the first frame's 22 points, by hand
+          0000.landmarks.txt ...      landmarks layout: 3D feature points of each frame
+          ground_truth.npz            simulated scans only: the truth, for scoring (never read
+                                      by registration, only copied into the database)
+
+A video's layout follows from what its folder holds: `camera.json` makes it *textured*, else
+landmark files make it *landmarks*, else its meshes must be in the generic model's topology
+(*registered*: 268 coarse or 4856 dense vertices, in the model's vertex order). Frames are
+numbered by their file names (digits); the first number is frame 0 and a number missing in
+between is a missing frame. Files of other names are ignored.
+
+Formats
+-------
+``camera.json``: ``{"width": W, "height": H, "fx": .., "fy": .., "cx": .., "cy": ..,
+"distortion": [k1, k2, p1, p2, k3] (optional), "rotation": 3x3, "translation": 3 (optional:
+``X_camera = rotation @ X_scan + translation``, identity when absent), "fps": (optional)}``;
+pixels are OpenCV's (integer values at pixel centres), mm.
+
+``annotation.json``: ``{"frame": N, "source": "hand", "points": {"right_eye_outer": [x, y],
+...}}``, the 22 feature points of the generic model by name, pixels of frame N's image (the
+first frame).
+
+``NNNN.landmarks.txt``: plain text; ``#`` starts a comment; one feature point per line,
+``name x y z`` (mm, the scan's coordinates), ``nan nan nan`` where not found. Names the model
+does not know are ignored; names it knows but the file lacks are missing.
+
+``ground_truth.npz`` (numpy, no pickles): ``coarse`` (T, 268, 3) and ``dense`` (T, 4856, 3)
+local deformation in the head frame, ``rotation`` (T, 3, 3) and ``translation`` (T, 3) head to
+the scan's coordinates, ``intensity`` (T,), optionally ``feature_points`` (T, 22, 2) pixels.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gem3d.dataset.atomic import atomic_path
+from gem3d.dataset.errors import GemFileError
+from gem3d.dataset.schema import EXPRESSIONS
+
+from .rig import PinholeIntrinsics
+
+#: Folder name of each expression, as BU-4DFE names them.
+EXPRESSION_FOLDERS: dict[str, str] = {
+    "anger": "Angry",
+    "disgust": "Disgust",
+    "fear": "Fear",
+    "sadness": "Sad",
+    "happiness": "Happy",
+    "surprise": "Surprise",
+}
+#: Other folder names read as an expression (compared case-insensitively).
+EXPRESSION_ALIASES: dict[str, str] = {
+    "angry": "anger",
+    "disgusted": "disgust",
+    "afraid": "fear",
+    "scared": "fear",
+    "sad": "sadness",
+    "happy": "happiness",
+    "smile": "happiness",
+    "surprised": "surprise",
+} | {e: e for e in EXPRESSIONS}
+MESH_SUFFIXES = (".ply", ".obj", ".wrl")
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp")
+LANDMARKS_SUFFIX = ".landmarks.txt"
+FOLDER_FILE = "scans.json"
+CAMERA_FILE = "camera.json"
+ANNOTATION_FILE = "annotation.json"
+TRUTH_FILE = "ground_truth.npz"
+LAYOUTS = ("textured", "landmarks", "registered")
+DEFAULT_FPS = 25.0  # BU-4DFE's frame rate
+TRUTH_KEYS = ("coarse", "dense", "rotation", "translation", "intensity", "feature_points")
+LAYOUT_HINT = "expected SUBJECT/EXPRESSION/NNNN.ply|.obj|.wrl, e.g. F001/Angry/0000.wrl"
+_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\-]*$")
+_FRAME = re.compile(r"^(\d+)(\..+)$")
+
+
+class ScanUnreadable(ValueError):
+    """One frame's file did not parse (the frame is flagged `scan_unreadable`)."""
+
+
+def expression_of(folder_name: str) -> str | None:
+    """The expression an expression folder stands for (Angry -> anger), or None."""
+    return EXPRESSION_ALIASES.get(folder_name.casefold())
+
+
+def subject_sex(name: str) -> str:
+    """A subject's sex from its folder name, as BU-4DFE names them (F001, M012), else unknown."""
+    if re.match(r"^F\d+$", name):
+        return "female"
+    if re.match(r"^M\d+$", name):
+        return "male"
+    return "unknown"
+
+
+def video_id(subject: str, expression: str) -> str:
+    """The database id of one subject's video of one expression: F001_anger."""
+    return f"{subject}_{expression}"
+
+
+# ------------------------------------------------------------------------------ camera
+
+
+@dataclass(frozen=True)
+class ScanCamera:
+    """The camera of a video's images, and where the scan's coordinates sit in its frame."""
+
+    intrinsics: PinholeIntrinsics
+    rotation: np.ndarray = field(default_factory=lambda: np.eye(3))  # scan -> camera
+    translation: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    fps: float | None = None
+
+    def to_camera(self, points: np.ndarray) -> np.ndarray:
+        """Points (n, 3) in the scan's coordinates, in the camera frame."""
+        return np.asarray(points, np.float64) @ self.rotation.T + self.translation
+
+    def pose_to_camera(
+        self, rotation: np.ndarray, translation: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Poses (T, 3, 3), (T, 3) into the scan's coordinates, as poses into the camera's."""
+        return self.rotation @ rotation, translation @ self.rotation.T + self.translation
+
+    def to_json(self) -> dict[str, Any]:
+        k = self.intrinsics
+        out: dict[str, Any] = {
+            "width": k.width, "height": k.height, "fx": k.fx, "fy": k.fy, "cx": k.cx, "cy": k.cy,
+        }  # fmt: skip
+        if k.has_distortion:
+            out["distortion"] = k.dist_coeffs.tolist()
+        if not np.allclose(self.rotation, np.eye(3)) or np.any(self.translation != 0):
+            out["rotation"] = np.asarray(self.rotation).tolist()
+            out["translation"] = np.asarray(self.translation).tolist()
+        if self.fps is not None:
+            out["fps"] = float(self.fps)
+        return out
+
+    @classmethod
+    def from_json(cls, data: Any) -> ScanCamera:
+        """From the parsed camera.json; ValueError (saying what) if it is not one."""
+        if not isinstance(data, dict):
+            raise ValueError("expected a JSON object")
+        missing = [k for k in ("width", "height", "fx", "fy", "cx", "cy") if k not in data]
+        if missing:
+            raise ValueError(f"missing {', '.join(missing)}")
+        try:
+            K = [[float(data["fx"]), 0.0, float(data["cx"])], [0.0, float(data["fy"])]]
+            K = np.array([K[0], [*K[1], float(data["cy"])], [0.0, 0.0, 1.0]])
+            intrinsics = PinholeIntrinsics.from_matrix(
+                K, int(data["width"]), int(data["height"]), data.get("distortion")
+            )
+            R = np.asarray(data.get("rotation", np.eye(3)), np.float64)
+            t = np.asarray(data.get("translation", np.zeros(3)), np.float64)
+            fps = float(data["fps"]) if "fps" in data else None
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"bad value ({exc})") from None
+        if R.shape != (3, 3) or t.shape != (3,) or not np.isfinite(K).all():
+            raise ValueError("rotation must be 3x3 and translation 3 numbers")
+        if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+            raise ValueError("rotation is not a rotation matrix")
+        if intrinsics.fx <= 0 or intrinsics.fy <= 0 or intrinsics.width <= 0:
+            raise ValueError("focal lengths and image size must be positive")
+        return cls(intrinsics, R, t, fps)
+
+
+def read_camera(path: Path) -> ScanCamera:
+    """A video's camera.json; GemFileError (one line) if it is not one."""
+    try:
+        return ScanCamera.from_json(json.loads(Path(path).read_text("utf-8")))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, ValueError) as exc:
+        raise GemFileError(path, f"not a scan camera file: {_first_line(exc)}") from None
+
+
+def read_annotation(path: Path, names: tuple[str, ...]) -> tuple[int, np.ndarray, str]:
+    """annotation.json: (annotated file number, points (L, 2) in the order of `names`, source)."""
+    try:
+        data = json.loads(Path(path).read_text("utf-8"))
+        points = data["points"]
+        missing = [n for n in names if n not in points]
+        if missing:
+            raise ValueError(f"no {', '.join(missing[:3])}{' ...' if len(missing) > 3 else ''}")
+        xy = np.array([[float(v) for v in points[n]] for n in names], np.float64)
+        frame = int(data.get("frame", 0))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise GemFileError(path, f"not an annotation file: {_first_line(exc)}") from None
+    except (KeyError, TypeError, ValueError) as exc:
+        raise GemFileError(path, f"not an annotation of the 22 feature points: {exc}") from None
+    if xy.shape != (len(names), 2) or not np.isfinite(xy).all():
+        raise GemFileError(path, "annotated points must be finite (x, y) pairs")
+    return frame, xy, str(data.get("source", "hand"))
+
+
+# ------------------------------------------------------------------------------ frames
+
+
+def read_mesh(path: Path, *, faces: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """A scan mesh through pymeshlab: V (n, 3) float64, F (m, 3) int32 triangles.
+
+    Raises ScanUnreadable (with meshlab's reason) when the file does not parse, has no
+    vertices, non-finite ones, or (``faces=True``) no faces.
+    """
+    import pymeshlab  # heavy: loaded on first use
+
+    ms = pymeshlab.MeshSet()
+    cwd = os.getcwd()  # meshlab changes into the file's folder and, when it fails, stays there
+    try:
+        ms.load_new_mesh(os.fspath(Path(path).absolute()))
+    except pymeshlab.PyMeshLabException as exc:
+        detail = " ".join(str(exc).split()).rpartition("Error details:")[2].strip()
+        detail = detail[:120] or "meshlab gives no reason"
+        raise ScanUnreadable(f"{Path(path).name}: does not parse ({detail})") from None
+    finally:
+        os.chdir(cwd)
+    mesh = ms.current_mesh()
+    V = np.asarray(mesh.vertex_matrix(), np.float64)
+    F = np.asarray(mesh.face_matrix(), np.int32).reshape(-1, 3)
+    if len(V) == 0 or not np.isfinite(V).all():
+        raise ScanUnreadable(f"{Path(path).name}: no vertices, or non-finite ones")
+    if faces and len(F) == 0:
+        raise ScanUnreadable(f"{Path(path).name}: a point cloud, no faces")
+    return V, F
+
+
+def read_texture(path: Path) -> np.ndarray:
+    """A frame's image as (H, W, 3) uint8; ScanUnreadable if it does not decode."""
+    from PIL import Image, UnidentifiedImageError
+
+    try:
+        with Image.open(path) as image:
+            return np.asarray(image.convert("RGB"))
+    except (OSError, UnidentifiedImageError, ValueError) as exc:
+        raise ScanUnreadable(f"{Path(path).name}: image does not decode ({exc})") from None
+
+
+def read_landmarks(path: Path, names: tuple[str, ...]) -> np.ndarray:
+    """A frame's landmark file: (L, 3) in the order of `names`, NaN where missing."""
+    index = {n: i for i, n in enumerate(names)}
+    out = np.full((len(names), 3), np.nan)
+    try:
+        lines = Path(path).read_text("utf-8").splitlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScanUnreadable(f"{Path(path).name}: unreadable ({exc})") from None
+    for number, line in enumerate(lines, 1):
+        text = line.split("#", 1)[0].split()
+        if not text:
+            continue
+        try:
+            if len(text) != 4:
+                raise ValueError
+            xyz = [float(v) for v in text[1:]]
+        except ValueError:
+            raise ScanUnreadable(f"{Path(path).name}: line {number} is not 'name x y z'") from None
+        if text[0] in index:
+            out[index[text[0]]] = xyz
+    return out
+
+
+def read_truth(path: Path) -> dict[str, np.ndarray]:
+    """ground_truth.npz (evaluation only: registration never calls this)."""
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return {k: np.asarray(data[k]) for k in TRUTH_KEYS if k in data.files}
+    except (OSError, ValueError, EOFError) as exc:
+        raise GemFileError(path, f"not a ground truth file: {_first_line(exc)}") from None
+
+
+@dataclass
+class ScanFrame:
+    """What one frame of a scanned video holds once read (coordinates as in the files)."""
+
+    number: int  # the file number
+    vertices: np.ndarray | None = None  # (n, 3) float64
+    triangles: np.ndarray | None = None  # (m, 3) int32
+    texture: np.ndarray | None = None  # (H, W, 3) uint8
+    landmarks: np.ndarray | None = None  # (L, 3), NaN where missing
+    reason: str = "ok"  # ok, missing_frame or scan_unreadable
+    why: str = ""  # what was wrong, for the build's messages
+
+    @property
+    def has_mesh(self) -> bool:
+        return self.vertices is not None
+
+
+# ------------------------------------------------------------------------------ the folder
+
+
+@dataclass(frozen=True)
+class ScanVideo:
+    """One video of a scans folder: its files, frame by frame (None where absent)."""
+
+    id: str
+    subject: str
+    expression: str
+    folder: Path
+    relative: str  # e.g. "F001/Angry"
+    layout: str
+    numbers: tuple[int, ...]  # file number of each frame, first to last
+    meshes: tuple[Path | None, ...]
+    textures: tuple[Path | None, ...]
+    landmarks: tuple[Path | None, ...]
+    camera: Path | None
+    annotation: Path | None
+    truth: Path | None
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.numbers)
+
+    def read_frames(
+        self,
+        feature_names: tuple[str, ...],
+        *,
+        faces: bool = True,
+        progress: Callable[[int], None] | None = None,
+    ) -> Iterator[ScanFrame]:
+        """Read the frames one by one; a file that does not parse flags its frame."""
+        for t, number in enumerate(self.numbers):
+            frame = ScanFrame(number)
+            mesh, image, marks = self.meshes[t], self.textures[t], self.landmarks[t]
+            problems = []
+            if mesh is None:
+                frame.reason, frame.why = "missing_frame", f"no scan numbered {number}"
+            else:
+                try:
+                    frame.vertices, frame.triangles = read_mesh(mesh, faces=faces)
+                except ScanUnreadable as exc:
+                    problems.append(str(exc))
+            if self.layout == "textured" and image is not None:
+                try:
+                    frame.texture = read_texture(image)
+                except ScanUnreadable as exc:
+                    problems.append(str(exc))
+            if self.layout == "landmarks" and marks is not None:
+                try:
+                    frame.landmarks = read_landmarks(marks, feature_names)
+                except ScanUnreadable as exc:
+                    problems.append(str(exc))
+            if problems:
+                frame.reason, frame.why = "scan_unreadable", "; ".join(problems)
+            if progress:
+                progress(1)
+            yield frame
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
+def _frame_files(folder: Path) -> dict[str, dict[int, Path]]:
+    """The numbered files of a video folder by kind: mesh, texture, landmarks."""
+    found: dict[str, dict[int, Path]] = {"mesh": {}, "texture": {}, "landmarks": {}}
+    for entry in sorted(folder.iterdir()):
+        match = _FRAME.match(entry.name)
+        if match is None or not entry.is_file():
+            continue
+        number, rest = int(match.group(1)), match.group(2).lower()
+        kind = (
+            "mesh" if rest in MESH_SUFFIXES
+            else "texture" if rest in IMAGE_SUFFIXES
+            else "landmarks" if rest == LANDMARKS_SUFFIX
+            else None
+        )  # fmt: skip
+        if kind is None:
+            continue
+        if number in found[kind]:
+            other = found[kind][number].name
+            raise GemFileError(entry, f"frame {number} has two files ({other} and {entry.name})")
+        found[kind][number] = entry
+    return found
+
+
+class ScanFolder:
+    """A folder of per-frame scans: its videos, found by walking SUBJECT/EXPRESSION folders.
+
+    Opening lists only the folders (and checks their names); a video's files are listed when
+    the video is first asked for. Use as a context manager, like a `GemFile`.
+
+    Raises
+    ------
+    GemFileError
+        one line, when the path is not a folder of scans or an expression folder has a name
+        that is not an expression.
+    """
+
+    kind = "scans"
+    content_id = None  # not a gem3d file: its database's description names it instead
+
+    def __init__(self, path: str | os.PathLike) -> None:
+        self.path = Path(path)
+        self._root = self.path.absolute()  # files are found from here, whatever the cwd
+        if not self.path.exists():
+            raise GemFileError(self.path, "no such file or folder")
+        if not self.path.is_dir():
+            raise GemFileError(self.path, f"not a folder of scans ({LAYOUT_HINT})")
+        self.info = self._read_info()
+        self._folders: dict[str, tuple[str, str, Path]] = {}
+        self._videos: dict[str, ScanVideo] = {}
+        self._discover()
+
+    def __enter__(self) -> ScanFolder:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        self._videos.clear()
+
+    def __repr__(self) -> str:
+        return f"<ScanFolder {self.path} ({len(self._folders)} videos)>"
+
+    def _read_info(self) -> dict[str, Any]:
+        path = self._root / FOLDER_FILE
+        if not path.exists():
+            return {}
+        try:
+            info = json.loads(path.read_text("utf-8"))
+            if not isinstance(info, dict):
+                raise ValueError("expected a JSON object")
+            if "fps" in info and not float(info["fps"]) > 0:
+                raise ValueError("fps must be positive")
+        except (OSError, UnicodeDecodeError, ValueError, TypeError) as exc:
+            raise GemFileError(path, f"not a scans description: {_first_line(exc)}") from None
+        return info
+
+    def _discover(self) -> None:
+        subjects = [d for d in sorted(self._root.iterdir()) if d.is_dir() and d.name[0] != "."]
+        order = {e: i for i, e in enumerate(EXPRESSIONS)}
+        for subject in subjects:
+            inner = [d for d in sorted(subject.iterdir()) if d.is_dir() and d.name[0] != "."]
+            if not inner:
+                continue
+            if not _ID.match(subject.name):
+                raise GemFileError(
+                    subject, "a subject folder's name must be an id (letters, digits, _ - .)"
+                )
+            found = []
+            for folder in inner:
+                expression = expression_of(folder.name)
+                if expression is None:
+                    known = ", ".join(EXPRESSION_FOLDERS[e] for e in EXPRESSIONS)
+                    raise GemFileError(
+                        folder, f"unknown expression folder {folder.name!r} (expected {known})"
+                    )
+                found.append((order[expression], expression, folder))
+            for _, expression, folder in sorted(found):
+                vid = video_id(subject.name, expression)
+                if vid in self._folders:
+                    other = self._folders[vid][2].name
+                    raise GemFileError(folder, f"a second folder of {expression} (besides {other})")
+                self._folders[vid] = (subject.name, expression, folder)
+        if not self._folders:
+            hint = LAYOUT_HINT
+            if any(expression_of(d.name) for d in subjects):
+                hint += "; this looks like one subject's folder: give the folder above it"
+            raise GemFileError(self.path, f"not a scan layout ({hint})")
+
+    # -- what a build asks of a source -----------------------------------------------------
+    @property
+    def videos(self) -> list[str]:
+        """Video ids, by subject folder, then in the fixed expression order."""
+        return list(self._folders)
+
+    @property
+    def subjects(self) -> list[str]:
+        return list(dict.fromkeys(s for s, _, _ in self._folders.values()))
+
+    @property
+    def fps(self) -> float:
+        return float(self.info.get("fps", DEFAULT_FPS))
+
+    @property
+    def description(self) -> str:
+        return str(self.info.get("scanner", "scans"))
+
+    def subject_of(self, vid: str) -> str:
+        return self._entry(vid)[0]
+
+    def _entry(self, vid: str) -> tuple[str, str, Path]:
+        if vid not in self._folders:
+            raise GemFileError(self.path, f"no video {vid!r} (no such SUBJECT/EXPRESSION folder)")
+        return self._folders[vid]
+
+    def video(self, vid: str) -> ScanVideo:
+        """One video's files (listed on first use)."""
+        if vid not in self._videos:
+            self._videos[vid] = self._list(vid)
+        return self._videos[vid]
+
+    def _list(self, vid: str) -> ScanVideo:
+        subject, expression, folder = self._entry(vid)
+        files = _frame_files(folder)
+        meshes = files["mesh"]
+        numbers_seen = set(meshes) | set(files["texture"]) | set(files["landmarks"])
+        first, last = (min(numbers_seen), max(numbers_seen)) if numbers_seen else (0, -1)
+        numbers = tuple(range(first, last + 1))
+        camera, annotation = folder / CAMERA_FILE, folder / ANNOTATION_FILE
+        layout = (
+            "textured" if camera.exists()
+            else "landmarks" if files["landmarks"]
+            else "registered"
+        )  # fmt: skip
+        truth = folder / TRUTH_FILE
+        return ScanVideo(
+            id=vid,
+            subject=subject,
+            expression=expression,
+            folder=folder,
+            relative=f"{subject}/{folder.name}",
+            layout=layout,
+            numbers=numbers,
+            meshes=tuple(meshes.get(n) for n in numbers),
+            textures=tuple(files["texture"].get(n) for n in numbers),
+            landmarks=tuple(files["landmarks"].get(n) for n in numbers),
+            camera=camera if camera.exists() else None,
+            annotation=annotation if annotation.exists() else None,
+            truth=truth if truth.exists() else None,
+        )
+
+
+# ------------------------------------------------------------------------------ writing
+
+
+def write_scan_mesh(path: Path, V: np.ndarray, F: np.ndarray) -> Path:
+    """Write a mesh (V (n, 3), F (m, 3|4)) through pymeshlab, format by suffix (.ply binary,
+    .obj, .wrl), atomically."""
+    import pymeshlab
+
+    path = Path(path)
+    if path.suffix.lower() not in MESH_SUFFIXES:
+        raise ValueError(f"{path}: a scan must be one of {', '.join(MESH_SUFFIXES)}")
+    F = np.asarray(F)
+    V = np.asarray(V, np.float64)
+    if F.shape[1] == 3:
+        mesh = pymeshlab.Mesh(vertex_matrix=V, face_matrix=F.astype(np.int32))
+    else:
+        faces = [np.asarray(f, np.uint32) for f in F]
+        mesh = pymeshlab.Mesh(vertex_matrix=V, face_list_of_indices=faces)
+    ms = pymeshlab.MeshSet()
+    ms.add_mesh(mesh)
+    options: dict[str, Any] = {}
+    if path.suffix.lower() == ".ply":
+        options = {"binary": True, "save_vertex_color": False}
+    with atomic_path(path, overwrite=True) as tmp:
+        staged = tmp.with_suffix(path.suffix)
+        try:
+            ms.save_current_mesh(os.fspath(staged), **options)
+            os.replace(staged, tmp)
+        finally:
+            staged.unlink(missing_ok=True)
+    return path
+
+
+def write_image(path: Path, image: np.ndarray) -> Path:
+    """A frame's image (H, W, 3) uint8, by suffix (PNG fast-compressed), atomically."""
+    from PIL import Image
+
+    path = Path(path)
+    options = {"compress_level": 1} if path.suffix.lower() == ".png" else {}
+    with atomic_path(path, overwrite=True) as tmp:
+        Image.fromarray(np.asarray(image, np.uint8)).save(
+            tmp, format=Image.registered_extensions()[path.suffix.lower()], **options
+        )
+    return path
+
+
+def write_json(path: Path, data: dict[str, Any]) -> Path:
+    with atomic_path(path, overwrite=True) as tmp:
+        tmp.write_text(json.dumps(data, indent=1) + "\n", "utf-8")
+    return Path(path)
+
+
+def write_landmarks(path: Path, names: tuple[str, ...], points: np.ndarray) -> Path:
+    """A frame's landmark file (the format in the module docstring)."""
+    lines = ["# gem3d landmarks: name x y z (mm, the scan's coordinates); nan where not found"]
+    lines += [f"{n} {p[0]:.3f} {p[1]:.3f} {p[2]:.3f}" for n, p in zip(names, points, strict=True)]
+    with atomic_path(path, overwrite=True) as tmp:
+        tmp.write_text("\n".join(lines) + "\n", "utf-8")
+    return Path(path)
+
+
+def write_annotation(
+    path: Path, names: tuple[str, ...], points: np.ndarray, frame: int, source: str
+) -> Path:
+    pts = {
+        n: [round(float(x), 3), round(float(y), 3)] for n, (x, y) in zip(names, points, strict=True)
+    }
+    return write_json(path, {"frame": int(frame), "source": source, "points": pts})
+
+
+def write_truth(path: Path, truth: dict[str, np.ndarray]) -> Path:
+    with atomic_path(path, overwrite=True) as tmp:
+        with open(tmp, "wb") as f:
+            np.savez_compressed(f, **{k: np.asarray(v) for k, v in truth.items()})
+    return Path(path)
