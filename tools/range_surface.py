@@ -219,7 +219,9 @@ class RangeSurface:
         finite = np.all(np.isfinite(q), axis=1)
         ok = np.zeros(len(q), bool)
         if np.any(finite):
-            ok[finite] = self._near(q[finite]) | self._between(q[finite])
+            near = self._near(q[finite])
+            near[~near] = self._between(q[finite][~near])
+            ok[finite] = near
         return ok
 
     def _near(self, q: np.ndarray) -> np.ndarray:

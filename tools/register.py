@@ -32,6 +32,7 @@ from .pose import robust_rigid_fit
 from .range_surface import fit_range_surface
 from .registered import RegisteredVideo
 from .rig import PinholeIntrinsics
+from .surface_icp import surface_icp
 from .topology import FaceModel, generic_model
 from .tracking import frame_texture, track_points
 
@@ -272,14 +273,30 @@ def fit_sequence(
     placed = place_generic(model, feature_targets[ref])
     coarse[ref], dense[ref] = fit(placed, feature_targets[ref], surfaces[ref])
     reference = coarse[ref]
+    skin = _least_deforming(model)
+    skin_points = dense[ref][skin]
+    skin_normals = vertex_normals(dense[ref], model.dense_faces)[skin]
+    motion = np.tile(np.eye(4), (n, 1, 1))  # rigid motion of each frame since the reference
     for t in np.flatnonzero(has_geometry):
         if t != ref:  # the reference mesh moved rigidly with the head, then pulled along
             R, tr = robust_rigid_fit(reference[features], feature_targets[t])
+            R, tr = surface_icp(skin_points, skin_normals, surfaces[t], R, tr)
+            motion[t, :3, :3], motion[t, :3, 3] = R, tr
             coarse[t], dense[t] = fit(reference @ R.T + tr, feature_targets[t], surfaces[t])
     coarse, dense = bridge(coarse, has_geometry), bridge(dense, has_geometry)
     reason[~has_geometry & (reason == 0)] = REASON["bridged"]
     rotation, translation = head_pose(model, coarse)
+    for t in np.flatnonzero(has_geometry):  # the reference's pose moved with the head
+        rotation[t] = motion[t, :3, :3] @ rotation[ref]
+        translation[t] = motion[t, :3, :3] @ translation[ref] + motion[t, :3, 3]
     return SequenceFit(coarse, dense, rotation, translation, reason, ref)
+
+
+def _least_deforming(model: FaceModel, step: int = 3) -> np.ndarray:
+    """Dense vertices of the forehead and nose (every `step`-th): the skin expressions move
+    least, matched to the measured surface for the head's rigid motion."""
+    region = np.concatenate([model.dense_regions["forehead"], model.dense_regions["nose"]])
+    return np.sort(region)[::step]
 
 
 def head_pose(model: FaceModel, coarse: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
