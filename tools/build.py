@@ -267,7 +267,7 @@ def build(
     ]
     report = BuildReport(output, "", reused=[v for v in videos if v in done])
     if scheduler is not None:
-        results = workers.run_dask(build_video, jobs, scheduler)
+        results = workers.run_dask(build_video, jobs, scheduler, emit)
     elif workers_count == 1:
         results = workers.run_inline(build_video, jobs, emit)
     else:

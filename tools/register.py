@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 import scipy.sparse as sp
@@ -376,18 +376,39 @@ def register_video(
         seq = fit_sequence(model, surfaces, lifted, reason, params)
     except ValueError as exc:
         raise GemFileError(f.path, str(exc), f"/videos/{video_id}") from None
-    intensity, apex, source = video_labels(video, seq.local, seq.reference)
-
     truth = None
     if "ground_truth" in video:  # copied along for evaluation, never read by any step above
         truth = {k: video[f"ground_truth/{k}"][()] for k in video["ground_truth"]}
-    return RegisteredVideo(
-        video_id=video_id,
-        attrs=video.attrs,
+    return registered_from_fit(
+        video_id,
+        video.attrs,
+        seq,
+        video_labels(video, seq.local, seq.reference),
+        ground_truth=truth,
+        messages=frame_messages(seq.reason),
         texture=np.stack([x.texture for x in frames]),
         range_points=[x.points for x in frames],
         range_pixels=[x.pixels for x in frames],
         feature_points=tracked.astype(np.float32),
+    )
+
+
+def registered_from_fit(
+    video_id: str,
+    attrs: dict,
+    seq: SequenceFit,
+    labels: tuple[np.ndarray, int, str],
+    *,
+    ground_truth: dict[str, np.ndarray] | None,
+    messages: list[str],
+    **frames: Any,
+) -> RegisteredVideo:
+    """A registered video from its fit and labels (intensity, apex, source); `frames` holds
+    what the input gives per frame (texture, range points and pixels, tracked points)."""
+    intensity, apex, source = labels
+    return RegisteredVideo(
+        video_id=video_id,
+        attrs=attrs,
         coarse=seq.coarse.astype(np.float32),
         dense=seq.dense.astype(np.float32),
         rotation=seq.rotation.astype(np.float32),
@@ -397,6 +418,7 @@ def register_video(
         apex_frame=apex,
         valid=seq.reason == 0,
         reason=seq.reason,
-        ground_truth=truth,
-        messages=frame_messages(seq.reason),
+        ground_truth=ground_truth,
+        messages=messages,
+        **frames,
     )

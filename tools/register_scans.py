@@ -25,6 +25,8 @@ scoring (its pose expressed in the database's frame, like the scans); no step ab
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -34,10 +36,12 @@ from gem3d.dataset.errors import GemFileError
 from .register import (
     REASON,
     RegistrationParams,
+    SequenceFit,
     bridge,
     fit_sequence,
     frame_messages,
     head_pose,
+    registered_from_fit,
     video_labels,
 )
 from .registered import RegisteredVideo
@@ -52,7 +56,7 @@ from .scans import (
     read_camera,
     read_truth,
 )
-from .topology import generic_model
+from .topology import FaceModel, generic_model
 from .tracking import TrackerParams, track_points
 
 Progress = Callable[[int], None]
@@ -248,47 +252,51 @@ def _truth(
     return {k: np.asarray(v, np.float32) for k, v in truth.items()}
 
 
-def _result(
-    video: ScanVideo,
-    attrs: dict,
-    coarse: np.ndarray,
-    dense: np.ndarray,
-    rotation: np.ndarray,
-    translation: np.ndarray,
-    reason: np.ndarray,
-    reference: int,
-    frames: list[ScanFrame],
-    truth: dict | None,
-    **extra,
-) -> RegisteredVideo:
-    local = np.einsum("tji,tvj->tvi", rotation, coarse - translation[:, None])
-    intensity, apex, source = video_labels(None, local, reference)
-    return RegisteredVideo(
-        video_id=video.id,
-        attrs=attrs,
-        coarse=coarse.astype(np.float32),
-        dense=dense.astype(np.float32),
-        rotation=rotation.astype(np.float32),
-        translation=translation.astype(np.float32),
-        intensity=intensity,
-        intensity_source=source,
-        apex_frame=apex,
-        valid=reason == 0,
-        reason=reason,
-        ground_truth=truth,
-        messages=_messages(frames, reason),
-        **({"texture": None, "range_points": None, "range_pixels": None, "feature_points": None}
-           | extra),
-    )  # fmt: skip
+@dataclass
+class _Job:
+    """One scanned video being registered: what every layout starts from (the folder, the
+    video, the fit's weights, the progress callback, the generic model) and how each ends."""
+
+    scans: ScanFolder
+    video: ScanVideo
+    params: RegistrationParams | None
+    progress: Progress | None
+    model: FaceModel = field(default_factory=generic_model)
+
+    def read_frames(self, faces: bool = True) -> list[ScanFrame]:
+        names = self.model.feature_names
+        return list(self.video.read_frames(names, faces=faces, progress=self.progress))
+
+    def fit(self, surfaces: list, targets: np.ndarray, frames: list[ScanFrame]) -> SequenceFit:
+        try:
+            return fit_sequence(self.model, surfaces, targets, _reasons(frames), self.params)
+        except ValueError as exc:  # "unusable video: no valid first frame (...)"
+            raise GemFileError(self.video.folder, str(exc)) from None
+
+    def result(
+        self,
+        seq: SequenceFit,
+        frames: list[ScanFrame],
+        scan_camera: ScanCamera | None = None,
+        **extra: Any,
+    ) -> RegisteredVideo:
+        """The registered video: the fit, its labels, the frames' messages and the truth (in
+        the scanner camera's frame, when it has one); texture, range and the rest as `extra`
+        (none by default)."""
+        return registered_from_fit(
+            self.video.id,
+            _attrs(self.scans, self.video, scan_camera.fps if scan_camera else None),
+            seq,
+            video_labels(None, seq.local, seq.reference),
+            ground_truth=_truth(self.video, len(frames), scan_camera),
+            messages=_messages(frames, seq.reason),
+            **({"texture": None, "range_points": None, "range_pixels": None,
+                "feature_points": None} | extra),
+        )  # fmt: skip
 
 
-def register_textured(
-    scans: ScanFolder,
-    video: ScanVideo,
-    params: RegistrationParams | None,
-    progress: Progress | None,
-) -> RegisteredVideo:
-    model = generic_model()
+def register_textured(job: _Job) -> RegisteredVideo:
+    video, model = job.video, job.model
     camera = read_camera(video.camera)
     k = camera.intrinsics
     if video.annotation is None:
@@ -298,7 +306,7 @@ def register_textured(
         raise GemFileError(
             video.annotation, f"annotates frame {number}, not the first ({video.numbers[0]})"
         )
-    frames = list(video.read_frames(model.feature_names, progress=progress))
+    frames = job.read_frames()
     shape = (k.height, k.width, 3)
     for t, f in enumerate(frames):
         if f.texture is not None and f.texture.shape != shape:
@@ -330,12 +338,11 @@ def register_textured(
             for s, p in zip(surfaces, tracked, strict=True)
         ]
     )
-    seq = _fit(model, surfaces, lifted, _reasons(frames), params, video)
+    seq = job.fit(surfaces, lifted, frames)
     texture = np.stack([f.texture if f.texture is not None else np.zeros(shape, np.uint8)
                         for f in frames])  # fmt: skip
-    return _result(
-        video, _attrs(scans, video, camera.fps), seq.coarse, seq.dense, seq.rotation,
-        seq.translation, seq.reason, seq.reference, frames, _truth(video, len(frames), camera),
+    return job.result(
+        seq, frames, camera,
         texture=texture, range_points=points, range_pixels=pixels, feature_points=tracked,
         camera={
             "matrix": k.matrix, "distortion": k.dist_coeffs,
@@ -344,22 +351,9 @@ def register_textured(
     )  # fmt: skip
 
 
-def _fit(model, surfaces, targets, reason, params, video):
-    try:
-        return fit_sequence(model, surfaces, targets, reason, params)
-    except ValueError as exc:  # "unusable video: no valid first frame (...)"
-        raise GemFileError(video.folder, str(exc)) from None
-
-
-def register_landmarks(
-    scans: ScanFolder,
-    video: ScanVideo,
-    params: RegistrationParams | None,
-    progress: Progress | None,
-) -> RegisteredVideo:
-    model = generic_model()
-    frames = list(video.read_frames(model.feature_names, progress=progress))
-    n_points = len(model.feature_names)
+def register_landmarks(job: _Job) -> RegisteredVideo:
+    frames = job.read_frames()
+    n_points = len(job.model.feature_names)
     surfaces = [
         ClosestPointSurface(f.vertices, f.triangles) if f.has_mesh and f.reason == "ok" else None
         for f in frames
@@ -371,24 +365,15 @@ def register_landmarks(
             for f in frames
         ]
     )  # fmt: skip
-    seq = _fit(model, surfaces, landmarks, _reasons(frames), params, video)
-    return _result(
-        video, _attrs(scans, video), seq.coarse, seq.dense, seq.rotation,
-        seq.translation, seq.reason, seq.reference, frames, _truth(video, len(frames), None),
-        landmarks=landmarks.astype(np.float32),
-    )  # fmt: skip
+    seq = job.fit(surfaces, landmarks, frames)
+    return job.result(seq, frames, landmarks=landmarks.astype(np.float32))
 
 
-def register_registered(
-    scans: ScanFolder,
-    video: ScanVideo,
-    params: RegistrationParams | None,
-    progress: Progress | None,
-) -> RegisteredVideo:
-    model = generic_model()
+def register_registered(job: _Job) -> RegisteredVideo:
+    video, model = job.video, job.model
     n_coarse, n_dense = len(model.coarse_vertices), len(model.dense_vertices)
     upsample = model.upsample_matrix()
-    frames = list(video.read_frames(model.feature_names, faces=False, progress=progress))
+    frames = job.read_frames(faces=False)
     coarse = np.zeros((len(frames), n_coarse, 3))
     dense = np.zeros((len(frames), n_dense, 3))
     for t, f in enumerate(frames):
@@ -420,10 +405,8 @@ def register_registered(
         raise _unusable(video, "no readable mesh")
     coarse, dense = bridge(coarse, good), bridge(dense, good)
     rotation, translation = head_pose(model, coarse)
-    return _result(
-        video, _attrs(scans, video), coarse, dense, rotation, translation, reason,
-        int(np.flatnonzero(good)[0]), frames, _truth(video, len(frames), None),
-    )  # fmt: skip
+    seq = SequenceFit(coarse, dense, rotation, translation, reason, int(np.flatnonzero(good)[0]))
+    return job.result(seq, frames)
 
 
 REGISTER = {
@@ -458,4 +441,4 @@ def register_scan_video(
     video = scans.video(video_id)
     if not any(m is not None for m in video.meshes):
         raise _unusable(video, "no scan files NNNN.ply|.obj|.wrl in its folder")
-    return REGISTER[video.layout](scans, video, params, progress)
+    return REGISTER[video.layout](_Job(scans, video, params, progress))

@@ -11,6 +11,7 @@ from __future__ import annotations
 from typing import Protocol
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 ITERATIONS = 8
 OUTLIER_SIGMAS = 3.0  # residuals beyond this many robust sigmas (expression, holes) are dropped
@@ -20,16 +21,6 @@ CONVERGED = 1e-3  # step norm (radians and mm): 0.06 degrees, 1 micrometre
 
 class MatchedSurface(Protocol):
     def project_onto(self, points: np.ndarray) -> np.ndarray: ...
-
-
-def rotation_from_vector(omega: np.ndarray) -> np.ndarray:
-    """Rodrigues: the rotation (3, 3) by |omega| radians about omega."""
-    angle = float(np.linalg.norm(omega))
-    if angle < 1e-12:
-        return np.eye(3)
-    k = omega / angle
-    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
 
 
 def surface_icp(
@@ -56,7 +47,7 @@ def surface_icp(
         keep = ok & (offset <= OUTLIER_SIGMAS * sigma)
         A = np.hstack([np.cross(x[keep], n[keep]), n[keep]])
         step, *_ = np.linalg.lstsq(A, -residual[keep], rcond=None)
-        dR = rotation_from_vector(step[:3])
+        dR = Rotation.from_rotvec(step[:3]).as_matrix()
         R, t = dR @ R, dR @ t + step[3:]
         if np.linalg.norm(step) < CONVERGED:
             break

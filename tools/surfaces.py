@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 __all__ = [
     "Surface",
@@ -280,7 +281,9 @@ class RigidMotion:
         """Vertices (V, 3) moved to time ``t`` seconds (float64, new array)."""
         v = np.asarray(vertices, dtype=np.float64)
         pivot = np.asarray(self.pivot, dtype=np.float64)
-        rot = _rotation_vector(np.radians(np.asarray(self.angular_velocity_deg)) * t)
+        rot = Rotation.from_rotvec(
+            np.radians(np.asarray(self.angular_velocity_deg)) * t
+        ).as_matrix()
         return (v - pivot) @ rot.T + pivot + np.asarray(self.velocity) * t
 
 
@@ -292,13 +295,3 @@ def _rotation_x(a: float) -> np.ndarray:
 def _rotation_y(a: float) -> np.ndarray:
     c, s = np.cos(a), np.sin(a)
     return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-
-
-def _rotation_vector(w: np.ndarray) -> np.ndarray:
-    """Rodrigues: rotation matrix of rotation vector ``w`` (radians)."""
-    angle = float(np.linalg.norm(w))
-    if angle < 1e-15:
-        return np.eye(3)
-    k = w / angle
-    kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-    return np.eye(3) + np.sin(angle) * kx + (1.0 - np.cos(angle)) * (kx @ kx)

@@ -7,6 +7,7 @@ This module imports nothing heavy at the top, so that a spawned worker pins its 
 from __future__ import annotations
 
 import os
+import threading
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
@@ -50,6 +51,7 @@ def pin_threads(queue: Any = None) -> None:
 
 
 _QUEUE: Any = None
+_LOCAL = threading.local()  # a Dask job's channel: its worker runs jobs in threads
 
 
 class _Direct:
@@ -73,9 +75,10 @@ def run_inline(
 
 
 def report(event: tuple) -> None:
-    """Send a progress event to the parent process, if it listens."""
-    if _QUEUE is not None:
-        _QUEUE.put(event)
+    """Send a progress event to the parent process (or the Dask client), if it listens."""
+    channel = getattr(_LOCAL, "channel", None) or _QUEUE
+    if channel is not None:
+        channel.put(event)
 
 
 def run_local(
@@ -146,8 +149,40 @@ def _loads(fn: Callable[..., Any], job: tuple) -> bool:
     return True
 
 
-def run_dask(fn: Callable[..., Any], jobs: Sequence[tuple], address: str) -> Iterator[Any]:
+def _plain(event: tuple) -> list:
+    """An event as msgpack takes it (numpy scalars as Python numbers)."""
+    return [x.item() if hasattr(x, "item") else x for x in event]
+
+
+def _on_dask(fn: Callable[..., Any], job: tuple, topic: str | None) -> Any:
+    """`fn(*job)` on a Dask worker, its progress events logged under `topic` (the client
+    subscribes to it; the worker sends them before the job's result, so they arrive first)."""
+    if topic is None:
+        return fn(*job)
+    from distributed import get_worker
+
+    worker = get_worker()
+    _LOCAL.channel = _Direct(lambda event: worker.log_event(topic, _plain(event)))
+    try:
+        return fn(*job)
+    finally:
+        _LOCAL.channel = None
+
+
+_FINISHED = object()  # marks a finished future in run_dask's inbox
+
+
+def run_dask(
+    fn: Callable[..., Any],
+    jobs: Sequence[tuple],
+    address: str,
+    on_event: Callable[[tuple], None] | None = None,
+) -> Iterator[Any]:
     """Run `fn(*job)` for each job on the Dask cluster at `address`; yield results as they finish.
+
+    `on_event`, when given, is called in this thread with each event a job sends through
+    `report`, as it comes (the workers log them under a topic of this run's own, which the
+    client subscribes to); a job's events all come before its result is yielded.
 
     Raises
     ------
@@ -156,9 +191,13 @@ def run_dask(fn: Callable[..., Any], jobs: Sequence[tuple], address: str) -> Ite
     ClusterError
         when the workers can't unpickle the jobs.
     """
+    import queue as queue_module
+    import uuid
+
     distributed = require_dask()
-    Client, as_completed = distributed.Client, distributed.as_completed
-    with Client(address) as client:
+    inbox: queue_module.Queue = queue_module.Queue()  # events and finished futures, in order
+    topic = f"gem3d-progress-{uuid.uuid4().hex}" if on_event is not None else None
+    with distributed.Client(address) as client:
         client.run(pin_threads)
         if jobs:  # a job Dask can't unpickle on a worker would hang: try one first
             probe = client.submit(_loads, fn, jobs[0], pure=False)
@@ -169,9 +208,24 @@ def run_dask(fn: Callable[..., Any], jobs: Sequence[tuple], address: str) -> Ite
                     f"the Dask workers at {address} could not load the job within "
                     f"{PROBE_TIMEOUT_S:.0f} s (are gem3d and its dependencies installed there?)"
                 ) from None
-        futures = [client.submit(fn, *job, pure=False) for job in jobs]
+        if topic is not None:  # handled in the client's event loop, before the results
+            client.subscribe_topic(topic, lambda record: inbox.put(tuple(record[1])))
+        futures = [client.submit(_on_dask, fn, job, topic, pure=False) for job in jobs]
+        for future in futures:
+            future.add_done_callback(lambda f: inbox.put((_FINISHED, f)))
         try:
-            for future in as_completed(futures):
-                yield future.result()
+            remaining = len(futures)
+            while remaining:
+                try:
+                    item = inbox.get(timeout=1.0)
+                except queue_module.Empty:
+                    continue
+                if item[0] is _FINISHED:
+                    remaining -= 1
+                    yield item[1].result()
+                elif on_event is not None:
+                    on_event(item)
         finally:
             client.cancel(futures)
+            if topic is not None:
+                client.unsubscribe_topic(topic)

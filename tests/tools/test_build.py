@@ -6,9 +6,11 @@ the captures' ground-truth copy (test scaffolding only: real registration never 
 
 import functools
 import sys
+import tracemalloc
 from dataclasses import replace
 from pathlib import Path
 
+import h5py
 import numpy as np
 import pytest
 from click.testing import CliRunner
@@ -16,7 +18,7 @@ from click.testing import CliRunner
 from gem3d.dataset import GemFileError, open_file, validate
 from gem3d.tools import build as build_module
 from gem3d.tools import synth
-from gem3d.tools.build import build
+from gem3d.tools.build import assemble, build
 from gem3d.tools.capture_file import simulate_captures
 from gem3d.tools.cli import main
 from gem3d.tools.registered import RegisteredVideo
@@ -121,11 +123,7 @@ def test_two_workers_give_the_same_database(clean, captures, tmp_path, monkeypat
     )
     assert validate(report.output) == []
     assert report.content_id == clean.content_id
-    frames = {e[1]: 0 for e in events if e[0] == "video"}
-    for e in events:
-        if e[0] == "frames":
-            frames[e[1]] += e[2]
-    assert sorted(frames) == sorted(VIDEOS) and all(frames.values())  # per-video progress
+    assert progress_by_video(events) == frames_by_video(captures)  # per-video progress
 
 
 def test_killed_build_resumes_to_the_same_database(clean, captures, tmp_path):
@@ -153,6 +151,45 @@ def test_killed_build_resumes_to_the_same_database(clean, captures, tmp_path):
         build(captures, out, register=truth_register, resume=True)
 
 
+def test_assembly_holds_one_video_at_a_time(captures, tmp_path, monkeypatch):
+    """Assembling copies shard by shard: at most one shard open, and the traced peak (numpy
+    and Python allocations) the same for a database of 2 videos and of 4."""
+    out = tmp_path / "db.h5"
+    build(captures, out, register=truth_register, keep_shards=True)
+    shards = shard_folder(out)
+    with open_file(out) as db:
+        video_bytes = min(
+            sum(a.nbytes for a in arrays(db.h5[f"videos/{v}"])) for v in VIDEOS
+        )  # the smallest video's arrays, uncompressed
+    opened, most = [], [0]
+
+    class CountingGemFile(build_module.GemFile):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            opened.append(self)
+            most[0] = max(most[0], sum(f.h5.id.valid for f in opened))
+
+    monkeypatch.setattr(build_module, "GemFile", CountingGemFile)
+    peaks = {}
+    for videos in (["S01_anger", "S02_anger"], VIDEOS):
+        tracemalloc.start()
+        try:
+            assemble(captures, shards, videos, tmp_path / f"db-{len(videos)}.h5")
+            peaks[len(videos)] = tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+    assert most[0] == 1 and len(opened) == (1 + 2 + 2) + (1 + 2 + 4)  # model, subjects, videos
+    assert abs(peaks[4] - peaks[2]) < 0.1 * video_bytes, (peaks, video_bytes)
+    with open_file(tmp_path / "db-4.h5") as db, open_file(out) as built:
+        assert db.content_id == built.content_id
+
+
+def arrays(group: h5py.Group) -> list[h5py.Dataset]:
+    found = []
+    group.visititems(lambda _, obj: found.append(obj) if isinstance(obj, h5py.Dataset) else None)
+    return found
+
+
 def test_unusable_video_is_skipped(captures, tmp_path):
     skip = functools.partial(truth_register, unusable="S02_anger")
     report = build(captures, tmp_path / "db.h5", register=skip)
@@ -174,8 +211,34 @@ def test_dask_local_cluster(clean, captures, tmp_path, monkeypatch):
         n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
     ) as cluster:
         address = cluster.scheduler_address
-        report = build(captures, tmp_path / "db.h5", register=truth_register, scheduler=address)
+        events = []
+        report = build(
+            captures, tmp_path / "db.h5", register=truth_register, scheduler=address,
+            events=events.append,
+        )  # fmt: skip
     assert report.content_id == clean.content_id and validate(report.output) == []
+    assert progress_by_video(events) == frames_by_video(captures)  # per-video bars, as local
+
+
+def frames_by_video(captures) -> dict[str, tuple[int, int]]:
+    with open_file(captures) as cap:
+        return {v: (cap.video(v).n_frames, cap.video(v).n_frames) for v in VIDEOS}
+
+
+def progress_by_video(events: list[tuple]) -> dict[str, tuple[int, int]]:
+    """video -> (frames announced, frames reported done); no event of a video after its
+    "done" event."""
+    announced, done, finished = {}, {}, set()
+    for event in events:
+        if event[0] == "video":
+            announced[event[1]], done[event[1]] = event[2], 0
+        elif event[0] == "frames":
+            assert event[1] not in finished, f"frames of {event[1]} after its outcome"
+            done[event[1]] += event[2]
+        elif event[0] == "done":
+            finished.add(event[1].video_id)
+    assert finished == set(announced)
+    return {v: (announced[v], done[v]) for v in announced}
 
 
 def test_command_line(clean, captures, tmp_path, monkeypatch):

@@ -2,8 +2,9 @@
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
-from gem3d.tools.surface_icp import rotation_from_vector, surface_icp
+from gem3d.tools.surface_icp import surface_icp
 
 
 class Bowl:
@@ -46,7 +47,7 @@ def test_recovers_a_known_rigid_motion(outliers):
     bowl = Bowl()
     on_surface = _skin(rng)
     normals = bowl.normals(on_surface)
-    R = rotation_from_vector(np.radians(2.0) * np.array([0.3, -0.8, 0.5]))
+    R = Rotation.from_rotvec(np.radians(2.0) * np.array([0.3, -0.8, 0.5])).as_matrix()
     t = np.array([2.0, -3.0, 1.5])
     # the skin as it was before the head moved by (R, t)
     before, before_normals = (on_surface - t) @ R, normals @ R
@@ -60,15 +61,6 @@ def test_recovers_a_known_rigid_motion(outliers):
 def test_too_few_matches_leave_the_start_unchanged():
     rng = np.random.default_rng(4)
     far = _skin(rng, 50) + [500.0, 0.0, 0.0]  # outside what the scanner saw
-    R0 = rotation_from_vector(np.array([0.0, 0.01, 0.0]))
+    R0 = Rotation.from_rotvec([0.0, 0.01, 0.0]).as_matrix()
     R, t = surface_icp(far, np.tile([0, 0, 1.0], (50, 1)), Bowl(), R0, np.ones(3))
     assert np.allclose(R, R0) and np.allclose(t, 1.0)
-
-
-def test_rotation_from_vector_is_rodrigues():
-    omega = np.array([0.1, -0.2, 0.3])
-    R = rotation_from_vector(omega)
-    assert np.allclose(R @ R.T, np.eye(3)) and np.isclose(np.linalg.det(R), 1.0)
-    assert np.allclose(R @ omega, omega)  # the axis is fixed
-    assert np.isclose(_angle(R, np.eye(3)), np.degrees(np.linalg.norm(omega)))
-    assert np.allclose(rotation_from_vector(np.zeros(3)), np.eye(3))

@@ -24,6 +24,9 @@ class Bars:
         kind = event[0]
         if kind == "video":
             _, vid, n_frames = event
+            if vid in self.videos:  # started again (a Dask worker lost mid-video): a new bar
+                self.videos.pop(vid).close()
+                self.slots.pop(vid)
             taken = set(self.slots.values())
             slot = self.slots[vid] = next(i for i in range(1, len(taken) + 2) if i not in taken)
             self.videos[vid] = progress(
