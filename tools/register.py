@@ -15,6 +15,7 @@ in 3D over the mesh instead.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Any, Protocol
@@ -232,6 +233,7 @@ def fit_sequence(
     feature_targets: np.ndarray,
     reason: np.ndarray,
     params: RegistrationParams | None = None,
+    progress: Callable[[int], None] | None = None,
 ) -> SequenceFit:
     """Fit the generic model to every frame of a video and separate the head pose.
 
@@ -242,6 +244,7 @@ def fit_sequence(
     feature_targets : (T, L, 3) the feature points in 3D, NaN where lost
     reason : (T,) uint8 frame reasons so far (0: fine)
     params : the fit's weights
+    progress : called with the number of frames just done
 
     Frames with too few feature points get `tracking_lost`, frames with no surface
     `fit_failed`; both are bridged. Raises ValueError (unusable) if no frame has geometry.
@@ -272,6 +275,8 @@ def fit_sequence(
     # the reference frame: the generic model placed on the subject and pulled onto it
     placed = place_generic(model, feature_targets[ref])
     coarse[ref], dense[ref] = fit(placed, feature_targets[ref], surfaces[ref])
+    step = progress or (lambda n: None)
+    step(1)
     reference = coarse[ref]
     skin = _least_deforming(model)
     skin_points = dense[ref][skin]
@@ -283,8 +288,10 @@ def fit_sequence(
             R, tr = surface_icp(skin_points, skin_normals, surfaces[t], R, tr)
             motion[t, :3, :3], motion[t, :3, 3] = R, tr
             coarse[t], dense[t] = fit(reference @ R.T + tr, feature_targets[t], surfaces[t])
+            step(1)
     coarse, dense = bridge(coarse, has_geometry), bridge(dense, has_geometry)
     reason[~has_geometry & (reason == 0)] = REASON["bridged"]
+    step(int((~has_geometry).sum()))
     rotation, translation = head_pose(model, coarse)
     for t in np.flatnonzero(has_geometry):  # the reference's pose moved with the head
         rotation[t] = motion[t, :3, :3] @ rotation[ref]
@@ -329,9 +336,13 @@ def frame_messages(reason: np.ndarray) -> list[str]:
 
 
 def register_video(
-    f: GemFile, video_id: str, params: RegistrationParams | None = None
+    f: GemFile,
+    video_id: str,
+    params: RegistrationParams | None = None,
+    progress: Callable[[int], None] | None = None,
 ) -> RegisteredVideo:
-    """Register one video of an open captures file; raises GemFileError if it is unusable."""
+    """Register one video of an open captures file; raises GemFileError if it is unusable.
+    `progress` is called with the number of frames just fitted."""
     model = generic_model()
     video = f.video(video_id)
     rig = session_rig(f, video.attrs.get("session", ""))
@@ -373,7 +384,7 @@ def register_video(
     )
     reason = np.array([x.reason_code for x in frames], np.uint8)
     try:
-        seq = fit_sequence(model, surfaces, lifted, reason, params)
+        seq = fit_sequence(model, surfaces, lifted, reason, params, progress)
     except ValueError as exc:
         raise GemFileError(f.path, str(exc), f"/videos/{video_id}") from None
     truth = None
