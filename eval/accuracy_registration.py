@@ -86,7 +86,8 @@ def score_video(r: RegisteredVideo) -> dict:
     return {
         "video": r.video_id,
         "expression": r.attrs.get("expression"),
-        "frames": int(len(frames)),
+        "frames": int(len(frames)),  # scored: flagged (bridged) frames are not
+        "total_frames": int(r.n_frames),
         "coarse_rms_mm": float(np.sqrt((c**2).mean())),
         "coarse_p95_mm": float(np.percentile(c, 95)),
         "seen_rms_mm": float(np.sqrt((c[seen] ** 2).mean())),
@@ -167,9 +168,9 @@ def run(seed: int = 0, videos: int = 6, noise_levels: tuple[float, ...] = (0.5, 
 
 
 def format_report(result: dict) -> str:
-    head = "{:22s} {:>6s} {:>7s} {:>7s} {:>7s} {:>7s} {:>7s} {:>7s} {:>7s} {:>7s} {:>6s}".format(
+    head = "{:16s} {:10s} {:>7s} {:>7s} {:>7s} {:>7s} {:>7s} {:>7s} {:>7s} {:>7s} {:>6s}".format(
         "video",
-        "frames",
+        "frames/all",
         "coarse",
         "c p95",
         "seen",
@@ -185,9 +186,15 @@ def format_report(result: dict) -> str:
         "",
         head,
     ]
-    for r in [*result["rows"], {"video": "mean", "frames": 0, **result["mean"]}]:
+    rows = result["rows"]
+    scored = sum(r["frames"] for r in rows), sum(r["total_frames"] for r in rows)
+    for r in [
+        *rows,
+        {"video": "mean", "frames": scored[0], "total_frames": scored[1], **result["mean"]},
+    ]:
         lines.append(
-            f"{r['video']:22s} {r['frames']:6d} {r['coarse_rms_mm']:7.2f} {r['coarse_p95_mm']:7.2f}"
+            f"{r['video']:16s} {r['frames']:5d}/{r['total_frames']:<4d}"
+            f" {r['coarse_rms_mm']:7.2f} {r['coarse_p95_mm']:7.2f}"
             f" {r['seen_rms_mm']:7.2f} {r['unseen_rms_mm']:7.2f} {r['mouth_p95_mm']:7.2f}"
             f" {r['dense_rms_mm']:7.2f} {r['rotation_deg']:7.2f} {r['drift_px']:7.2f}"
             f" {r['lost']:6.1%}"

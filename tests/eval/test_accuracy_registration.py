@@ -1,0 +1,57 @@
+"""Scoring registration against the truth: a perfect registration scores zero, errors show."""
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from gem3d.eval.accuracy_registration import one_per_expression, score_video
+from gem3d.tools.registered import RegisteredVideo
+from gem3d.tools.topology import generic_model
+
+
+def _video(rng, error_mm: float = 0.0, unseen_far: bool = False) -> RegisteredVideo:
+    model = generic_model()
+    T = 4
+    coarse = model.coarse_vertices.astype(np.float64)
+    dense = model.dense_vertices.astype(np.float64)
+    local_c = np.stack([coarse + t * 0.5 * rng.normal(size=coarse.shape) for t in range(T)])
+    local_d = np.stack([dense for _ in range(T)])
+    R = Rotation.from_rotvec(rng.normal(0, 0.05, (T, 3))).as_matrix()
+    tr = np.array([0.0, -30.0, 750.0]) + rng.normal(0, 2.0, (T, 3))
+    posed_c = np.einsum("tij,tvj->tvi", R, local_c) + tr[:, None]
+    posed_d = np.einsum("tij,tvj->tvi", R, local_d) + tr[:, None]
+    fit = posed_c + error_mm * rng.normal(size=posed_c.shape)
+    seen_points = posed_c[:, : len(coarse) // 2] if unseen_far else posed_c
+    features = rng.uniform(100, 500, (T, 22, 2))
+    truth = {
+        "coarse": local_c, "dense": local_d, "rotation": R, "translation": tr,
+        "feature_points": features, "intensity": np.linspace(0, 1, T),
+    }  # fmt: skip
+    return RegisteredVideo(
+        video_id="S01_anger", attrs={"expression": "anger"}, texture=None,
+        range_points=list(seen_points), range_pixels=None, feature_points=features,
+        coarse=fit, dense=posed_d, rotation=R, translation=tr, intensity=np.zeros(T),
+        intensity_source="derived", apex_frame=0, valid=np.ones(T, bool),
+        reason=np.zeros(T, np.uint8), ground_truth=truth,
+    )  # fmt: skip
+
+
+def test_a_perfect_registration_scores_zero():
+    s = score_video(_video(np.random.default_rng(0)))
+    for key in ("coarse_rms_mm", "dense_rms_mm", "mouth_p95_mm", "deformation_rms_mm"):
+        assert s[key] < 1e-6, key
+    assert s["rotation_deg"] < 1e-4 and s["translation_mm"] < 1e-6
+    assert s["drift_px"] == 0.0 and s["lost"] == 0.0 and s["seen_fraction"] == 1.0
+    assert s["frames"] == s["total_frames"] == 4
+
+
+def test_vertex_noise_shows_as_its_rms_and_unseen_vertices_are_split_off():
+    s = score_video(_video(np.random.default_rng(1), error_mm=1.0, unseen_far=True))
+    assert 1.3 < s["coarse_rms_mm"] < 1.8  # sqrt(3) x 1 mm, less what rigid alignment absorbs
+    assert 0.4 < s["seen_fraction"] < 0.6
+    assert s["seen_rms_mm"] > 1.0 and s["unseen_rms_mm"] > 1.0
+
+
+def test_one_video_per_expression_in_turn_from_the_next_subject():
+    ids = [f"S0{s}_{e}" for s in (1, 2) for e in ("anger", "fear", "sadness")]
+    chosen = one_per_expression(ids, {v: v.split("_")[1] for v in ids}, 4)
+    assert chosen == ["S01_anger", "S02_fear", "S01_sadness", "S02_anger"]
