@@ -2,6 +2,7 @@
 build's peak memory for two database sizes.
 
 The baseline is the same build with one worker, in the same run; the ratio is the speed-up.
+Both run in fresh processes alike (the same imports and JIT compilation to pay).
 
 Memory: every two-worker build runs in a fresh Python process, so that its peak resident
 memory is its own: `getrusage(RUSAGE_SELF)` of that process (planning and assembly) and
@@ -127,15 +128,13 @@ def run(repeat: int = 1, seed: int = 0, preset: str = "quick") -> dict:
             frames = sum(v.n_frames for v in f.videos.values())
             first = next(iter(f.subjects))
             one_subject = [vid for vid, v in f.videos.items() if v.subject == first]
+        # one and two workers alike: each build in a fresh process, timed there; the peaks
+        # are the largest of the repetitions
         best = float("inf")
         for k in range(max(1, repeat)):
             out = folder / f"db-1-{k}.h5"
-            start = time.perf_counter()
-            build(captures, out, workers_count=1)
-            best = min(best, time.perf_counter() - start)
+            best = min(best, build_in_fresh_process(captures, out, 1)["seconds"])
             out.unlink()
-        # two workers: each build in a fresh process, timed there (its workers are spawned
-        # fresh either way) and measured; the peaks are the largest of the repetitions
         runs = [measure_memory(captures, folder / f"db-2-{k}.h5") for k in range(max(1, repeat))]
         peaks = {key: max(r[key] for r in runs) for key in ("build_process_mb", "worker_mb")}
         large = runs[0] | peaks
