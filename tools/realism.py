@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .pose import weighted_kabsch
+
 # Reference figures from ICT-FaceKit (light-stage scans): 100 identity modes, ARKit-style
 # expression shapes combined to full-intensity expressions; RMS mm (and max for surprise).
 ICT_IDENTITY_RMS = 5.4
@@ -47,13 +49,8 @@ def rigid_align(
 ) -> np.ndarray:
     """Source points (n, 3) moved by the weighted least-squares rotation+translation onto target."""
     w = np.ones(len(source)) if weights is None else np.asarray(weights, float)
-    w = w / w.sum()
-    ms, mt = w @ source, w @ target
-    H = (source - ms).T @ ((target - mt) * w[:, None])
-    U, _, Vt = np.linalg.svd(H)
-    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(Vt.T @ U.T))])
-    Rm = Vt.T @ D @ U.T
-    return (source - ms) @ Rm.T + mt
+    R, t = weighted_kabsch(source, target, w)
+    return source @ R.T + t
 
 
 def weighted_rms(d: np.ndarray, weights: np.ndarray) -> float:
