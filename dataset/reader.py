@@ -130,10 +130,12 @@ class Video(Node):
         return self.attrs.get("expression")
 
     def range(self, t: int) -> dict[str, np.ndarray]:
-        """Range data of frame t: {'points': (n, 3), 'pixels': (n, 2)}."""
+        """Range data of frame t: {'points': (n, 3), 'pixels': (n, 2)} (no 'pixels' where the
+        range group is ``no_camera``: a scanned video's scans without a camera)."""
         offsets = self["range/offsets"]
         start, stop = (int(x) for x in offsets[t : t + 2])
-        return {name: self[f"range/{name}"][start:stop] for name in ("points", "pixels")}
+        names = [n for n in ("points", "pixels") if n in self._g["range"]]
+        return {name: self[f"range/{name}"][start:stop] for name in names}
 
     def frame(self, t: int, *, ground_truth: bool = False) -> dict[str, Any]:
         """Every per-frame value of frame t, keyed by path inside the video."""

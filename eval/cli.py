@@ -18,6 +18,7 @@ BENCHMARKS = {
 ACCURACY = {
     "capture": "gem3d.eval.accuracy_capture",
     "registration": "gem3d.eval.accuracy_registration",
+    "scans": "gem3d.eval.accuracy_scans",
 }
 
 

@@ -22,8 +22,8 @@
 #   640x240 NTSC field, integer values at pixel centres; in a video scanned by another
 #   scanner, pixels of its texture camera, /videos/{video}/camera), `uv` (texture coordinates in [0,1],
 #   v = 0 at the bottom row of the texture image, as in OBJ), `projector_px` (projector pixels).
-#   A scanned video without a camera has its meshes, pose and landmarks in the scanner's own
-#   frame where this document says `camera`.
+#   A scanned video without a camera has its meshes, pose, landmarks and range points in the
+#   scanner's own frame where this document says `camera`.
 # - `storage` is how writers lay a dataset out: chunked per frame (`chunk: frame`) with
 #   HDF5's fletcher32 checksum, gzip for meshes and small arrays, none for images.
 # - `ref` names the group whose members a string value must be (e.g. a video's subject).
@@ -55,7 +55,7 @@ enums:
     - tracking_lost   # 6: a feature point failed the tracker's forward-backward check
     - fit_failed      # 7: mesh fitting did not converge
     - bridged         # 8: mesh interpolated from neighbouring frames
-    - scan_unreadable # 9: an input scan file did not parse
+    - scan_unreadable # 9: an input scan file did not parse (or an image is not of its camera's size)
   # What a scanned video's folder held (gem3d build on a folder of per-frame scans).
   scan_layout: [textured, landmarks, registered]
 
@@ -97,8 +97,9 @@ kinds:
       fitted coarse and dense meshes, head pose, labels and validity flags; named splits.
       Raw fields are kept inside or in a companion captures file in the same folder. Videos
       registered from per-frame scans of other scanners (`scanned`) have no session or raw
-      fields, and texture, range data and tracked points only where the scanner gave images
-      and a camera.
+      fields, texture, range pixels and tracked points only where the scanner gave images
+      and a camera, and range points only where its scans are not already in the generic
+      model's topology.
 
 root:
   doc: The file's root group.
@@ -320,9 +321,11 @@ root:
               kinds: [database]
               optional_if: [direct, scanned]
               doc: "Range points of all frames as one ragged array: frame t owns points[offsets[t]:offsets[t+1]]."
+              attributes:
+                - {name: no_camera, dtype: bool, required: false, doc: "the points are the scans' vertices of a scanned video without a camera (scan_layout landmarks): in the scanner's frame, no pixels"}
               datasets:
-                - {name: points, dtype: float32, shape: [N, 3], units: mm, frame: camera, finite: true, storage: ragged, doc: triangulated points}
-                - {name: pixels, dtype: float32, shape: [N, 2], units: px, frame: field_px, finite: true, storage: ragged, doc: image position of each point}
+                - {name: points, dtype: float32, shape: [N, 3], units: mm, frame: camera, finite: true, storage: ragged, doc: "triangulated points (a scanned video: its scans' vertices)"}
+                - {name: pixels, dtype: float32, shape: [N, 2], units: px, frame: field_px, finite: true, storage: ragged, optional_if: no_camera, doc: image position of each point}
                 - {name: offsets, dtype: int64, shape: ["T+1"], offsets_of: points, storage: small, doc: "start of each frame's points; offsets[0] = 0, offsets[T] = N"}
             - name: flags
               kinds: [database]

@@ -144,6 +144,7 @@ def build_video(
 def _plan(source_path: Path) -> tuple[list[str], str]:
     """The source's videos and kind (bad input raises GemFileError here, before any work)."""
     with open_source(source_path) as source:
+        source.check()
         return source.videos, source.kind
 
 

@@ -2,7 +2,8 @@
 
 `simulate_captures` films every video of a `subjects` file with the rig: the projector shows
 pattern k mod 2 and its complement as the two fields of frame k, the face moves between the
-fields (1/60 s apart, interpolated between the 30 fps frames of the ground truth). The first
+fields (1/60 s apart, interpolated between the 30 fps frames of the ground truth); each frame's
+copy of the truth is taken halfway between its fields, where the decoded geometry is. The first
 frame's 22 feature points get realistic hand-annotation noise; a copy of the ground truth goes
 along for evaluation only.
 """
@@ -15,6 +16,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from gem3d.dataset.errors import GemFileError
 from gem3d.dataset.reader import GemFile, Video
@@ -64,6 +66,20 @@ def _field_meshes(
     return posed[0], (1 - a) * posed[0] + a * posed[1]
 
 
+def _mid_exposure(
+    dense: np.ndarray, rotation: np.ndarray, translation: np.ndarray, fps: float, dt: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Head-frame mesh and pose halfway between frame t's two field exposures, when the
+    geometry the decoder reconstructs (the mean of the two fields) was taken: the ground
+    truth of frame t. Arrays hold frames t and t + 1 (or t alone, the last frame: held)."""
+    if len(dense) == 1:
+        return dense[0], rotation[0], translation[0]
+    w = 0.5 * dt * fps
+    spin = Rotation.from_matrix(rotation[1] @ rotation[0].T).as_rotvec()
+    turned = Rotation.from_rotvec(w * spin).as_matrix() @ rotation[0]
+    return (1 - w) * dense[0] + w * dense[1], turned, (1 - w) * translation[0] + w * translation[1]
+
+
 @dataclass(frozen=True)
 class _Film:
     """What filming every video needs: the rig, the options, the model's arrays."""
@@ -105,10 +121,11 @@ class _Film:
             )  # fmt: skip
             frame = {"raw_fields": fields}
             if self.options.ground_truth:
-                Rc, tc = scene.pose_to_camera(R[:1], tr[:1])
+                mesh, Rm, tm = _mid_exposure(d, R, tr, a["fps"], params.field_interval_s)
+                Rc, tc = scene.pose_to_camera(Rm[None], tm[None])
                 frame |= {
-                    "ground_truth/coarse": d[0][self.coarse_to_dense],
-                    "ground_truth/dense": d[0],
+                    "ground_truth/coarse": mesh[self.coarse_to_dense],
+                    "ground_truth/dense": mesh,
                     "ground_truth/rotation": Rc[0],
                     "ground_truth/translation": tc[0],
                     "ground_truth/intensity": video["labels/intensity"][t],

@@ -33,12 +33,20 @@ from .pose import robust_rigid_fit
 from .range_surface import fit_range_surface
 from .registered import RegisteredVideo
 from .rig import PinholeIntrinsics
+from .skin_tracking import track_skin
 from .surface_icp import surface_icp
 from .topology import FaceModel, generic_model
 from .tracking import frame_texture, track_points
 
 REASON = {name: code for code, name in enumerate(current_schema().enums["frame_reason"])}
 MIN_TRACKED = 12  # feature points a frame needs to be fitted
+
+
+class SkinTracker(Protocol):
+    """Skin points of the reference frame's coarse fit (V, 3) at frame `ref`, tracked
+    through the video: (T, V, 3) camera-frame targets, NaN where none."""
+
+    def __call__(self, reference: np.ndarray, ref: int) -> np.ndarray: ...
 
 
 class Surface(Protocol):
@@ -58,6 +66,7 @@ class RegistrationParams:
     dense_smoothness: float = 2.0  # the same for the dense refinement
     dense_prior: float = 0.2  # pull of the dense refinement toward the upsampled coarse fit
     feature_weight: float = 20.0  # tracked feature points against other vertices
+    skin_weight: float = 2.0  # skin points tracked in the texture (surface points weigh 1)
     iterations: int = 3  # alternations of drawing vertices onto the range surface
 
 
@@ -154,21 +163,28 @@ class _FrameFit:
     dense_faces: np.ndarray
 
     def __call__(
-        self, prior: np.ndarray, feature_targets: np.ndarray, surface: Surface
+        self,
+        prior: np.ndarray,
+        feature_targets: np.ndarray,
+        surface: Surface,
+        skin_targets: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
+        """The coarse and dense fit of one frame; `skin_targets` (n, 3), NaN rows where
+        none, are vertices' skin points tracked in the texture."""
         p = self.params
         n = len(prior)
-        targets = np.full((n, 3), np.nan)
-        targets[self.features] = feature_targets
-        weights = np.zeros(n)
-        weights[self.features] = p.feature_weight
-        coarse = solve_displacement(targets, prior, self.Lc, p.smoothness, p.temporal, weights)
         is_feature = np.zeros(n, bool)
         is_feature[self.features] = True
+        targets = np.full((n, 3), np.nan)
+        if skin_targets is not None:
+            targets[:] = skin_targets
+        targets[self.features] = feature_targets
+        tracked = np.isfinite(targets).all(axis=1)
+        w = np.where(is_feature, p.feature_weight, np.where(tracked, p.skin_weight, 1.0))
+        coarse = solve_displacement(targets, prior, self.Lc, p.smoothness, p.temporal, w)
         for _ in range(p.iterations):
             onto = normal_foot(surface, coarse, vertex_normals(coarse, self.coarse_faces))
-            both = np.where(is_feature[:, None] & np.isfinite(targets), targets, onto)
-            w = np.where(is_feature, p.feature_weight, 1.0)
+            both = np.where(tracked[:, None], targets, onto)
             coarse = solve_displacement(both, prior, self.Lc, p.smoothness, p.temporal, w)
         D0 = self.upsample @ coarse
         onto = normal_foot(surface, D0, vertex_normals(D0, self.dense_faces))
@@ -234,6 +250,7 @@ def fit_sequence(
     reason: np.ndarray,
     params: RegistrationParams | None = None,
     progress: Callable[[int], None] | None = None,
+    skin: SkinTracker | None = None,
 ) -> SequenceFit:
     """Fit the generic model to every frame of a video and separate the head pose.
 
@@ -245,6 +262,8 @@ def fit_sequence(
     reason : (T,) uint8 frame reasons so far (0: fine)
     params : the fit's weights
     progress : called with the number of frames just done
+    skin : where the input has texture, the skin points of the reference frame's fit
+        tracked through the video (see `skin_tracking`)
 
     Frames with too few feature points get `tracking_lost`, frames with no surface
     `fit_failed`; both are bridged. Raises ValueError (unusable) if no frame has geometry.
@@ -278,16 +297,18 @@ def fit_sequence(
     step = progress or (lambda n: None)
     step(1)
     reference = coarse[ref]
-    skin = _least_deforming(model)
-    skin_points = dense[ref][skin]
-    skin_normals = vertex_normals(dense[ref], model.dense_faces)[skin]
+    still = _least_deforming(model)
+    still_points = dense[ref][still]
+    still_normals = vertex_normals(dense[ref], model.dense_faces)[still]
+    tracked = skin(reference, ref) if skin is not None else np.full((n, *reference.shape), np.nan)
     motion = np.tile(np.eye(4), (n, 1, 1))  # rigid motion of each frame since the reference
     for t in np.flatnonzero(has_geometry):
         if t != ref:  # the reference mesh moved rigidly with the head, then pulled along
             R, tr = robust_rigid_fit(reference[features], feature_targets[t])
-            R, tr = surface_icp(skin_points, skin_normals, surfaces[t], R, tr)
+            R, tr = surface_icp(still_points, still_normals, surfaces[t], R, tr)
             motion[t, :3, :3], motion[t, :3, 3] = R, tr
-            coarse[t], dense[t] = fit(reference @ R.T + tr, feature_targets[t], surfaces[t])
+            prior = reference @ R.T + tr
+            coarse[t], dense[t] = fit(prior, feature_targets[t], surfaces[t], tracked[t])
             step(1)
     coarse, dense = bridge(coarse, has_geometry), bridge(dense, has_geometry)
     reason[~has_geometry & (reason == 0)] = REASON["bridged"]
@@ -304,6 +325,26 @@ def _least_deforming(model: FaceModel, step: int = 3) -> np.ndarray:
     least, matched to the measured surface for the head's rigid motion."""
     region = np.concatenate([model.dense_regions["forehead"], model.dense_regions["nose"]])
     return np.sort(region)[::step]
+
+
+def texture_skin_tracker(
+    model: FaceModel,
+    surfaces: list[Surface | None],
+    intrinsics: PinholeIntrinsics,
+    track: Callable[[int, np.ndarray], np.ndarray],
+) -> SkinTracker:
+    """The skin tracker of a video with texture images seen by `intrinsics`: `track(ref, p)`
+    follows pixels (m, 2) of frame `ref` through the later images (T - ref, m, 2)."""
+    laplacian = mesh_laplacian(len(model.coarse_vertices), model.coarse_faces)
+    is_feature = np.isin(np.arange(len(model.coarse_vertices)), model.coarse_features)
+
+    def skin(reference: np.ndarray, ref: int) -> np.ndarray:
+        return track_skin(
+            lambda p: track(ref, p), surfaces, intrinsics, reference,
+            vertex_normals(reference, model.coarse_faces), ref, laplacian, is_feature,
+        )  # fmt: skip
+
+    return skin
 
 
 def head_pose(model: FaceModel, coarse: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -383,8 +424,11 @@ def register_video(
         ]
     )
     reason = np.array([x.reason_code for x in frames], np.uint8)
+    skin = texture_skin_tracker(
+        model, surfaces, intrinsics, lambda ref, p: track_points(textures[ref:], p)[0]
+    )
     try:
-        seq = fit_sequence(model, surfaces, lifted, reason, params, progress)
+        seq = fit_sequence(model, surfaces, lifted, reason, params, progress, skin)
     except ValueError as exc:
         raise GemFileError(f.path, str(exc), f"/videos/{video_id}") from None
     truth = None

@@ -10,13 +10,18 @@ What is fitted depends on what the scanner gave (`gem3d.tools.scans` tells the l
 - ``landmarks`` (3D feature points per frame, no images): the landmarks are the feature
   targets and the scan is queried by closest point (`ClosestPointSurface`: KD-tree and
   point-to-plane, no match beyond a distance or on the scan's border, so holes stay holes).
+  The scans' vertices are the video's range points, in the scanner's frame and without
+  pixels (there is no camera).
 - ``registered`` (meshes already in the generic model's topology): the meshes are the fit
   (dense from coarse by the model's upsampling, coarse from dense by the shared vertices);
   only the head pose (`head_pose`) and the labels (`video_labels`) are computed.
 
-A frame whose file does not parse is flagged ``scan_unreadable``, a gap in the numbering
-``missing_frame``; both are bridged from their neighbours. A video without a usable first
-frame raises an error saying "no valid first frame" (the build skips it).
+A frame whose file does not parse is flagged ``scan_unreadable``, as is a textured frame
+whose image is not of the camera's size (it cannot be tracked in; the rest of the video is);
+a gap in the numbering, or a frame without its image (textured) or landmark file (landmarks),
+is ``missing_frame``. All are bridged from their neighbours, and the tracker carries the
+points over a frame without an image. A video without a usable first frame raises an error
+saying "no valid first frame" (the build skips it).
 
 The simulator's ``ground_truth.npz`` is read only at the very end, to be copied along for
 scoring (its pose expressed in the database's frame, like the scans); no step above reads it.
@@ -37,11 +42,13 @@ from .register import (
     REASON,
     RegistrationParams,
     SequenceFit,
+    SkinTracker,
     bridge,
     fit_sequence,
     frame_messages,
     head_pose,
     registered_from_fit,
+    texture_skin_tracker,
     video_labels,
 )
 from .registered import RegisteredVideo
@@ -267,9 +274,16 @@ class _Job:
         names = self.model.feature_names
         return list(self.video.read_frames(names, faces=faces, progress=self.progress))
 
-    def fit(self, surfaces: list, targets: np.ndarray, frames: list[ScanFrame]) -> SequenceFit:
+    def fit(
+        self,
+        surfaces: list,
+        targets: np.ndarray,
+        frames: list[ScanFrame],
+        skin: SkinTracker | None = None,
+    ) -> SequenceFit:
         try:
-            return fit_sequence(self.model, surfaces, targets, _reasons(frames), self.params)
+            reasons = _reasons(frames)
+            return fit_sequence(self.model, surfaces, targets, reasons, self.params, skin=skin)
         except ValueError as exc:  # "unusable video: no valid first frame (...)"
             raise GemFileError(self.video.folder, str(exc)) from None
 
@@ -318,7 +332,8 @@ def register_textured(job: _Job) -> RegisteredVideo:
                 "; ".join(filter(None, [f.why, why])),
             )
     if frames[0].texture is None:
-        raise _unusable(video, f"frame {video.numbers[0]} has no readable image")
+        why = frames[0].why or "no readable image"
+        raise _unusable(video, f"the annotated frame {video.numbers[0]}: {why}")
     tracked = track_square_pixels([f.texture for f in frames], annotation)
     surfaces, points, pixels = [], [], []
     for f in frames:
@@ -338,7 +353,11 @@ def register_textured(job: _Job) -> RegisteredVideo:
             for s, p in zip(surfaces, tracked, strict=True)
         ]
     )
-    seq = job.fit(surfaces, lifted, frames)
+    images = [f.texture for f in frames]
+    skin = texture_skin_tracker(
+        model, surfaces, k, lambda ref, p: track_square_pixels(images[ref:], p)
+    )
+    seq = job.fit(surfaces, lifted, frames, skin)
     texture = np.stack([f.texture if f.texture is not None else np.zeros(shape, np.uint8)
                         for f in frames])  # fmt: skip
     return job.result(
@@ -366,7 +385,11 @@ def register_landmarks(job: _Job) -> RegisteredVideo:
         ]
     )  # fmt: skip
     seq = job.fit(surfaces, landmarks, frames)
-    return job.result(seq, frames, landmarks=landmarks.astype(np.float32))
+    points = [
+        f.vertices.astype(np.float32) if f.has_mesh else np.zeros((0, 3), np.float32)
+        for f in frames
+    ]  # no camera: no range pixels
+    return job.result(seq, frames, landmarks=landmarks.astype(np.float32), range_points=points)
 
 
 def register_registered(job: _Job) -> RegisteredVideo:

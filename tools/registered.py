@@ -21,7 +21,8 @@ class RegisteredVideo:
     attrs: dict[str, Any]  # subject, session, expression, kind, fps, style, ...
     texture: np.ndarray | None  # (T, Hf, Wf, 3) uint8; None: no images (some scans)
     range_points: list[np.ndarray] | None  # T arrays (n_t, 3) float32, camera frame
-    range_pixels: list[np.ndarray] | None  # T arrays (n_t, 2) float32, field-0 pixels
+    range_pixels: list[np.ndarray] | None  # T arrays (n_t, 2) float32, field-0 pixels; None
+    # with range points: a scanned video without a camera (its scans' vertices)
     feature_points: np.ndarray | None  # (T, L, 2) float32, NaN where lost; None: not tracked
     coarse: np.ndarray  # (T, V, 3) float32, camera frame
     dense: np.ndarray  # (T, Vd, 3) float32, camera frame

@@ -18,7 +18,8 @@ A video's layout follows from what its folder holds: `camera.json` makes it *tex
 landmark files make it *landmarks*, else its meshes must be in the generic model's topology
 (*registered*: 268 coarse or 4856 dense vertices, in the model's vertex order). Frames are
 numbered by their file names (digits); the first number is frame 0 and a number missing in
-between is a missing frame. Files of other names are ignored.
+between is a missing frame, as is a frame without its image (textured) or its landmark file
+(landmarks). Files of other names are ignored.
 
 Formats
 -------
@@ -330,30 +331,45 @@ class ScanVideo:
         faces: bool = True,
         progress: Callable[[int], None] | None = None,
     ) -> Iterator[ScanFrame]:
-        """Read the frames one by one; a file that does not parse flags its frame."""
+        """Read the frames one by one.
+
+        A frame lacking one of its layout's files (its mesh; its image, textured; its
+        landmark file, landmarks) is ``missing_frame``, one whose file does not parse
+        ``scan_unreadable`` (which wins when both); `ScanFrame.why` says which file. What
+        was read is kept either way (a frame without its image still has its mesh).
+        """
         for t, number in enumerate(self.numbers):
             frame = ScanFrame(number)
             mesh, image, marks = self.meshes[t], self.textures[t], self.landmarks[t]
-            problems = []
+            missing, problems = [], []
             if mesh is None:
-                frame.reason, frame.why = "missing_frame", f"no scan numbered {number}"
+                missing.append(f"no scan numbered {number}")
             else:
                 try:
                     frame.vertices, frame.triangles = read_mesh(mesh, faces=faces)
                 except ScanUnreadable as exc:
                     problems.append(str(exc))
-            if self.layout == "textured" and image is not None:
-                try:
-                    frame.texture = read_texture(image)
-                except ScanUnreadable as exc:
-                    problems.append(str(exc))
-            if self.layout == "landmarks" and marks is not None:
-                try:
-                    frame.landmarks = read_landmarks(marks, feature_names)
-                except ScanUnreadable as exc:
-                    problems.append(str(exc))
-            if problems:
-                frame.reason, frame.why = "scan_unreadable", "; ".join(problems)
+            if self.layout == "textured":
+                if image is None:
+                    if mesh is not None:  # else the missing scan says it all
+                        missing.append(f"no image numbered {number}")
+                else:
+                    try:
+                        frame.texture = read_texture(image)
+                    except ScanUnreadable as exc:
+                        problems.append(str(exc))
+            if self.layout == "landmarks":
+                if marks is None:
+                    if mesh is not None:
+                        missing.append(f"no landmark file numbered {number}")
+                else:
+                    try:
+                        frame.landmarks = read_landmarks(marks, feature_names)
+                    except ScanUnreadable as exc:
+                        problems.append(str(exc))
+            if problems or missing:
+                frame.reason = "scan_unreadable" if problems else "missing_frame"
+                frame.why = "; ".join(problems + missing)
             if progress:
                 progress(1)
             yield frame

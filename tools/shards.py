@@ -75,17 +75,18 @@ def stream_video(
     video: VideoWriter, reg: RegisteredVideo, progress: Callable[[int], None] | None = None
 ) -> None:
     """Write a registered video's per-frame arrays frame by frame, then its labels (texture,
-    range, tracked points and landmarks where the video has them)."""
+    range, tracked points and landmarks where the video has them; range points without
+    pixels, a scanned video without a camera, mark the range group ``no_camera``)."""
     truth = reg.ground_truth or {}
     for t in range(reg.n_frames):
         frame: dict[str, Any] = {}
         if reg.texture is not None:
             frame["texture"] = reg.texture[t]
-        if reg.range_points is not None and reg.range_pixels is not None:
-            frame["range"] = {
-                "points": np.asarray(reg.range_points[t], np.float32).reshape(-1, 3),
-                "pixels": np.asarray(reg.range_pixels[t], np.float32).reshape(-1, 2),
-            }
+        if reg.range_points is not None:
+            rows = {"points": np.asarray(reg.range_points[t], np.float32).reshape(-1, 3)}
+            if reg.range_pixels is not None:
+                rows["pixels"] = np.asarray(reg.range_pixels[t], np.float32).reshape(-1, 2)
+            frame["range"] = rows
         if reg.feature_points is not None:
             frame["feature_points"] = reg.feature_points[t]
         if reg.landmarks is not None:
@@ -102,6 +103,8 @@ def stream_video(
         video.append(frame)
         if progress:
             progress(1)
+    if reg.range_points is not None and reg.range_pixels is None:
+        video.set_attrs("range", no_camera=True)  # a scanned video's scans, no camera
     for name, value in (reg.camera or {}).items():
         video.write(f"camera/{name}", value)
     video.write("labels/intensity", np.asarray(reg.intensity, np.float32))

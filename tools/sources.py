@@ -20,7 +20,7 @@ from gem3d.dataset.errors import GemFileError
 from gem3d.dataset.reader import GemFile
 from gem3d.dataset.writer import STR
 
-from .scans import ScanFolder, subject_sex
+from .scans import ScanFolder, read_camera, subject_sex
 
 
 class Source(Protocol):
@@ -48,6 +48,8 @@ class Source(Protocol):
     def copy_session(self, session: str, group: h5py.Group) -> None: ...
 
     def provenance(self, output: Path) -> dict[str, Any]: ...
+
+    def check(self) -> None: ...
 
     def close(self) -> None: ...
 
@@ -107,6 +109,9 @@ class CapturesSource(_Closing):
             out |= {"raw_companion": self.path.name, "raw_companion_id": cid}
         return out
 
+    def check(self) -> None:
+        """Nothing to check before registering (a captures file's fields share one size)."""
+
     def close(self) -> None:
         self.handle.close()
 
@@ -145,6 +150,28 @@ class ScansSource(_Closing):
 
     def provenance(self, output: Path) -> dict[str, Any]:
         return {}  # a folder has no content id; the database's description names it
+
+    def check(self) -> None:
+        """Refuse, before any work, textured videos whose cameras differ in image size: a
+        database's texture images share one size (the schema's Hf x Wf). GemFileError (one
+        line) naming both cameras; also for a camera.json that is not one."""
+        first: tuple[tuple[int, int], str] | None = None
+        for vid in self.videos:
+            video = self.handle.video(vid)
+            if video.camera is None:
+                continue
+            k = read_camera(video.camera).intrinsics
+            size = (k.width, k.height)
+            if first is None:
+                first = size, video.relative
+            elif size != first[0]:
+                (w, h), where = first
+                raise GemFileError(
+                    video.camera,
+                    f"images of {k.width}x{k.height} px, but {where}/camera.json has {w}x{h}: "
+                    "a database holds images of one size (build these videos into separate "
+                    "databases)",
+                )
 
     def close(self) -> None:
         self.handle.close()

@@ -342,12 +342,20 @@ def _refine_to_first(state: _State, image: np.ndarray, points: np.ndarray, param
 
 def _reacquire(state: _State, image: np.ndarray, points, status, params: TrackerParams):
     """Re-test lost points at the position their neighbours predict: from their last good
-    appearance, then from the first frame's (the face comes back to its neutral look)."""
-    for j in np.flatnonzero(status != STATUS["ok"]):
-        memory = state.memory.get(int(j))
-        views = [(memory.image, memory.position, memory.others)] if memory else []
+    appearance, then from the first frame's (the face comes back to its neutral look).
+    Points sharing a view are tested in one LK call."""
+    pending = {int(j): [] for j in np.flatnonzero(status != STATUS["ok"])}
+    for j, views in pending.items():
+        memory = state.memory.get(j)
+        if memory:
+            views.append((memory.image, memory.position, memory.others))
         views.append((state.first, state.first_points[j], state.first_points))
-        for view_image, position, others in views:
+    for stage in range(2):
+        batches: dict[int, tuple[np.ndarray, list]] = {}
+        for j, views in pending.items():
+            if len(views) <= stage:
+                continue
+            view_image, position, others = views[stage]
             others = others.copy()
             others[j] = np.nan
             guess = predict_from_neighbours(others, points, position, params.min_neighbours)
@@ -355,14 +363,19 @@ def _reacquire(state: _State, image: np.ndarray, points, status, params: Tracker
                 continue
             if not _inside(guess[None], image.shape, params)[0]:
                 status[j] = STATUS["outside"]
-                break
-            p1, st = lk_forward_backward(
-                view_image, image, position[None], params, guess=guess[None]
-            )
-            near = _fb_distance(p1, guess[None], params)[0] <= params.reacquire_radius_px
-            if st[0] == STATUS["ok"] and near:
-                points[j], status[j] = p1[0], STATUS["ok"]
-                break
+                views.clear()  # not tested further
+                continue
+            batches.setdefault(id(view_image), (view_image, []))[1].append((j, position, guess))
+        for view_image, tests in batches.values():
+            idx = np.array([j for j, _, _ in tests])
+            guesses = np.array([g for _, _, g in tests], np.float32)
+            positions = np.array([p for _, p, _ in tests], np.float32)
+            p1, st = lk_forward_backward(view_image, image, positions, params, guess=guesses)
+            near = _fb_distance(p1, guesses, params) <= params.reacquire_radius_px
+            found = (st == STATUS["ok"]) & near
+            points[idx[found]], status[idx[found]] = p1[found], STATUS["ok"]
+            for j in idx[found]:
+                pending[int(j)].clear()
     return points, status
 
 

@@ -12,10 +12,11 @@ from click.testing import CliRunner
 from gem3d.dataset import GemFileError, open_file, validate
 from gem3d.eval.accuracy_capture import clips, film_and_score
 from gem3d.tools import synth
-from gem3d.tools.capture_file import decode_video, simulate_captures
+from gem3d.tools.capture_file import decode_video, session_rig, simulate_captures
 from gem3d.tools.capture_sim import CaptureParams
 from gem3d.tools.cli.main import cli
 from gem3d.tools.synth_file import write_subjects
+from gem3d.tools.topology import generic_model
 
 TINY = replace(
     synth.PRESETS["quick"], name="tiny", n_subjects=1, texture_size=128, probes_per_subject=0
@@ -47,6 +48,20 @@ def test_captures_file_is_valid_and_annotated(captures):
         error = np.linalg.norm(video["annotation/feature_points"][()] - truth, axis=1)
         assert 1.0 < np.sqrt((error**2).mean()) < 4.5  # hand-annotation noise of 2-3 px
         assert video["annotation/names"][()][0] == "right_brow_inner"
+
+
+def test_ground_truth_is_taken_where_the_geometry_was_measured(captures):
+    """The truth's mesh and pose are halfway between a frame's two fields, like the
+    decoded geometry and the feature points' truth: they project onto each other."""
+    with open_file(captures / "captures.h5") as f:
+        video = f.video(VIDEO)
+        gt = {k: video[f"ground_truth/{k}"][()].astype(np.float64) for k in video["ground_truth"]}
+        field0 = session_rig(f, video.attrs["session"]).camera_field(0)
+    features = list(generic_model().coarse_features)
+    camera = np.einsum("tij,tvj->tvi", gt["rotation"], gt["coarse"][:, features])
+    projected = np.stack([field0.project(x) for x in camera + gt["translation"][:, None]])
+    error = np.linalg.norm(projected - gt["feature_points"], axis=2)
+    assert error.max() < 0.05  # field px; at the first field's time it was up to ~0.5 px
 
 
 def test_decoding_reads_no_ground_truth(captures, tmp_path):

@@ -6,14 +6,18 @@ scanner): coarse RMS after rigid alignment textured 3.5 mm, landmarks 2.5 mm, re
 0.17 mm; mean head rotation error 1.1, 0.7, 0.14 degrees.
 """
 
+import json
 import shutil
 
 import h5py
 import numpy as np
 import pytest
+from click.testing import CliRunner
+from PIL import Image
 
 from gem3d.dataset import GemFileError, open_file, validate
 from gem3d.tools.build import build
+from gem3d.tools.cli.main import cli
 from gem3d.tools.realism import rigid_align
 from gem3d.tools.register_scans import (
     ClosestPointSurface,
@@ -21,7 +25,8 @@ from gem3d.tools.register_scans import (
     border_vertices,
 )
 from gem3d.tools.rig import PinholeIntrinsics
-from gem3d.tools.scans import write_scan_mesh
+from gem3d.tools.scans import read_mesh, write_scan_mesh
+from gem3d.tools.shards import shard_folder
 
 VIDEO = "F001_happiness"  # S01_happiness in the scans folders
 BOUNDS = {  # layout: coarse RMS (mm), rotation (degrees), intensity correlation
@@ -67,7 +72,8 @@ def test_each_layout_builds_a_valid_database_close_to_the_truth(scan_builds, lay
         assert v["labels"].attrs["source"] == "derived"
         T = v.n_frames
         assert v["coarse"].shape == (T, 268, 3) and v["dense"].shape == (T, 4856, 3)
-        assert ("texture" in v) == ("camera" in v) == ("range" in v) == (layout == "textured")
+        assert ("texture" in v) == ("camera" in v) == (layout == "textured")
+        assert ("range" in v) == (layout != "registered")  # already the fit: no range data
         assert ("landmarks" in v) == (layout == "landmarks")
         if layout == "textured":
             assert v["texture"].shape == (T, 240, 320, 3) and v["feature_points"].shape[1] == 22
@@ -102,6 +108,103 @@ def test_bad_frames_are_flagged_bridged_and_the_build_goes_on(scans, tmp_path):
     messages = outcome.messages
     assert any("frame 3: scan_unreadable (0003.ply: does not parse" in m for m in messages)
     assert any("frame 7: scan_unreadable (0007.png" in m for m in messages)
+
+
+def test_an_image_of_another_size_flags_only_its_frame(scans, tmp_path):
+    folder = tmp_path / "scans"
+    shutil.copytree(scans("textured", "ply"), folder)
+    video = folder / "F001" / "Happy"
+    with Image.open(video / "0005.png") as image:  # 160 x 120 instead of the camera's 320 x 240
+        image.resize((160, 120)).save(video / "0005.png")
+    events = []
+    report = build(folder, tmp_path / "db.h5", events=events.append)
+    assert validate(report.output) == [] and report.built == [VIDEO]
+    assert report.flagged == {"scan_unreadable": 1}
+    with open_file(report.output) as db:
+        v = db.video(VIDEO)
+        reason, valid = v["flags/reason"][()], v["flags/valid"][()]
+        assert reason[5] == 9 and not valid[5] and valid[[4, 6]].all()
+        assert v["texture"].shape[1:] == (240, 320, 3)  # the frame's image is not stored
+        tracked = np.isfinite(v["feature_points"][()][..., 0]).sum(axis=1)
+        assert tracked[5] == 0 and (tracked[6:] >= 20).all()  # tracked on after it
+        assert v["range/offsets"][6] > v["range/offsets"][5]  # its scan is still range data
+        coarse = v["coarse"][()]
+        np.testing.assert_allclose(coarse[5], 0.5 * (coarse[4] + coarse[6]), atol=1e-3)
+    (outcome,) = [e[1] for e in events if e[0] == "done"]
+    assert outcome.messages == (
+        "frame 5: scan_unreadable (0005.png: 160x120 px, the camera's are 320x240)",
+    )
+
+
+def test_a_first_image_of_another_size_makes_the_video_unusable(scans, tmp_path):
+    folder = tmp_path / "scans"
+    shutil.copytree(scans("textured", "ply"), folder)
+    shutil.copytree(folder / "F001" / "Happy", folder / "F001" / "Sad")
+    first = folder / "F001" / "Sad" / "0000.png"
+    with Image.open(first) as image:
+        image.resize((640, 480)).save(first)
+    report = build(folder, tmp_path / "db.h5")
+    assert report.built == [VIDEO] and list(report.skipped) == ["F001_sadness"]
+    why = report.skipped["F001_sadness"]
+    assert "no valid first frame" in why and "0000.png: 640x480 px, the camera's are 320x240" in why
+
+
+def test_cameras_of_different_image_sizes_are_one_line_before_any_work(scans, tmp_path):
+    folder = tmp_path / "scans"
+    shutil.copytree(scans("textured", "ply"), folder)
+    shutil.copytree(folder / "F001" / "Happy", folder / "F001" / "Sad")
+    camera = folder / "F001" / "Happy" / "camera.json"  # sadness comes first
+    camera.write_text(json.dumps(json.loads(camera.read_text()) | {"width": 400, "height": 300}))
+    out = tmp_path / "db.h5"
+    with pytest.raises(GemFileError) as err:
+        build(folder, out)
+    text = str(err.value)
+    assert text.startswith(str(camera)) and "\n" not in text
+    assert "images of 400x300 px, but F001/Sad/camera.json has 320x240" in text
+    assert not out.exists() and not shard_folder(out).exists()
+
+
+def test_a_missing_image_is_a_missing_frame_and_the_rest_is_tracked(scans, scan_builds, tmp_path):
+    folder = tmp_path / "scans"
+    shutil.copytree(scans("textured", "ply"), folder)
+    (folder / "F001" / "Happy" / "0006.png").unlink()
+    events = []
+    report = build(folder, tmp_path / "db.h5", events=events.append)
+    assert validate(report.output) == [] and report.flagged == {"missing_frame": 1}
+    with open_file(report.output) as db, open_file(scan_builds("textured", "ply").output) as ref:
+        v, r = db.video(VIDEO), ref.video(VIDEO)
+        reason, valid = v["flags/reason"][()], v["flags/valid"][()]
+        assert reason[6] == 1 and not valid[6]  # missing_frame, not tracking_lost
+        others = np.arange(len(valid)) != 6
+        np.testing.assert_array_equal(valid[others], r["flags/valid"][()][others])
+        tracked = np.isfinite(v["feature_points"][()][..., 0]).sum(axis=1)
+        assert tracked[6] == 0 and (tracked[7:] >= 20).all()
+        assert v["range/offsets"][7] > v["range/offsets"][6]  # its scan is kept
+    (outcome,) = [e[1] for e in events if e[0] == "done"]
+    assert outcome.messages == ("frame 6: missing_frame (no image numbered 6)",)
+
+
+def test_landmarks_scans_are_stored_as_range_points(scan_builds, scans, tmp_path):
+    report = scan_builds("landmarks", "obj")
+    video = scans("landmarks", "obj") / "F001" / "Happy"
+    with open_file(report.output) as db:
+        v = db.video(VIDEO)
+        assert sorted(v["range"]) == ["offsets", "points"] and v["range"].attrs["no_camera"]
+        assert v["range/offsets"].shape == (v.n_frames + 1,)
+        for t in (0, 7):
+            V, _ = read_mesh(video / f"{t:04d}.obj")  # the scanner's frame: no camera
+            np.testing.assert_allclose(v.range(t)["points"], V.astype(np.float32))
+            assert list(v.range(t)) == ["points"] and list(v.frame(t)["range"]) == ["points"]
+    assert validate(report.output) == []
+    result = CliRunner().invoke(cli, ["validate", str(report.output)])
+    assert result.exit_code == 0 and "valid" in result.output
+    broken = tmp_path / "db.h5"  # without the attribute, the pixels are required again
+    shutil.copy(report.output, broken)
+    with h5py.File(broken, "r+") as f:
+        del f[f"videos/{VIDEO}/range"].attrs["no_camera"]
+    assert [(i.path, i.reason) for i in validate(broken)] == [
+        (f"/videos/{VIDEO}/range/pixels", "missing required dataset")
+    ]
 
 
 def test_an_unusable_video_is_skipped_with_a_clear_message(scans, tmp_path):

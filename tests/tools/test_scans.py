@@ -18,6 +18,7 @@ from gem3d.tools.scans import (
     read_landmarks,
     read_mesh,
     subject_sex,
+    write_image,
     write_json,
     write_landmarks,
     write_scan_mesh,
@@ -112,9 +113,33 @@ def test_unparsable_frames_are_flagged_not_fatal(tmp_path):
     (folder / "0003.landmarks.txt").write_text("right_eye_outer 1 2\n")
     with ScanFolder(tmp_path) as scans:
         frames = list(scans.video("F001_anger").read_frames(NAMES))
-    assert [f.reason for f in frames] == ["ok", "ok", "scan_unreadable", "scan_unreadable"]
-    assert "0002.ply: does not parse" in frames[2].why and "line 1" in frames[3].why
+    # frame 0 has no landmark file: missing; frame 2's mesh does not parse (and it has none)
+    reasons = ["missing_frame", "ok", "scan_unreadable", "scan_unreadable"]
+    assert [f.reason for f in frames] == reasons
+    assert frames[0].why == "no landmark file numbered 0" and frames[0].has_mesh
+    assert (
+        frames[2].why.startswith("0002.ply: does not parse") and "no landmark file" in frames[2].why
+    )
+    assert "line 1" in frames[3].why
     assert frames[1].landmarks.shape == (22, 3) and frames[0].landmarks is None
+
+
+def test_a_frame_without_its_image_is_missing_and_keeps_its_mesh(tmp_path):
+    folder = video_folder(tmp_path, frames=(0, 1, 2, 3))
+    camera = ScanCamera(PinholeIntrinsics(500.0, 500.0, 159.5, 119.5, 320, 240))
+    write_json(folder / "camera.json", camera.to_json())
+    image = np.full((240, 320, 3), 128, np.uint8)
+    for k in (0, 1, 3):  # no 0002.png
+        write_image(folder / f"{k:04d}.png", image)
+    (folder / "0003.ply").unlink()  # a frame with an image but no scan
+    with ScanFolder(tmp_path) as scans:
+        video = scans.video("F001_anger")
+        assert video.layout == "textured"
+        frames = list(video.read_frames(NAMES))
+    assert [f.reason for f in frames] == ["ok", "ok", "missing_frame", "missing_frame"]
+    assert frames[2].why == "no image numbered 2" and frames[2].has_mesh
+    assert frames[2].texture is None and frames[1].texture.shape == (240, 320, 3)
+    assert frames[3].why == "no scan numbered 3" and frames[3].texture is not None
 
 
 def test_landmarks_are_read_by_name(tmp_path):

@@ -118,6 +118,7 @@ def build_command(
     except ClusterError as exc:
         raise click.ClickException(str(exc)) from None
     with open_source(source) as f:
+        f.check()  # bad input is one line before any bar is drawn (the build checks again)
         n_videos = len(f.videos)
     bars = Bars(n_videos)
     try:

@@ -1,6 +1,8 @@
 """`gem3d synth scans` and `gem3d build SCANS`: the folder path end to end, workers, resume."""
 
 import functools
+import json
+import shutil
 
 import pytest
 from click.testing import CliRunner
@@ -61,6 +63,19 @@ def test_unknown_expression_folder_is_one_line(folder, tmp_path):
 def test_not_a_source_is_one_line(tmp_path):
     result = run("build", tmp_path / "nothing", "-o", tmp_path / "db.h5", code=1)
     assert "no such file or folder" in result.stderr and len(result.stderr.splitlines()) == 1
+
+
+def test_cameras_of_two_image_sizes_are_one_line(scans, tmp_path):
+    bad = tmp_path / "scans"
+    shutil.copytree(scans("textured", "ply"), bad)
+    shutil.copytree(bad / "F001" / "Happy", bad / "F001" / "Sad")
+    camera = bad / "F001" / "Happy" / "camera.json"
+    camera.write_text(json.dumps(json.loads(camera.read_text()) | {"width": 640, "height": 480}))
+    result = run("build", bad, "-o", tmp_path / "db.h5", code=1)
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("Error: ") and "Traceback" not in result.output
+    assert "images of 640x480 px, but F001/Sad/camera.json has 320x240" in lines[0]
+    assert not (tmp_path / "db.h5").exists() and not shard_folder(tmp_path / "db.h5").exists()
 
 
 def test_two_workers_give_the_same_database(folder, clean, tmp_path):
