@@ -42,13 +42,11 @@ from .register import (
     REASON,
     RegistrationParams,
     SequenceFit,
-    SkinTracker,
     bridge,
     fit_sequence,
     frame_messages,
     head_pose,
     registered_from_fit,
-    texture_skin_tracker,
     video_labels,
 )
 from .registered import RegisteredVideo
@@ -274,16 +272,9 @@ class _Job:
         names = self.model.feature_names
         return list(self.video.read_frames(names, faces=faces, progress=self.progress))
 
-    def fit(
-        self,
-        surfaces: list,
-        targets: np.ndarray,
-        frames: list[ScanFrame],
-        skin: SkinTracker | None = None,
-    ) -> SequenceFit:
+    def fit(self, surfaces: list, targets: np.ndarray, frames: list[ScanFrame]) -> SequenceFit:
         try:
-            reasons = _reasons(frames)
-            return fit_sequence(self.model, surfaces, targets, reasons, self.params, skin=skin)
+            return fit_sequence(self.model, surfaces, targets, _reasons(frames), self.params)
         except ValueError as exc:  # "unusable video: no valid first frame (...)"
             raise GemFileError(self.video.folder, str(exc)) from None
 
@@ -353,11 +344,7 @@ def register_textured(job: _Job) -> RegisteredVideo:
             for s, p in zip(surfaces, tracked, strict=True)
         ]
     )
-    images = [f.texture for f in frames]
-    skin = texture_skin_tracker(
-        model, surfaces, k, lambda ref, p: track_square_pixels(images[ref:], p)
-    )
-    seq = job.fit(surfaces, lifted, frames, skin)
+    seq = job.fit(surfaces, lifted, frames)
     texture = np.stack([f.texture if f.texture is not None else np.zeros(shape, np.uint8)
                         for f in frames])  # fmt: skip
     return job.result(
