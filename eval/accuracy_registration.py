@@ -39,6 +39,14 @@ def _angle(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.degrees(np.arccos(np.clip((np.trace(a @ b.T) - 1) / 2, -1, 1))))
 
 
+def correlation(labels: np.ndarray, truth: np.ndarray) -> float:
+    """Pearson correlation of derived labels with the true ones (NaN if either is constant)."""
+    labels, truth = np.asarray(labels, np.float64), np.asarray(truth, np.float64)
+    if labels.std() == 0 or truth.std() == 0:
+        return float("nan")
+    return float(np.corrcoef(labels, truth)[0, 1])
+
+
 def score_video(r: RegisteredVideo) -> dict:
     """Errors of one registered video against the truth copied along with it."""
     model, gt = generic_model(), r.ground_truth
@@ -107,6 +115,7 @@ def score_video(r: RegisteredVideo) -> dict:
         "translation_mm": float(np.mean(trans)),
         "drift_px": float(drift["drift"]),
         "lost": float(drift["lost"]),
+        "intensity_corr": correlation(r.intensity, gt["intensity"]),
     }
 
 
@@ -135,7 +144,11 @@ def _score_captures(
 
 
 def _mean(rows: list[dict]) -> dict:
-    keys = [k for k in rows[0] if k.endswith(("_mm", "_deg", "_px", "_fraction")) or k == "lost"]
+    keys = [
+        k
+        for k in rows[0]
+        if k.endswith(("_mm", "_deg", "_px", "_fraction", "_corr")) or k == "lost"
+    ]
     return {k: float(np.mean([r[k] for r in rows])) for k in keys}
 
 
@@ -216,6 +229,8 @@ def format_report(result: dict) -> str:
         f" {m['true_deformation_rms_mm']:.2f} mm RMS",
         f"seen vertices: {m['seen_fraction']:.0%} of vertex-frames; mouth p95 over seen mouth"
         f" vertices {m['mouth_seen_p95_mm']:.2f} mm",
+        f"derived intensity labels: correlation with the true intensity {m['intensity_corr']:.2f}"
+        " (mean over the videos)",
         f"targets: coarse RMS <= {t['coarse_rms_mm']} mm, mouth p95 <= {t['mouth_p95_mm']} mm,"
         f" drift <= {t['drift_px']} px, rotation <= {t['rotation_deg']} deg: {verdict}",
     ]

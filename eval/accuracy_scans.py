@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from gem3d.dataset.reader import GemFile, Video
-from gem3d.eval.accuracy_registration import _angle, one_per_expression
+from gem3d.eval.accuracy_registration import _angle, correlation, one_per_expression
 from gem3d.tools import synth
 from gem3d.tools.build import build
 from gem3d.tools.realism import rigid_align
@@ -74,10 +74,7 @@ def score_scanned(video: Video) -> dict:
     R, ref = video["pose/rotation"].read().astype(np.float64), frames[0]
     true_R = gt["rotation"]
     rotation = [_angle(R[t] @ R[ref].T, true_R[t] @ true_R[ref].T) for t in frames]
-    intensity = video["labels/intensity"].read().astype(np.float64)
-    true_intensity = gt["intensity"]
-    spread = intensity.std() > 0 and true_intensity.std() > 0
-    corr = float(np.corrcoef(intensity, true_intensity)[0, 1]) if spread else float("nan")
+    corr = correlation(video["labels/intensity"].read(), gt["intensity"])
     c, d = errors["coarse"], errors["dense"]
     return {
         "video": video.id,

@@ -29,7 +29,7 @@ def _video(rng, error_mm: float = 0.0, unseen_far: bool = False) -> RegisteredVi
     return RegisteredVideo(
         video_id="S01_anger", attrs={"expression": "anger"}, texture=None,
         range_points=list(seen_points), range_pixels=None, feature_points=features,
-        coarse=fit, dense=posed_d, rotation=R, translation=tr, intensity=np.zeros(T),
+        coarse=fit, dense=posed_d, rotation=R, translation=tr, intensity=np.linspace(0, 1, T),
         intensity_source="derived", apex_frame=0, valid=np.ones(T, bool),
         reason=np.zeros(T, np.uint8), ground_truth=truth,
     )  # fmt: skip
@@ -42,6 +42,7 @@ def test_a_perfect_registration_scores_zero():
     assert s["rotation_deg"] < 1e-4 and s["translation_mm"] < 1e-6
     assert s["drift_px"] == 0.0 and s["lost"] == 0.0 and s["seen_fraction"] == 1.0
     assert s["frames"] == s["total_frames"] == 4
+    assert s["intensity_corr"] > 1 - 1e-9
 
 
 def test_vertex_noise_shows_as_its_rms_and_unseen_vertices_are_split_off():
