@@ -1,4 +1,5 @@
-"""Fixtures shared by the scan tests: small seeded subjects, their simulated scans, builds."""
+"""Fixtures shared by the tools tests: small seeded subjects, their simulated captures and
+scans, builds."""
 
 from __future__ import annotations
 
@@ -8,9 +9,13 @@ import pytest
 
 from gem3d.tools import synth
 from gem3d.tools.build import build
+from gem3d.tools.capture_file import simulate_captures
 from gem3d.tools.scan_sim import ScanParams, simulate_scans
 from gem3d.tools.synth_file import write_subjects
 
+TINY = replace(
+    synth.PRESETS["quick"], name="tiny", n_subjects=1, texture_size=128, probes_per_subject=0
+)
 SCAN_PRESET = replace(
     synth.PRESETS["quick"], name="tiny", n_subjects=2, texture_size=128, probes_per_subject=0
 )
@@ -63,3 +68,22 @@ def scan_builds(scans, tmp_path_factory):
         return cache[layout, fmt]
 
     return built
+
+
+@pytest.fixture(scope="session")
+def tiny_captures(tmp_path_factory):
+    """make(seed, videos, n_subjects=1) -> a folder with `subjects.h5` (the tiny preset) and
+    the simulated `captures.h5` of `videos` (cached: copy a file before changing it)."""
+    cache = {}
+
+    def make(seed: int, videos: list[str], n_subjects: int = 1):
+        key = (seed, tuple(videos), n_subjects)
+        if key not in cache:
+            folder = tmp_path_factory.mktemp("captures")
+            plan = synth.Plan(replace(TINY, n_subjects=n_subjects), seed)
+            write_subjects(folder / "subjects.h5", plan)
+            simulate_captures(folder / "subjects.h5", folder / "captures.h5", videos=list(videos))
+            cache[key] = folder
+        return cache[key]
+
+    return make

@@ -7,7 +7,6 @@ the captures' ground-truth copy (test scaffolding only: real registration never 
 import functools
 import sys
 import tracemalloc
-from dataclasses import replace
 from pathlib import Path
 
 import h5py
@@ -17,19 +16,13 @@ from click.testing import CliRunner
 
 from gem3d.dataset import GemFileError, open_file, validate
 from gem3d.tools import build as build_module
-from gem3d.tools import synth
 from gem3d.tools.build import assemble, build
-from gem3d.tools.capture_file import simulate_captures
 from gem3d.tools.cli import main
 from gem3d.tools.registered import RegisteredVideo
 from gem3d.tools.shards import shard_folder
-from gem3d.tools.synth_file import write_subjects
 from gem3d.tools.workers import DASK_MISSING
 
 ROOT = Path(__file__).resolve().parents[2]  # spawned workers import this module from here
-TINY = replace(
-    synth.PRESETS["quick"], name="tiny", n_subjects=2, texture_size=128, probes_per_subject=0
-)
 VIDEOS = ["S01_anger", "S01_happiness", "S02_anger", "S02_fear"]
 BRIDGED = 8  # frame_reason code
 
@@ -74,11 +67,8 @@ def truth_register(captures, video_id, params=None, *, fail=None, unusable=None)
 
 
 @pytest.fixture(scope="module")
-def captures(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("build")
-    write_subjects(folder / "subjects.h5", synth.Plan(TINY, 2))
-    simulate_captures(folder / "subjects.h5", folder / "captures.h5", videos=VIDEOS)
-    return folder / "captures.h5"
+def captures(tiny_captures):
+    return tiny_captures(2, VIDEOS, n_subjects=2) / "captures.h5"
 
 
 @pytest.fixture(scope="module")

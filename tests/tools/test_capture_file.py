@@ -2,7 +2,6 @@
 
 import json
 import shutil
-from dataclasses import replace
 
 import h5py
 import numpy as np
@@ -11,25 +10,17 @@ from click.testing import CliRunner
 
 from gem3d.dataset import GemFileError, open_file, validate
 from gem3d.eval.accuracy_capture import clips, film_and_score
-from gem3d.tools import synth
-from gem3d.tools.capture_file import decode_video, session_rig, simulate_captures
+from gem3d.tools.capture_file import decode_video, session_rig
 from gem3d.tools.capture_sim import CaptureParams
 from gem3d.tools.cli.main import cli
-from gem3d.tools.synth_file import write_subjects
 from gem3d.tools.topology import generic_model
 
-TINY = replace(
-    synth.PRESETS["quick"], name="tiny", n_subjects=1, texture_size=128, probes_per_subject=0
-)
 VIDEO = "S01_happiness"
 
 
 @pytest.fixture(scope="module")
-def captures(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("captures")
-    write_subjects(folder / "subjects.h5", synth.Plan(TINY, 2))
-    simulate_captures(folder / "subjects.h5", folder / "captures.h5", videos=[VIDEO])
-    return folder
+def captures(tiny_captures):
+    return tiny_captures(2, [VIDEO])
 
 
 def decoded(path):

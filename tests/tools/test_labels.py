@@ -5,22 +5,14 @@ simulated captures file (`gem3d.dataset.curate.rewrite`: a complete new file); o
 that copy registers an annotated video and one without annotation.
 """
 
-from dataclasses import replace
-
 import h5py
 import numpy as np
 import pytest
 
 from gem3d.dataset import FileWriter, open_file, validate
 from gem3d.dataset.curate import copy_tree, rewrite
-from gem3d.tools import synth
 from gem3d.tools.build import build
-from gem3d.tools.capture_file import simulate_captures
-from gem3d.tools.synth_file import write_subjects
 
-TINY = replace(
-    synth.PRESETS["quick"], name="tiny", n_subjects=1, texture_size=128, probes_per_subject=0
-)
 ANNOTATED, DERIVED = "S01_happiness", "S01_anger"
 
 
@@ -37,12 +29,11 @@ def annotation(n: int) -> tuple[np.ndarray, int]:
 
 
 @pytest.fixture(scope="module")
-def database(tmp_path_factory):
+def database(tiny_captures, tmp_path_factory):
     """The database built from captures whose ANNOTATED video carries per-frame intensity."""
+    simulated = tiny_captures(3, [DERIVED, ANNOTATED]) / "captures.h5"
     folder = tmp_path_factory.mktemp("labels")
-    write_subjects(folder / "subjects.h5", synth.Plan(TINY, 3))
-    simulate_captures(folder / "subjects.h5", folder / "simulated.h5", videos=[DERIVED, ANNOTATED])
-    with open_file(folder / "simulated.h5") as f:
+    with open_file(simulated) as f:
         assert all("labels" not in f.video(v) for v in f.videos)  # the simulator writes none
         intensity, apex = annotation(f.video(ANNOTATED).n_frames)
 
@@ -53,7 +44,7 @@ def database(tmp_path_factory):
         return []
 
     captures = folder / "captures.h5"
-    rewrite(folder / "simulated.h5", captures, annotate)
+    rewrite(simulated, captures, annotate)
     assert validate(captures) == []
     report = build(captures, folder / "db.h5")
     assert sorted(report.built) == sorted([DERIVED, ANNOTATED])

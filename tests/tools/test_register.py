@@ -1,31 +1,21 @@
 """Registration of one captured video: shapes, flags, pose, labels, no use of ground truth."""
 
 import shutil
-from dataclasses import replace
 
 import h5py
 import numpy as np
 import pytest
 
 from gem3d.dataset import open_file
-from gem3d.tools import synth
-from gem3d.tools.capture_file import simulate_captures
 from gem3d.tools.pose import robust_rigid_fit
 from gem3d.tools.register import register_video, umeyama
-from gem3d.tools.synth_file import write_subjects
 
-TINY = replace(
-    synth.PRESETS["quick"], name="tiny", n_subjects=1, texture_size=128, probes_per_subject=0
-)
 VIDEO = "S01_happiness"
 
 
 @pytest.fixture(scope="module")
-def captures(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("register")
-    write_subjects(folder / "subjects.h5", synth.Plan(TINY, 4))
-    simulate_captures(folder / "subjects.h5", folder / "captures.h5", videos=[VIDEO])
-    return folder / "captures.h5"
+def captures(tiny_captures):
+    return tiny_captures(4, [VIDEO]) / "captures.h5"
 
 
 @pytest.fixture(scope="module")

@@ -1,15 +1,11 @@
 """Feature-point tracking: known shifts, a simulated video, missing frames, points leaving."""
 
-from dataclasses import replace
-
 import cv2
 import numpy as np
 import pytest
 
 from gem3d.dataset import open_file
-from gem3d.tools import synth
-from gem3d.tools.capture_file import decode_video, simulate_captures
-from gem3d.tools.synth_file import write_subjects
+from gem3d.tools.capture_file import decode_video
 from gem3d.tools.tracking import (
     STATUS,
     TrackerParams,
@@ -20,9 +16,6 @@ from gem3d.tools.tracking import (
     tracking_drift,
 )
 
-TINY = replace(
-    synth.PRESETS["quick"], name="tiny", n_subjects=1, texture_size=128, probes_per_subject=0
-)
 VIDEO = "S01_happiness"
 SHAPE = (240, 640)
 
@@ -56,10 +49,8 @@ def grid_points() -> np.ndarray:
 
 
 @pytest.fixture(scope="module")
-def simulated(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("tracking")
-    write_subjects(folder / "subjects.h5", synth.Plan(TINY, 2))
-    simulate_captures(folder / "subjects.h5", folder / "captures.h5", videos=[VIDEO])
+def simulated(tiny_captures):
+    folder = tiny_captures(2, [VIDEO])
     with open_file(folder / "captures.h5") as f:
         video = f.video(VIDEO)
         textures = [frame_texture(frame) for frame in decode_video(f, VIDEO)]
