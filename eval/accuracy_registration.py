@@ -79,6 +79,12 @@ def score_video(r: RegisteredVideo) -> dict:
     c, d, seen = np.stack(coarse_err), np.stack(dense_err), np.stack(seen)
     local = np.einsum("tji,tvj->tvi", r.rotation, r.coarse - r.translation[:, None, :])
     truth = gt["coarse"].astype(np.float64)
+    every = np.stack(  # bridged frames too: they are in the database
+        [
+            np.linalg.norm(rigid_align(local[t].astype(np.float64), truth[t]) - truth[t], axis=1)
+            for t in range(r.n_frames)
+        ]
+    )
     base = rigid_align(local[ref].astype(np.float64), truth[ref])
     deformation = np.stack(
         [
@@ -97,6 +103,7 @@ def score_video(r: RegisteredVideo) -> dict:
         "frames": int(len(frames)),  # scored: flagged (bridged) frames are not
         "total_frames": int(r.n_frames),
         "coarse_rms_mm": float(np.sqrt((c**2).mean())),
+        "coarse_all_frames_rms_mm": float(np.sqrt((every**2).mean())),
         "coarse_p95_mm": float(np.percentile(c, 95)),
         "seen_rms_mm": float(np.sqrt((c[seen] ** 2).mean())),
         "unseen_rms_mm": float(np.sqrt((c[~seen] ** 2).mean())) if (~seen).any() else 0.0,
@@ -227,6 +234,8 @@ def format_report(result: dict) -> str:
         f"deformation (each frame's change since the first fitted frame, what later stages"
         f" use): error {m['deformation_rms_mm']:.2f} mm RMS against a true change of"
         f" {m['true_deformation_rms_mm']:.2f} mm RMS",
+        f"coarse RMS over all frames, the flagged (bridged) ones too:"
+        f" {m['coarse_all_frames_rms_mm']:.2f} mm",
         f"seen vertices: {m['seen_fraction']:.0%} of vertex-frames; mouth p95 over seen mouth"
         f" vertices {m['mouth_seen_p95_mm']:.2f} mm",
         f"derived intensity labels: correlation with the true intensity {m['intensity_corr']:.2f}"

@@ -37,7 +37,8 @@ def _video(rng, error_mm: float = 0.0, unseen_far: bool = False) -> RegisteredVi
 
 def test_a_perfect_registration_scores_zero():
     s = score_video(_video(np.random.default_rng(0)))
-    for key in ("coarse_rms_mm", "dense_rms_mm", "mouth_p95_mm", "deformation_rms_mm"):
+    for key in ("coarse_rms_mm", "coarse_all_frames_rms_mm", "dense_rms_mm", "mouth_p95_mm",
+                "deformation_rms_mm"):  # fmt: skip
         assert s[key] < 1e-6, key
     assert s["rotation_deg"] < 1e-4 and s["translation_mm"] < 1e-6
     assert s["drift_px"] == 0.0 and s["lost"] == 0.0 and s["seen_fraction"] == 1.0
@@ -56,3 +57,12 @@ def test_one_video_per_expression_in_turn_from_the_next_subject():
     ids = [f"S0{s}_{e}" for s in (1, 2) for e in ("anger", "fear", "sadness")]
     chosen = one_per_expression(ids, {v: v.split("_")[1] for v in ids}, 4)
     assert chosen == ["S01_anger", "S02_fear", "S01_sadness", "S02_anger"]
+
+
+def test_flagged_frames_are_left_out_of_the_score_but_not_of_the_all_frames_figure():
+    r = _video(np.random.default_rng(2))
+    r.valid[2], r.reason[2] = False, 8  # bridged
+    r.coarse[2] += np.random.default_rng(3).normal(0, 2.0, r.coarse[2].shape)
+    s = score_video(r)
+    assert s["frames"] == 3 and s["coarse_rms_mm"] < 1e-6
+    assert 1.5 < s["coarse_all_frames_rms_mm"] < 2.0  # sqrt(3 x 4 / 4) ~ 1.7 mm
