@@ -31,6 +31,7 @@ from gem3d.dataset.schema import current_schema
 from .capture_file import decode_video, session_rig
 from .pose import robust_rigid_fit
 from .range_surface import fit_range_surface
+from .realism import rigid_align
 from .registered import RegisteredVideo
 from .rig import PinholeIntrinsics
 from .skin_tracking import track_skin
@@ -217,8 +218,15 @@ def bridge(values: np.ndarray, good: np.ndarray) -> np.ndarray:
 
 
 def derived_intensity(local: np.ndarray, reference: np.ndarray) -> tuple[np.ndarray, int]:
-    """Intensity (T,) from the local deformation's magnitude (neutral 0, apex 1) and the apex."""
-    magnitude = np.sqrt(((local - reference) ** 2).sum(axis=2).mean(axis=1))
+    """Intensity (T,) from the local deformation's magnitude (neutral 0, apex 1) and the apex.
+
+    Each frame (T, V, 3) is first rigidly aligned to the reference (V, 3): what is left of the
+    pose's error is not expression. The magnitude is the 90th percentile of the vertices'
+    displacements, not their RMS: an expression moves part of the face, and the mean over the
+    whole face dilutes it with the fit's noise and drift.
+    """
+    aligned = np.stack([rigid_align(x, reference) for x in local])
+    magnitude = np.percentile(np.linalg.norm(aligned - reference, axis=2), 90, axis=1)
     smooth = np.convolve(np.pad(magnitude, 2, mode="edge"), np.ones(5) / 5, mode="valid")
     low, high = np.percentile(smooth, 5), smooth.max()
     intensity = np.clip((smooth - low) / max(high - low, 1e-6), 0, 1)
