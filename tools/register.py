@@ -220,10 +220,10 @@ def bridge(values: np.ndarray, good: np.ndarray) -> np.ndarray:
 def derived_intensity(local: np.ndarray, reference: np.ndarray) -> tuple[np.ndarray, int]:
     """Intensity (T,) from the local deformation's magnitude (neutral 0, apex 1) and the apex.
 
-    Each frame (T, V, 3) is first rigidly aligned to the reference (V, 3): what is left of the
-    pose's error is not expression. The magnitude is the 90th percentile of the vertices'
-    displacements, not their RMS: an expression moves part of the face, and the mean over the
-    whole face dilutes it with the fit's noise and drift.
+    Each frame's points (T, n, 3) are first rigidly aligned to the reference (n, 3): what is
+    left of the pose's error is not expression. The magnitude is the 90th percentile of the
+    points' displacements, not their RMS: an expression moves part of the face, and the mean
+    over all of it dilutes it with the fit's noise.
     """
     aligned = np.stack([rigid_align(x, reference) for x in local])
     magnitude = np.percentile(np.linalg.norm(aligned - reference, axis=2), 90, axis=1)
@@ -369,12 +369,15 @@ def head_pose(model: FaceModel, coarse: np.ndarray) -> tuple[np.ndarray, np.ndar
 
 def video_labels(video, local: np.ndarray, reference: int) -> tuple[np.ndarray, int, str]:
     """The video's intensity (T,), apex frame and label source: annotated where the input
-    carries per-frame intensity, else derived from the local deformation (T, V, 3)."""
+    carries per-frame intensity, else derived from the local deformation (T, V, 3) of the
+    feature points: they are tracked and re-acquired on their own, while the skin between
+    them drifts over a long video and would read as a slowly growing expression."""
     if video is not None and "labels/intensity" in video:
         intensity = video["labels/intensity"][()].astype(np.float32)
         apex = int(video["labels"].attrs.get("apex_frame", np.argmax(intensity)))
         return intensity, apex, "annotated"
-    intensity, apex = derived_intensity(local, local[reference])
+    features = local[:, generic_model().coarse_features]
+    intensity, apex = derived_intensity(features, features[reference])
     return intensity, apex, "derived"
 
 
