@@ -4,9 +4,10 @@ Per frame: decode the fields (texture, range points), smooth the range points in
 (RBF), track the 22 feature points in the texture from the first frame's annotation; the
 tracked points, lifted onto the range surface, pull the mesh (the generic coarse model placed
 on the subject, later its own reference frame moved with the head) with a smooth displacement,
-then every vertex the scanner saw is drawn onto the surface along its camera ray; the dense
-mesh follows through the fixed correspondence and is refined on the range data; the rigid head
-pose is separated from the local deformation. Frames without geometry are flagged, bridged.
+helped by the skin points tracked in the texture between them (`skin_tracking`); then every
+vertex the scanner saw is drawn onto the surface along its normal; the dense mesh follows
+through the fixed correspondence and is refined on the range data; the rigid head pose is
+separated from the local deformation. Frames without geometry are flagged, bridged.
 
 The paper warps the mesh's 2D projection by the 22 points and recovers depth; a 2D warp does
 not follow the mesh's topology (it closes the parted lips, drags the jaw), so the pull is done
