@@ -87,3 +87,10 @@ def tiny_captures(tmp_path_factory):
         return cache[key]
 
     return make
+
+
+@pytest.fixture(scope="session")
+def tiny_database(tiny_captures, tmp_path_factory):
+    """A database registered from the tiny captures of one subject's anger and happiness."""
+    captures = tiny_captures(3, ["S01_anger", "S01_happiness"]) / "captures.h5"
+    return build(captures, tmp_path_factory.mktemp("tiny-db") / "db.h5").output

@@ -21,6 +21,7 @@ from ..synth_file import write_subjects
 from ..synth_stats import realism_report
 from .build import Bars
 from .build import summary as build_summary
+from .export import fit_picture
 from .info import render_summary
 from .options import message, progress, seed_option
 
@@ -89,6 +90,12 @@ def demo(out: str, seed: int) -> None:
     for line in build_summary(report):
         message(line)
     _check(database)
+    fitted = folder / "registered-fit.png"
     with GemFile(database) as f:
+        first = next(iter(f.videos))
+        write_png(
+            fitted, fit_picture(f, first, int(f.video(first)["labels"].attrs["apex_frame"]))[0]
+        )
+        message(f"fitted coarse mesh and tracked points of {first} at its apex: {fitted}")
         click.echo("")
         click.echo(render_summary(summary(f), frames_table(f)))

@@ -1,4 +1,5 @@
-"""`gem3d export`: a frame's mesh as PLY/OBJ, a texture or raw field as PNG."""
+"""`gem3d export`: a frame's mesh as PLY/OBJ, a texture or raw field as PNG, a registered
+frame's fit drawn over its texture as PNG."""
 
 from __future__ import annotations
 
@@ -8,7 +9,11 @@ import numpy as np
 from gem3d.dataset.errors import GemFileError
 from gem3d.dataset.export import write_mesh, write_png
 from gem3d.dataset.reader import GemFile
+from gem3d.dataset.schema import current_schema
 
+from ..capture_file import session_rig
+from ..overlay import FIELD, SQUARE, TextureGeometry, facing_camera, fit_overlay
+from ..rig import PinholeIntrinsics
 from .options import message, output_option
 
 
@@ -104,3 +109,53 @@ def texture(
                 raise GemFileError(file, "no per-frame texture in this file", f"/videos/{video}")
     write_png(output, np.ascontiguousarray(image))
     message(f"wrote {output} ({image.shape[1]}x{image.shape[0]})")
+
+
+def _camera(f: GemFile, video: str) -> tuple[PinholeIntrinsics, TextureGeometry]:
+    """The camera a database video's texture, pixels and meshes refer to: a scanned video's
+    own, else its session's (one field of the scanner's camera)."""
+    v = f.video(video)
+    if "camera" in v:
+        width, height = (int(n) for n in v["camera/resolution"][()])
+        camera = PinholeIntrinsics.from_matrix(
+            v["camera/matrix"][()], width, height, v["camera/distortion"][()]
+        )
+        return camera, SQUARE
+    if ("range" in v and v["range"].attrs.get("no_camera", False)) or "texture" not in v:
+        raise GemFileError(f.path, "no camera or texture: nothing to draw on", f"/videos/{video}")
+    return session_rig(f, v.attrs.get("session", "")).camera_field(0), FIELD
+
+
+def fit_picture(f: GemFile, video: str, t: int, resolution: str = "coarse", scale: int = 2):
+    """A database frame's fitted mesh and tracked feature points over its texture (RGB
+    uint8), and the frame's reason code."""
+    camera, geometry = _camera(f, video)
+    v = f.video(video)
+    vertices = v[resolution][t].astype(np.float64)
+    faces = f[f"model/{resolution}/faces"].read()
+    features = v["feature_points"][t] if "feature_points" in v else np.zeros((0, 2))
+    image = fit_overlay(
+        v["texture"][t], camera.project(vertices), faces, facing_camera(vertices, faces),
+        features, geometry=geometry, scale=scale,
+    )  # fmt: skip
+    return image, int(v["flags/reason"][t])
+
+
+@export.command()
+@click.argument("file", type=click.Path(dir_okay=False))
+@click.option("--video", required=True, help="Video id.")
+@click.option("--frame", type=int, default=0, show_default=True, help="Frame index.")
+@click.option(
+    "--resolution", type=click.Choice(["coarse", "dense"]), default="coarse", show_default=True
+)
+@click.option("--scale", type=click.IntRange(1, 8), default=2, show_default=True)
+@output_option
+def fit(file: str, video: str, frame: int, resolution: str, scale: int, output: str) -> None:
+    """Draw a registered frame of database FILE as PNG: its fitted mesh (the quads facing
+    the camera) and its tracked feature points over the texture (the paper's Fig. 4, 5a)."""
+    with GemFile(file, ("database",)) as f:
+        t = _frame(f, video, frame)
+        image, reason = fit_picture(f, video, t, resolution, scale)
+    write_png(output, image)
+    note = "" if reason == 0 else f", flagged {current_schema().enums['frame_reason'][reason]}"
+    message(f"wrote {output} ({image.shape[1]}x{image.shape[0]}, frame {t}{note})")

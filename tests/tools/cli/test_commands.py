@@ -238,6 +238,7 @@ def test_demo(tmp_path, monkeypatch):
     assert (
         "valid" in result.stderr
         and (tmp_path / "demo" / "contact-sheet.png").stat().st_size > 10_000
+        and (tmp_path / "demo" / "registered-fit.png").stat().st_size > 10_000
     )
 
 
