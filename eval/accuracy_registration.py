@@ -8,7 +8,10 @@ fitted frame (degrees, mm). The captures' ground truth is only read here, after 
 The coarse error is also split by what the scanner saw: a vertex is *seen* in a frame when a
 decoded range point lies within `SEEN_MM` of its true position. Unseen vertices (under the
 chin, the jaw's sides, beyond the outer stripes) have no data: their error is the generic
-model's extrapolation, not the fit's.
+model's extrapolation, not the fit's. And it is split by direction: along the true surface's
+normal (how well the mesh lies on the face) and along the skin (where on the face each vertex
+sits: correspondence, which range data cannot show); and the reference frame's error alone
+(the neutral fit every later frame inherits).
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ from gem3d.tools import synth
 from gem3d.tools.capture_file import SimulationOptions, simulate_captures
 from gem3d.tools.capture_sim import CaptureParams
 from gem3d.tools.realism import rigid_align
-from gem3d.tools.register import register_video
+from gem3d.tools.register import register_video, vertex_normals
 from gem3d.tools.registered import RegisteredVideo
 from gem3d.tools.synth_file import write_subjects
 from gem3d.tools.topology import generic_model
@@ -78,6 +81,9 @@ def score_video(r: RegisteredVideo) -> dict:
         trans.append(float(np.linalg.norm(moved - true)))
     c, d, seen = np.stack(coarse_err), np.stack(dense_err), np.stack(seen)
     local = np.einsum("tji,tvj->tvi", r.rotation, r.coarse - r.translation[:, None, :])
+    normal = np.stack(
+        [_normal_error(local[t], gt["coarse"][t], model.coarse_faces) for t in frames]
+    )
     truth = gt["coarse"].astype(np.float64)
     every = np.stack(  # bridged frames too: they are in the database
         [
@@ -105,6 +111,9 @@ def score_video(r: RegisteredVideo) -> dict:
         "coarse_rms_mm": float(np.sqrt((c**2).mean())),
         "coarse_all_frames_rms_mm": float(np.sqrt((every**2).mean())),
         "coarse_p95_mm": float(np.percentile(c, 95)),
+        "normal_rms_mm": float(np.sqrt((normal**2).mean())),
+        "tangential_rms_mm": float(np.sqrt(np.clip(c**2 - normal**2, 0, None).mean())),
+        "reference_rms_mm": float(np.sqrt((c[0] ** 2).mean())),
         "seen_rms_mm": float(np.sqrt((c[seen] ** 2).mean())),
         "unseen_rms_mm": float(np.sqrt((c[~seen] ** 2).mean())) if (~seen).any() else 0.0,
         "seen_fraction": float(seen.mean()),
@@ -124,6 +133,14 @@ def score_video(r: RegisteredVideo) -> dict:
         "lost": float(drift["lost"]),
         "intensity_corr": correlation(r.intensity, gt["intensity"]),
     }
+
+
+def _normal_error(fitted: np.ndarray, truth: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Per vertex (V,), the component along the true surface's normal of a fitted local mesh's
+    error, after the same rigid alignment as the vertex error."""
+    aligned = rigid_align(np.asarray(fitted, np.float64), np.asarray(truth, np.float64))
+    normals = vertex_normals(np.asarray(truth, np.float64), faces)
+    return np.abs(((aligned - truth) * normals).sum(axis=1))
 
 
 def one_per_expression(ids: list[str], expressions: dict[str, str], n: int) -> list[str]:
@@ -236,6 +253,9 @@ def format_report(result: dict) -> str:
         f" {m['true_deformation_rms_mm']:.2f} mm RMS",
         f"coarse RMS over all frames, the flagged (bridged) ones too:"
         f" {m['coarse_all_frames_rms_mm']:.2f} mm",
+        f"coarse error along the surface normal {m['normal_rms_mm']:.2f} mm, along the skin"
+        f" {m['tangential_rms_mm']:.2f} mm; at the reference (neutral) frame alone"
+        f" {m['reference_rms_mm']:.2f} mm",
         f"seen vertices: {m['seen_fraction']:.0%} of vertex-frames; mouth p95 over seen mouth"
         f" vertices {m['mouth_seen_p95_mm']:.2f} mm",
         f"derived intensity labels: correlation with the true intensity {m['intensity_corr']:.2f}"

@@ -4,6 +4,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from gem3d.eval.accuracy_registration import one_per_expression, score_video
+from gem3d.tools.register import vertex_normals
 from gem3d.tools.registered import RegisteredVideo
 from gem3d.tools.topology import generic_model
 
@@ -66,3 +67,35 @@ def test_flagged_frames_are_left_out_of_the_score_but_not_of_the_all_frames_figu
     s = score_video(r)
     assert s["frames"] == 3 and s["coarse_rms_mm"] < 1e-6
     assert 1.5 < s["coarse_all_frames_rms_mm"] < 2.0  # sqrt(3 x 4 / 4) ~ 1.7 mm
+
+
+def _static(rng) -> RegisteredVideo:
+    """A perfect registration of a face that keeps the generic model's neutral shape."""
+    r = _video(rng)
+    T = r.n_frames
+    neutral = generic_model().coarse_vertices.astype(np.float64)
+    r.ground_truth["coarse"] = np.repeat(neutral[None], T, axis=0)
+    r.coarse = np.einsum("tij,vj->tvi", r.rotation, neutral) + r.translation[:, None]
+    return r
+
+
+def _offset_in_head_frame(r: RegisteredVideo, offset: np.ndarray) -> RegisteredVideo:
+    """`r` with every fitted coarse mesh moved by `offset` (V, 3) in the head frame."""
+    r.coarse = r.coarse + np.einsum("tij,vj->tvi", r.rotation, offset)
+    return r
+
+
+def test_error_splits_into_along_the_normal_and_along_the_skin():
+    model = generic_model()
+    truth = model.coarse_vertices.astype(np.float64)
+    normals = vertex_normals(truth, model.coarse_faces)
+    tangents = np.cross(normals, [0.0, 0.0, 1.0])
+    tangents /= np.maximum(np.linalg.norm(tangents, axis=1, keepdims=True), 1e-9)
+    sign = np.where(np.arange(len(truth)) % 2, 1.0, -1.0)[:, None]  # no rigid part
+    still = np.random.default_rng(4)
+    off_surface = score_video(_offset_in_head_frame(_static(still), 1.0 * sign * normals))
+    sliding = score_video(_offset_in_head_frame(_static(still), 1.0 * sign * tangents))
+    assert 0.9 < off_surface["normal_rms_mm"] < 1.05 and off_surface["tangential_rms_mm"] < 0.3
+    assert sliding["normal_rms_mm"] < 0.3 and 0.9 < sliding["tangential_rms_mm"] < 1.05
+    assert abs(sliding["reference_rms_mm"] - sliding["coarse_rms_mm"]) < 0.05  # every frame
+    assert sliding["deformation_rms_mm"] < 0.05  # the same error each frame: no deformation
