@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
+from gem3d.dataset.export import write_png
 from gem3d.dataset.reader import GemFile
 from gem3d.tools import synth
 from gem3d.tools.capture_file import SimulationOptions, simulate_captures
@@ -50,26 +51,35 @@ def correlation(labels: np.ndarray, truth: np.ndarray) -> float:
     return float(np.corrcoef(labels, truth)[0, 1])
 
 
+def aligned_local(r: RegisteredVideo, resolution: str, frames: np.ndarray) -> np.ndarray:
+    """The fitted local meshes (F, V, 3) of `frames`, head pose removed, each rigidly aligned
+    to its frame's true mesh: what is left is shape error, not pose error."""
+    local = np.einsum(
+        "tji,tvj->tvi",
+        r.rotation[frames],
+        getattr(r, resolution)[frames] - r.translation[frames, None],
+    )
+    truth = r.ground_truth[resolution][frames]
+    return np.stack(
+        [
+            rigid_align(x.astype(np.float64), y.astype(np.float64))
+            for x, y in zip(local, truth, strict=True)
+        ]
+    )
+
+
 def score_video(r: RegisteredVideo) -> dict:
     """Errors of one registered video against the truth copied along with it."""
     model, gt = generic_model(), r.ground_truth
     mouth = np.asarray(model.coarse_regions["mouth"])
     frames = np.flatnonzero(r.valid)
     ref = frames[0]
-    coarse_err, dense_err, rot, trans, seen = [], [], [], [], []
+    rot, trans, seen = [], [], []
     for t in frames:
         truth = gt["coarse"][t].astype(np.float64) @ gt["rotation"][t].T + gt["translation"][t]
         points = np.asarray(r.range_points[t], np.float64).reshape(-1, 3)
         near = cKDTree(points).query(truth)[0] if len(points) else np.full(len(truth), np.inf)
         seen.append(near <= SEEN_MM)
-    for name, out in (("coarse", coarse_err), ("dense", dense_err)):
-        local = np.einsum("tji,tvj->tvi", r.rotation, getattr(r, name) - r.translation[:, None, :])
-        for t in frames:
-            truth = gt[name][t].astype(np.float64)
-            out.append(
-                np.linalg.norm(rigid_align(local[t].astype(np.float64), truth) - truth, axis=1)
-            )
-    for t in frames:
         rot.append(
             _angle(r.rotation[t] @ r.rotation[ref].T, gt["rotation"][t] @ gt["rotation"][ref].T)
         )
@@ -79,28 +89,16 @@ def score_video(r: RegisteredVideo) -> dict:
             - gt["rotation"][t] @ gt["rotation"][ref].T @ gt["translation"][ref]
         )
         trans.append(float(np.linalg.norm(moved - true)))
-    c, d, seen = np.stack(coarse_err), np.stack(dense_err), np.stack(seen)
-    local = np.einsum("tji,tvj->tvi", r.rotation, r.coarse - r.translation[:, None, :])
-    normal = np.stack(
-        [_normal_error(local[t], gt["coarse"][t], model.coarse_faces) for t in frames]
-    )
+    seen = np.stack(seen)
     truth = gt["coarse"].astype(np.float64)
-    every = np.stack(  # bridged frames too: they are in the database
-        [
-            np.linalg.norm(rigid_align(local[t].astype(np.float64), truth[t]) - truth[t], axis=1)
-            for t in range(r.n_frames)
-        ]
-    )
-    base = rigid_align(local[ref].astype(np.float64), truth[ref])
-    deformation = np.stack(
-        [
-            np.linalg.norm(
-                rigid_align(local[t].astype(np.float64), truth[t]) - base - (truth[t] - truth[ref]),
-                axis=1,
-            )
-            for t in frames
-        ]
-    )
+    every = aligned_local(r, "coarse", np.arange(r.n_frames))  # bridged frames too
+    every_err = np.linalg.norm(every - truth, axis=2)
+    aligned, c = every[frames], every_err[frames]
+    d = np.linalg.norm(aligned_local(r, "dense", frames) - gt["dense"][frames], axis=2)
+    normals = np.stack([vertex_normals(x, model.coarse_faces) for x in truth[frames]])
+    normal = np.abs(((aligned - truth[frames]) * normals).sum(axis=2))
+    change = truth[frames] - truth[ref]
+    deformation = np.linalg.norm(aligned - every[ref] - change, axis=2)
     mouth_seen = seen[:, mouth]
     drift = tracking_drift(r.feature_points, gt["feature_points"])
     return {
@@ -109,7 +107,7 @@ def score_video(r: RegisteredVideo) -> dict:
         "frames": int(len(frames)),  # scored: flagged (bridged) frames are not
         "total_frames": int(r.n_frames),
         "coarse_rms_mm": float(np.sqrt((c**2).mean())),
-        "coarse_all_frames_rms_mm": float(np.sqrt((every**2).mean())),
+        "coarse_all_frames_rms_mm": float(np.sqrt((every_err**2).mean())),
         "coarse_p95_mm": float(np.percentile(c, 95)),
         "normal_rms_mm": float(np.sqrt((normal**2).mean())),
         "tangential_rms_mm": float(np.sqrt(np.clip(c**2 - normal**2, 0, None).mean())),
@@ -118,9 +116,7 @@ def score_video(r: RegisteredVideo) -> dict:
         "unseen_rms_mm": float(np.sqrt((c[~seen] ** 2).mean())) if (~seen).any() else 0.0,
         "seen_fraction": float(seen.mean()),
         "deformation_rms_mm": float(np.sqrt((deformation**2).mean())),
-        "true_deformation_rms_mm": float(
-            np.sqrt(((truth[frames] - truth[ref]) ** 2).sum(axis=2).mean())
-        ),
+        "true_deformation_rms_mm": float(np.sqrt((change**2).sum(axis=2).mean())),
         "mouth_rms_mm": float(np.sqrt((c[:, mouth] ** 2).mean())),
         "mouth_seen_p95_mm": float(np.percentile(c[:, mouth][mouth_seen], 95)),
         "mouth_p95_mm": float(np.percentile(c[:, mouth], 95)),
@@ -133,14 +129,6 @@ def score_video(r: RegisteredVideo) -> dict:
         "lost": float(drift["lost"]),
         "intensity_corr": correlation(r.intensity, gt["intensity"]),
     }
-
-
-def _normal_error(fitted: np.ndarray, truth: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Per vertex (V,), the component along the true surface's normal of a fitted local mesh's
-    error, after the same rigid alignment as the vertex error."""
-    aligned = rigid_align(np.asarray(fitted, np.float64), np.asarray(truth, np.float64))
-    normals = vertex_normals(np.asarray(truth, np.float64), faces)
-    return np.abs(((aligned - truth) * normals).sum(axis=1))
 
 
 def one_per_expression(ids: list[str], expressions: dict[str, str], n: int) -> list[str]:
@@ -156,15 +144,15 @@ def one_per_expression(ids: list[str], expressions: dict[str, str], n: int) -> l
     return chosen
 
 
-def _score_captures(
+def _register_captures(
     subjects: Path, captures: Path, chosen: list[str], noise: float, seed: int
-) -> list[dict]:
+) -> list[RegisteredVideo]:
     options = SimulationOptions(params=CaptureParams().with_noise_scale(noise), seed=seed)
     simulate_captures(subjects, captures, videos=chosen, options=options)
     with GemFile(captures) as f:
-        rows = [score_video(register_video(f, vid)) for vid in chosen]
+        videos = [register_video(f, vid) for vid in chosen]
     captures.unlink()
-    return rows
+    return videos
 
 
 def _mean(rows: list[dict]) -> dict:
@@ -176,9 +164,15 @@ def _mean(rows: list[dict]) -> dict:
     return {k: float(np.mean([r[k] for r in rows])) for k in keys}
 
 
-def run(seed: int = 0, videos: int = 6, noise_levels: tuple[float, ...] = (0.5, 2.0)) -> dict:
+def run(
+    seed: int = 0,
+    videos: int = 6,
+    noise_levels: tuple[float, ...] = (0.5, 2.0),
+    figures: Path | None = None,
+) -> dict:
     """Simulate quick-preset captures of `videos` basic videos (every expression in turn) and
-    score their registration at default camera noise, then at the other noise scales."""
+    score their registration at default camera noise, then at the other noise scales; with
+    `figures`, write there the error maps at default noise (`registration-errors.png`)."""
     preset = replace(synth.PRESETS["quick"], probes_per_subject=0)
     with tempfile.TemporaryDirectory() as tmp:
         subjects, captures = Path(tmp) / "subjects.h5", Path(tmp) / "captures.h5"
@@ -187,9 +181,17 @@ def run(seed: int = 0, videos: int = 6, noise_levels: tuple[float, ...] = (0.5, 
             ids = sorted(f.videos)
             expressions = {v: f.video(v).attrs["expression"] for v in ids}
         chosen = one_per_expression(ids, expressions, videos)
-        rows = _score_captures(subjects, captures, chosen, 1.0, seed)
+        registered = _register_captures(subjects, captures, chosen, 1.0, seed)
+        rows = [score_video(r) for r in registered]
+        written = _write_figures(registered, Path(figures)) if figures is not None else []
+        del registered
         sweep = {
-            noise: _mean(_score_captures(subjects, captures, chosen, noise, seed))
+            noise: _mean(
+                [
+                    score_video(r)
+                    for r in _register_captures(subjects, captures, chosen, noise, seed)
+                ]
+            )
             for noise in noise_levels
         }
     mean = _mean(rows)
@@ -201,7 +203,17 @@ def run(seed: int = 0, videos: int = 6, noise_levels: tuple[float, ...] = (0.5, 
         "noise_sweep": {str(k): v for k, v in sweep.items()},
         "targets": TARGETS,
         "checks": checks,
+        "figures": written,
     }
+
+
+def _write_figures(registered: list[RegisteredVideo], folder: Path) -> list[str]:
+    from .error_maps import error_sheet  # it draws with this module's alignment
+
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / "registration-errors.png"
+    write_png(path, error_sheet(registered))
+    return [str(path)]
 
 
 def format_report(result: dict) -> str:
@@ -260,6 +272,7 @@ def format_report(result: dict) -> str:
         f" vertices {m['mouth_seen_p95_mm']:.2f} mm",
         f"derived intensity labels: correlation with the true intensity {m['intensity_corr']:.2f}"
         " (mean over the videos)",
+        *(f"figure: {path}" for path in result.get("figures", [])),
         f"targets: coarse RMS <= {t['coarse_rms_mm']} mm, mouth p95 <= {t['mouth_p95_mm']} mm,"
         f" drift <= {t['drift_px']} px, rotation <= {t['rotation_deg']} deg: {verdict}",
     ]

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import importlib
+import inspect
 import json
+from pathlib import Path
 
 import click
 
@@ -46,9 +48,20 @@ def bench(stage: str, repeat: int, as_json: bool) -> None:
 @click.argument("stage")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the synthetic data.")
 @click.option("--json", "as_json", is_flag=True, help="Results as JSON.")
-def accuracy(stage: str, seed: int, as_json: bool) -> None:
+@click.option(
+    "--figures",
+    type=click.Path(file_okay=False),
+    help="Also write the stage's figures (PNG) into this folder.",
+)
+def accuracy(stage: str, seed: int, as_json: bool, figures: str | None) -> None:
     """Measure STAGE against the simulator's ground truth."""
     if stage not in ACCURACY:
         known = ", ".join(sorted(ACCURACY)) or "none yet (capture and registration add theirs)"
         raise click.BadParameter(f"unknown stage {stage!r}; available: {known}", param_hint="STAGE")
-    _run(ACCURACY, stage, as_json, seed=seed)
+    options = {"seed": seed}
+    if figures is not None:
+        run = importlib.import_module(ACCURACY[stage]).run
+        if "figures" not in inspect.signature(run).parameters:
+            raise click.BadParameter(f"stage {stage!r} draws no figures", param_hint="--figures")
+        options["figures"] = Path(figures)
+    _run(ACCURACY, stage, as_json, **options)

@@ -27,11 +27,16 @@ def _camera() -> Camera:
 
 
 def face_tile(
-    head_vertices: np.ndarray, faces: np.ndarray, uv: np.ndarray | None, albedo: np.ndarray | None
+    head_vertices: np.ndarray,
+    faces: np.ndarray,
+    uv: np.ndarray | None = None,
+    albedo: np.ndarray | None = None,
+    colors: np.ndarray | None = None,
 ) -> np.ndarray:
-    """One frontal, textured, shaded face (TILE) from head-frame vertices (Vd, 3)."""
+    """One frontal, shaded face (TILE) from head-frame vertices (Vd, 3): textured by `albedo`
+    at `uv`, or coloured per vertex (Vd, 3) in 0..1, or white."""
     vertices = scene.world_to_camera(head_vertices)
-    kw = {"uv": uv, "texture": albedo} if albedo is not None else {}
+    kw = {"uv": uv, "texture": albedo} if albedo is not None else {"vertex_colors": colors}
     image = render(
         vertices, faces, _camera(), background=0.12, **kw
     ).image  # dark behind eyes, mouth
@@ -80,16 +85,20 @@ def contact_sheet(path: str | os.PathLike) -> np.ndarray:
 SHEET_COLUMNS = ("neutral", *EXPRESSIONS)
 
 
-def label_sheet(sheet: np.ndarray, rows: list[str]) -> np.ndarray:
-    """The sheet with column names on top and subject ids on the left."""
-    from PIL import Image, ImageDraw
+def label_sheet(
+    sheet: np.ndarray, rows: list[str], columns: tuple[str, ...] = SHEET_COLUMNS
+) -> np.ndarray:
+    """The sheet of TILEs with column names on top and row names (subject ids) on the left."""
+    from PIL import Image, ImageDraw, ImageFont
 
-    header, margin = 18, 36
+    font = ImageFont.load_default(size=12)  # smaller sizes all but drop the spaces
+    header = 18
+    margin = max(36, int(max(map(font.getlength, rows), default=0)) + 8)
     out = Image.new("RGB", (sheet.shape[1] + margin, sheet.shape[0] + header), "white")
     out.paste(Image.fromarray(sheet), (margin, header))
     draw = ImageDraw.Draw(out)
-    for j, name in enumerate(SHEET_COLUMNS):
-        draw.text((margin + j * TILE[1] + 6, 3), name, fill="black")
+    for j, name in enumerate(columns):
+        draw.text((margin + j * TILE[1] + 6, 2), name, fill="black", font=font)
     for i, name in enumerate(rows):
-        draw.text((3, header + i * TILE[0] + TILE[0] // 2), name, fill="black")
+        draw.text((3, header + i * TILE[0] + TILE[0] // 2), name, fill="black", font=font)
     return np.asarray(out)

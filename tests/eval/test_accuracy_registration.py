@@ -1,43 +1,21 @@
 """Scoring registration against the truth: a perfect registration scores zero, errors show."""
 
-import numpy as np
-from scipy.spatial.transform import Rotation
+from dataclasses import replace
 
+import numpy as np
+from click.testing import CliRunner
+
+from gem3d.eval import accuracy_registration
 from gem3d.eval.accuracy_registration import one_per_expression, score_video
+from gem3d.tools import synth
+from gem3d.tools.cli.main import cli
 from gem3d.tools.register import vertex_normals
 from gem3d.tools.registered import RegisteredVideo
 from gem3d.tools.topology import generic_model
 
 
-def _video(rng, error_mm: float = 0.0, unseen_far: bool = False) -> RegisteredVideo:
-    model = generic_model()
-    T = 4
-    coarse = model.coarse_vertices.astype(np.float64)
-    dense = model.dense_vertices.astype(np.float64)
-    local_c = np.stack([coarse + t * 0.5 * rng.normal(size=coarse.shape) for t in range(T)])
-    local_d = np.stack([dense for _ in range(T)])
-    R = Rotation.from_rotvec(rng.normal(0, 0.05, (T, 3))).as_matrix()
-    tr = np.array([0.0, -30.0, 750.0]) + rng.normal(0, 2.0, (T, 3))
-    posed_c = np.einsum("tij,tvj->tvi", R, local_c) + tr[:, None]
-    posed_d = np.einsum("tij,tvj->tvi", R, local_d) + tr[:, None]
-    fit = posed_c + error_mm * rng.normal(size=posed_c.shape)
-    seen_points = posed_c[:, : len(coarse) // 2] if unseen_far else posed_c
-    features = rng.uniform(100, 500, (T, 22, 2))
-    truth = {
-        "coarse": local_c, "dense": local_d, "rotation": R, "translation": tr,
-        "feature_points": features, "intensity": np.linspace(0, 1, T),
-    }  # fmt: skip
-    return RegisteredVideo(
-        video_id="S01_anger", attrs={"expression": "anger"}, texture=None,
-        range_points=list(seen_points), range_pixels=None, feature_points=features,
-        coarse=fit, dense=posed_d, rotation=R, translation=tr, intensity=np.linspace(0, 1, T),
-        intensity_source="derived", apex_frame=0, valid=np.ones(T, bool),
-        reason=np.zeros(T, np.uint8), ground_truth=truth,
-    )  # fmt: skip
-
-
-def test_a_perfect_registration_scores_zero():
-    s = score_video(_video(np.random.default_rng(0)))
+def test_a_perfect_registration_scores_zero(registered_video):
+    s = score_video(registered_video(np.random.default_rng(0)))
     for key in ("coarse_rms_mm", "coarse_all_frames_rms_mm", "dense_rms_mm", "mouth_p95_mm",
                 "deformation_rms_mm"):  # fmt: skip
         assert s[key] < 1e-6, key
@@ -47,8 +25,8 @@ def test_a_perfect_registration_scores_zero():
     assert s["intensity_corr"] > 1 - 1e-9
 
 
-def test_vertex_noise_shows_as_its_rms_and_unseen_vertices_are_split_off():
-    s = score_video(_video(np.random.default_rng(1), error_mm=1.0, unseen_far=True))
+def test_vertex_noise_shows_as_its_rms_and_unseen_vertices_are_split_off(registered_video):
+    s = score_video(registered_video(np.random.default_rng(1), error_mm=1.0, unseen_far=True))
     assert 1.3 < s["coarse_rms_mm"] < 1.8  # sqrt(3) x 1 mm, less what rigid alignment absorbs
     assert 0.4 < s["seen_fraction"] < 0.6
     assert s["seen_rms_mm"] > 1.0 and s["unseen_rms_mm"] > 1.0
@@ -60,8 +38,10 @@ def test_one_video_per_expression_in_turn_from_the_next_subject():
     assert chosen == ["S01_anger", "S02_fear", "S01_sadness", "S02_anger"]
 
 
-def test_flagged_frames_are_left_out_of_the_score_but_not_of_the_all_frames_figure():
-    r = _video(np.random.default_rng(2))
+def test_flagged_frames_are_left_out_of_the_score_but_not_of_the_all_frames_figure(
+    registered_video,
+):
+    r = registered_video(np.random.default_rng(2))
     r.valid[2], r.reason[2] = False, 8  # bridged
     r.coarse[2] += np.random.default_rng(3).normal(0, 2.0, r.coarse[2].shape)
     s = score_video(r)
@@ -69,9 +49,9 @@ def test_flagged_frames_are_left_out_of_the_score_but_not_of_the_all_frames_figu
     assert 1.5 < s["coarse_all_frames_rms_mm"] < 2.0  # sqrt(3 x 4 / 4) ~ 1.7 mm
 
 
-def _static(rng) -> RegisteredVideo:
+def _static(registered_video, rng) -> RegisteredVideo:
     """A perfect registration of a face that keeps the generic model's neutral shape."""
-    r = _video(rng)
+    r = registered_video(rng)
     T = r.n_frames
     neutral = generic_model().coarse_vertices.astype(np.float64)
     r.ground_truth["coarse"] = np.repeat(neutral[None], T, axis=0)
@@ -85,7 +65,7 @@ def _offset_in_head_frame(r: RegisteredVideo, offset: np.ndarray) -> RegisteredV
     return r
 
 
-def test_error_splits_into_along_the_normal_and_along_the_skin():
+def test_error_splits_into_along_the_normal_and_along_the_skin(registered_video):
     model = generic_model()
     truth = model.coarse_vertices.astype(np.float64)
     normals = vertex_normals(truth, model.coarse_faces)
@@ -93,9 +73,32 @@ def test_error_splits_into_along_the_normal_and_along_the_skin():
     tangents /= np.maximum(np.linalg.norm(tangents, axis=1, keepdims=True), 1e-9)
     sign = np.where(np.arange(len(truth)) % 2, 1.0, -1.0)[:, None]  # no rigid part
     still = np.random.default_rng(4)
-    off_surface = score_video(_offset_in_head_frame(_static(still), 1.0 * sign * normals))
-    sliding = score_video(_offset_in_head_frame(_static(still), 1.0 * sign * tangents))
+    off_surface = score_video(
+        _offset_in_head_frame(_static(registered_video, still), 1.0 * sign * normals)
+    )
+    sliding = score_video(
+        _offset_in_head_frame(_static(registered_video, still), 1.0 * sign * tangents)
+    )
     assert 0.9 < off_surface["normal_rms_mm"] < 1.05 and off_surface["tangential_rms_mm"] < 0.3
     assert sliding["normal_rms_mm"] < 0.3 and 0.9 < sliding["tangential_rms_mm"] < 1.05
     assert abs(sliding["reference_rms_mm"] - sliding["coarse_rms_mm"]) < 0.05  # every frame
     assert sliding["deformation_rms_mm"] < 0.05  # the same error each frame: no deformation
+
+
+def test_the_command_writes_its_figures(monkeypatch, tmp_path):
+    tiny = replace(synth.PRESETS["quick"], n_subjects=1, texture_size=128)
+    monkeypatch.setitem(synth.PRESETS, "quick", tiny)
+    real = accuracy_registration.run
+    monkeypatch.setattr(
+        accuracy_registration,
+        "run",
+        lambda seed, figures=None: real(seed=seed, videos=1, noise_levels=(), figures=figures),
+    )
+    result = CliRunner().invoke(
+        cli, ["eval", "accuracy", "registration", "--figures", str(tmp_path / "figs")]
+    )
+    assert result.exit_code == 0, result.output
+    figure = tmp_path / "figs" / "registration-errors.png"
+    assert f"figure: {figure}" in result.output and figure.stat().st_size > 10_000
+    refused = CliRunner().invoke(cli, ["eval", "accuracy", "capture", "--figures", "x"])
+    assert refused.exit_code == 2 and "draws no figures" in refused.output
