@@ -39,6 +39,7 @@ Queries return NaN where the surface is not valid.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from scipy.interpolate import RBFInterpolator
@@ -132,6 +133,7 @@ class RangeSurface:
     max_extrapolation_mm: float
     _rbf: RBFInterpolator
     _tree: cKDTree
+    along_rays: ClassVar[bool] = True  # queried along camera rays (see `register.Surface`)
 
     def depth_at(self, pixels: np.ndarray) -> np.ndarray:
         """Depth of the surface on the rays through pixels.

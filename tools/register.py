@@ -29,6 +29,7 @@ from gem3d.dataset.errors import GemFileError
 from gem3d.dataset.reader import GemFile
 from gem3d.dataset.schema import current_schema
 
+from .asap import AsapFit, AsapParams, SurfaceTargets
 from .capture_file import decode_video, session_rig
 from .pose import robust_rigid_fit
 from .range_surface import fit_range_surface
@@ -54,6 +55,10 @@ class SkinTracker(Protocol):
 class Surface(Protocol):
     """A frame's measured surface, as the fit queries it."""
 
+    #: whether `project_onto` matches a point along its camera ray (from the origin), so only
+    #: points whose surface faces the camera can be matched (else by closest point)
+    along_rays: bool
+
     def project_onto(self, points: np.ndarray) -> np.ndarray:
         """The surface point (m, 3) matched to each point (m, 3); NaN rows where none."""
         ...
@@ -70,6 +75,8 @@ class RegistrationParams:
     feature_weight: float = 20.0  # tracked feature points against other vertices
     skin_weight: float = 2.0  # skin points tracked in the texture (surface points weigh 1)
     iterations: int = 3  # alternations of drawing vertices onto the range surface
+    reference: AsapParams = AsapParams()  # laying the generic model onto the reference frame
+    min_facing: float = 0.3  # cosine between a vertex normal and its ray, to be drawn along it
 
 
 def umeyama(source: np.ndarray, target: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
@@ -137,6 +144,41 @@ def solve_displacement(
     d = np.where(seen[:, None], targets - prior, 0.0)
     A = (sp.diags(w + pull) + smooth * (L.T @ L)).tocsc()
     return prior + spsolve(A, w[:, None] * d).reshape(prior.shape)
+
+
+def tangent_planes(surface: Surface, faces: np.ndarray, min_facing: float) -> SurfaceTargets:
+    """The surface's tangent planes a mesh's vertices are drawn onto: along their normals,
+    for a surface matched along camera rays only where the vertex faces the camera (the
+    underside of the chin would meet the front of the face)."""
+
+    def planes(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        normals = vertex_normals(vertices, faces)
+        foot = normal_foot(surface, vertices, normals)
+        if surface.along_rays:
+            rays = vertices / np.linalg.norm(vertices, axis=1, keepdims=True)
+            foot[(normals * rays).sum(axis=1) > -min_facing] = np.nan
+        return foot, normals
+
+    return planes
+
+
+def lay_on_surface(
+    model: FaceModel,
+    placed: np.ndarray,
+    targets: np.ndarray,
+    surface: Surface,
+    params: RegistrationParams,
+) -> np.ndarray:
+    """The placed generic mesh (V, 3) laid onto one frame's surface, each vertex's
+    neighbourhood kept similar to the generic model's, the feature points (L, 3) as handles:
+    the vertices slide along the skin to where the model's proportions put them."""
+    handles = np.full(placed.shape, np.nan)
+    handles[np.asarray(model.coarse_features)] = targets
+    fit = AsapFit(model.coarse_faces, len(placed))
+    planes = tangent_planes(surface, model.coarse_faces, params.min_facing)
+    return fit(
+        placed, handles, np.full(len(placed), params.feature_weight), planes, params.reference
+    )
 
 
 def place_generic(model: FaceModel, targets: np.ndarray) -> np.ndarray:
@@ -300,9 +342,10 @@ def fit_sequence(
     )
     coarse = np.zeros((n, len(model.coarse_vertices), 3))
     dense = np.zeros((n, len(model.dense_vertices), 3))
-    # the reference frame: the generic model placed on the subject and pulled onto it
+    # the reference frame: the generic model placed on the subject, laid onto its surface
     placed = place_generic(model, feature_targets[ref])
-    coarse[ref], dense[ref] = fit(placed, feature_targets[ref], surfaces[ref])
+    laid = lay_on_surface(model, placed, feature_targets[ref], surfaces[ref], params)
+    coarse[ref], dense[ref] = fit(laid, feature_targets[ref], surfaces[ref])
     step = progress or (lambda n: None)
     step(1)
     reference = coarse[ref]

@@ -83,6 +83,8 @@ class RaySurface:
     intrinsics : the camera (distortion allowed: rays are undistorted first)
     """
 
+    along_rays = True  # its points are matched along camera rays
+
     def __init__(
         self, vertices: np.ndarray, triangles: np.ndarray, intrinsics: PinholeIntrinsics
     ) -> None:
@@ -138,6 +140,8 @@ class CameraScan:
     intrinsics : the camera of the images
     """
 
+    along_rays = False  # vertices are matched by closest point
+
     def __init__(
         self, vertices: np.ndarray, triangles: np.ndarray, intrinsics: PinholeIntrinsics
     ) -> None:
@@ -161,6 +165,8 @@ class ClosestPointSurface:
     vertices : (n, 3), mm
     triangles : (m, 3) int
     """
+
+    along_rays = False
 
     def __init__(
         self, vertices: np.ndarray, triangles: np.ndarray, max_distance: float = MAX_DISTANCE_MM
