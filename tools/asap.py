@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.linalg import spsolve
+from scipy.sparse.linalg import LinearOperator, cg, factorized
 
 #: `surface(x) -> (points, normals)`: for vertices x (n, 3), their matched surface points
 #: (n, 3) and unit normals (n, 3) of the tangent planes they are drawn onto; NaN rows where
@@ -38,32 +38,33 @@ class AsapFit:
     (so a quad keeps its shape, not only its sides)."""
 
     def __init__(self, faces: np.ndarray, n_vertices: int):
-        pairs = [faces[:, [k, (k + 1) % 4]] for k in range(4)] + [
-            faces[:, [0, 2]],
-            faces[:, [1, 3]],
-        ]
-        edges = np.unique(np.sort(np.concatenate(pairs), axis=1), axis=0)
+        sides = [faces[:, [k, (k + 1) % 4]] for k in range(4)]
+        pairs = np.concatenate([*sides, faces[:, [0, 2]], faces[:, [1, 3]]])
+        edges = np.unique(np.sort(pairs, axis=1), axis=0)
         self.n = n_vertices
-        self.i, self.j = (
-            np.concatenate([edges[:, 0], edges[:, 1]]),
-            np.concatenate([edges[:, 1], edges[:, 0]]),
-        )
-        A = sp.coo_matrix((np.ones(len(self.i)), (self.i, self.j)), shape=(self.n,) * 2).tocsr()
+        self.i = np.concatenate([edges[:, 0], edges[:, 1]])  # directed edges i -> j
+        self.j = np.concatenate([edges[:, 1], edges[:, 0]])
+        ones = np.ones(len(self.i))
+        A = sp.coo_matrix((ones, (self.i, self.j)), shape=(self.n,) * 2).tocsr()
         self.laplacian = (sp.diags(np.asarray(A.sum(axis=1)).ravel()) - A).tocsr()
+        # sums over each vertex's outgoing edges
+        self.outgoing = sp.coo_matrix(
+            (ones, (self.i, np.arange(len(self.i)))), shape=(self.n, len(self.i))
+        ).tocsr()
 
     def rotations(self, rest: np.ndarray, x: np.ndarray) -> np.ndarray:
         """The local step: each vertex's best rotation times scale (n, 3, 3) taking its rest
         edges to its current ones."""
         e_rest, e_now = rest[self.i] - rest[self.j], x[self.i] - x[self.j]
-        S = np.zeros((self.n, 3, 3))
-        np.add.at(S, self.i, e_rest[:, :, None] * e_now[:, None, :])
+        S = (self.outgoing @ (e_rest[:, :, None] * e_now[:, None, :]).reshape(-1, 9)).reshape(
+            -1, 3, 3
+        )
         U, sigma, Vt = np.linalg.svd(S)
         flip = np.sign(np.linalg.det(np.transpose(Vt, (0, 2, 1)) @ np.transpose(U, (0, 2, 1))))
         D = np.ones((self.n, 3))
         D[:, 2] = flip
         R = np.transpose(Vt, (0, 2, 1)) @ (D[:, :, None] * np.transpose(U, (0, 2, 1)))
-        length = np.zeros(self.n)
-        np.add.at(length, self.i, (e_rest**2).sum(axis=1))
+        length = self.outgoing @ (e_rest**2).sum(axis=1)
         scale = (sigma * D).sum(axis=1) / np.maximum(length, 1e-12)
         return R * scale[:, None, None]
 
@@ -81,23 +82,29 @@ class AsapFit:
         n = self.n
         has = np.isfinite(handles).all(axis=1)
         w = np.where(has, handle_weights, 0.0)
-        base = sp.kron(self.laplacian + sp.diags(w), sp.identity(3), format="csr")
-        pulled = (w[:, None] * np.where(has[:, None], handles, 0.0)).ravel()
+        A = (self.laplacian + sp.diags(w)).tocsc()
+        base = sp.kron(A, sp.identity(3), format="csr")
+        pulled = w[:, None] * np.where(has[:, None], handles, 0.0)
+        # preconditioner: the system without the tangent planes, each coordinate apart
+        solve = factorized((A + (p.surface_weight / 3) * sp.identity(n)).tocsc())
+        precondition = LinearOperator(
+            (3 * n, 3 * n),
+            matvec=lambda r: np.column_stack([solve(c) for c in r.reshape(n, 3).T]).ravel(),
+        )
         x = rest.copy()
         for _ in range(p.iterations):
             R = self.rotations(rest, x)
             half = 0.5 * np.einsum("eab,eb->ea", R[self.i] + R[self.j], rest[self.i] - rest[self.j])
-            b = np.zeros((n, 3))
-            np.add.at(b, self.i, half)
             points, normals = surface(x)
             drawn = np.flatnonzero(np.isfinite(points).all(axis=1))
             nn = p.surface_weight * normals[drawn, :, None] * normals[drawn, None, :]
             rows = (3 * drawn[:, None, None] + np.arange(3)[None, :, None]).repeat(3, axis=2)
             cols = np.transpose(rows, (0, 2, 1))
             planes = sp.coo_matrix((nn.ravel(), (rows.ravel(), cols.ravel())), shape=(3 * n,) * 2)
-            rhs = b.ravel() + pulled
-            rhs[(3 * drawn[:, None] + np.arange(3)).ravel()] += (
-                nn @ points[drawn, :, None]
-            ).ravel()  # sum_v w n n^T (x_v - p_v) = 0 at the plane
-            x = spsolve((base + planes).tocsc(), rhs).reshape(n, 3)
+            rhs = self.outgoing @ half + pulled
+            rhs[drawn] += (nn @ points[drawn, :, None])[:, :, 0]  # n n^T (x_v - p_v) = 0
+            x, _ = cg(
+                base + planes, rhs.ravel(), x0=x.ravel(), rtol=1e-7, maxiter=200, M=precondition
+            )
+            x = x.reshape(n, 3)
         return x

@@ -1,17 +1,20 @@
 """Registration of one captured video (paper Sec. 3.2): from raw fields to fitted meshes.
 
 Per frame: decode the fields (texture, range points), smooth the range points into a surface
-(RBF), track the 22 feature points in the texture from the first frame's annotation; the
-tracked points, lifted onto the range surface, pull the mesh (the generic coarse model placed
-on the subject, later its own reference frame moved with the head) with a smooth displacement,
-helped by the skin points tracked in the texture between them (`skin_tracking`); then every
-vertex the scanner saw is drawn onto the surface along its normal; the dense mesh follows
-through the fixed correspondence and is refined on the range data; the rigid head pose is
-separated from the local deformation. Frames without geometry are flagged, bridged.
+(RBF), track the 22 feature points in the texture from the first frame's annotation. On the
+first frame with geometry the generic coarse model is placed on the tracked points, lifted
+onto the range surface, and laid onto that surface as similarly as possible to itself
+(`asap`); every later frame fits that reference mesh, moved with the head, the same way: the
+feature points and the skin points tracked in the texture between them (`skin_tracking`)
+pull it, and every vertex facing the camera is drawn onto the surface's tangent planes. The
+dense mesh follows through the fixed correspondence and is refined on the range data; the
+rigid head pose is separated from the local deformation. Frames without geometry are flagged,
+bridged.
 
 The paper warps the mesh's 2D projection by the 22 points and recovers depth; a 2D warp does
 not follow the mesh's topology (it closes the parted lips, drags the jaw), so the pull is done
-in 3D over the mesh instead.
+in 3D over the mesh instead, and keeping each vertex's neighbourhood similar to the model's
+puts the vertices between the points where the model's proportions along the skin put them.
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ from typing import Any, Protocol
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.linalg import SuperLU, splu, spsolve
+from scipy.sparse.linalg import SuperLU, splu
 
 from gem3d.dataset.errors import GemFileError
 from gem3d.dataset.reader import GemFile
@@ -66,17 +69,16 @@ class Surface(Protocol):
 
 @dataclass(frozen=True)
 class RegistrationParams:
-    """Weights of the per-frame depth fit (all in one place)."""
+    """Weights of the per-frame fit (all in one place; a mesh edge and a vertex drawn onto
+    the surface weigh 1)."""
 
-    smoothness: float = 4.0  # weight of the Laplacian of the displacement from the prior (coarse)
-    temporal: float = 0.05  # pull toward the prior (the reference mesh moved with the head)
-    dense_smoothness: float = 2.0  # the same for the dense refinement
-    dense_prior: float = 0.2  # pull of the dense refinement toward the upsampled coarse fit
-    feature_weight: float = 20.0  # tracked feature points against other vertices
-    skin_weight: float = 2.0  # skin points tracked in the texture (surface points weigh 1)
-    iterations: int = 3  # alternations of drawing vertices onto the range surface
-    reference: AsapParams = AsapParams()  # laying the generic model onto the reference frame
+    feature_weight: float = 20.0  # tracked feature points
+    skin_weight: float = 2.0  # skin points tracked in the texture
+    frame: AsapParams = AsapParams(iterations=3)  # each frame, from the moved reference
+    reference: AsapParams = AsapParams(iterations=15)  # laying the generic model on the first
     min_facing: float = 0.3  # cosine between a vertex normal and its ray, to be drawn along it
+    dense_smoothness: float = 2.0  # weight of the Laplacian of the dense refinement
+    dense_prior: float = 0.2  # pull of the dense refinement toward the upsampled coarse fit
 
 
 def umeyama(source: np.ndarray, target: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
@@ -126,34 +128,15 @@ def rays(intrinsics: PinholeIntrinsics, pixels: np.ndarray) -> np.ndarray:
     return np.column_stack([uv, np.ones(len(uv))])
 
 
-def solve_displacement(
-    targets: np.ndarray,
-    prior: np.ndarray,
-    L: sp.csr_matrix,
-    smooth: float,
-    pull: float,
-    weights: np.ndarray | None = None,
-) -> np.ndarray:
-    """Vertices (n, 3) near their targets (NaN rows: none) whose displacement from `prior`
-    is smooth, so vertices the scanner did not see follow their seen neighbours.
-
-    min sum_i w_i |x_i - p_i|^2 + smooth |L (x - prior)|^2 + pull |x - prior|^2
-    """
-    seen = np.isfinite(targets).all(axis=1)
-    w = seen * (1.0 if weights is None else weights)
-    d = np.where(seen[:, None], targets - prior, 0.0)
-    A = (sp.diags(w + pull) + smooth * (L.T @ L)).tocsc()
-    return prior + spsolve(A, w[:, None] * d).reshape(prior.shape)
-
-
 def tangent_planes(surface: Surface, faces: np.ndarray, min_facing: float) -> SurfaceTargets:
-    """The surface's tangent planes a mesh's vertices are drawn onto: along their normals,
-    for a surface matched along camera rays only where the vertex faces the camera (the
-    underside of the chin would meet the front of the face)."""
+    """The surface's tangent planes a mesh's vertices are drawn onto: through each vertex's
+    matched surface point, normal to the mesh there (to first order the same plane as at the
+    foot along the normal); for a surface matched along camera rays only where the vertex
+    faces the camera (the underside of the chin would meet the front of the face)."""
 
     def planes(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         normals = vertex_normals(vertices, faces)
-        foot = normal_foot(surface, vertices, normals)
+        foot = surface.project_onto(vertices)
         if surface.along_rays:
             rays = vertices / np.linalg.norm(vertices, axis=1, keepdims=True)
             foot[(normals * rays).sum(axis=1) > -min_facing] = np.nan
@@ -164,6 +147,7 @@ def tangent_planes(surface: Surface, faces: np.ndarray, min_facing: float) -> Su
 
 def lay_on_surface(
     model: FaceModel,
+    fit: AsapFit,
     placed: np.ndarray,
     targets: np.ndarray,
     surface: Surface,
@@ -174,7 +158,6 @@ def lay_on_surface(
     the vertices slide along the skin to where the model's proportions put them."""
     handles = np.full(placed.shape, np.nan)
     handles[np.asarray(model.coarse_features)] = targets
-    fit = AsapFit(model.coarse_faces, len(placed))
     planes = tangent_planes(surface, model.coarse_faces, params.min_facing)
     return fit(
         placed, handles, np.full(len(placed), params.feature_weight), planes, params.reference
@@ -194,11 +177,12 @@ def place_generic(model: FaceModel, targets: np.ndarray) -> np.ndarray:
 
 @dataclass
 class _FrameFit:
-    """One frame's fit: the tracked feature points, lifted onto the range surface, pull a
-    prior mesh along (the displacement spreading smoothly over the mesh); then every vertex
-    the scanner saw is drawn onto the surface along its own ray; the dense mesh likewise."""
+    """One frame's fit: a prior mesh (the reference moved with the head) is fitted as
+    similarly as possible to itself, the tracked feature points and skin points lifted onto
+    the range surface as handles, every vertex that faces the camera drawn onto the
+    surface's tangent planes (`asap`); the dense mesh follows and is refined likewise."""
 
-    Lc: sp.csr_matrix
+    asap: AsapFit
     Ld: sp.csr_matrix
     upsample: sp.csr_matrix
     params: RegistrationParams
@@ -216,20 +200,12 @@ class _FrameFit:
         """The coarse and dense fit of one frame; `skin_targets` (n, 3), NaN rows where
         none, are vertices' skin points tracked in the texture."""
         p = self.params
-        n = len(prior)
-        is_feature = np.zeros(n, bool)
-        is_feature[self.features] = True
-        targets = np.full((n, 3), np.nan)
-        if skin_targets is not None:
-            targets[:] = skin_targets
-        targets[self.features] = feature_targets
-        tracked = np.isfinite(targets).all(axis=1)
-        w = np.where(is_feature, p.feature_weight, np.where(tracked, p.skin_weight, 1.0))
-        coarse = solve_displacement(targets, prior, self.Lc, p.smoothness, p.temporal, w)
-        for _ in range(p.iterations):
-            onto = normal_foot(surface, coarse, vertex_normals(coarse, self.coarse_faces))
-            both = np.where(tracked[:, None], targets, onto)
-            coarse = solve_displacement(both, prior, self.Lc, p.smoothness, p.temporal, w)
+        handles = np.full(prior.shape, np.nan) if skin_targets is None else skin_targets.copy()
+        handles[self.features] = feature_targets
+        weights = np.full(len(prior), p.skin_weight)
+        weights[self.features] = p.feature_weight
+        planes = tangent_planes(surface, self.coarse_faces, p.min_facing)
+        coarse = self.asap(prior, handles, weights, planes, p.frame)
         D0 = self.upsample @ coarse
         onto = normal_foot(surface, D0, vertex_normals(D0, self.dense_faces))
         return coarse, D0 + self._dense_solver.solve(np.nan_to_num(onto - D0))
@@ -332,7 +308,7 @@ def fit_sequence(
     ref = int(np.flatnonzero(has_geometry)[0])
     features = np.asarray(model.coarse_features)
     fit = _FrameFit(
-        mesh_laplacian(len(model.coarse_vertices), model.coarse_faces),
+        AsapFit(model.coarse_faces, len(model.coarse_vertices)),
         mesh_laplacian(len(model.dense_vertices), model.dense_faces),
         model.upsample_matrix(),
         params,
@@ -344,7 +320,7 @@ def fit_sequence(
     dense = np.zeros((n, len(model.dense_vertices), 3))
     # the reference frame: the generic model placed on the subject, laid onto its surface
     placed = place_generic(model, feature_targets[ref])
-    laid = lay_on_surface(model, placed, feature_targets[ref], surfaces[ref], params)
+    laid = lay_on_surface(model, fit.asap, placed, feature_targets[ref], surfaces[ref], params)
     coarse[ref], dense[ref] = fit(laid, feature_targets[ref], surfaces[ref])
     step = progress or (lambda n: None)
     step(1)
