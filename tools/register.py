@@ -145,25 +145,6 @@ def tangent_planes(surface: Surface, faces: np.ndarray, min_facing: float) -> Su
     return planes
 
 
-def lay_on_surface(
-    model: FaceModel,
-    fit: AsapFit,
-    placed: np.ndarray,
-    targets: np.ndarray,
-    surface: Surface,
-    params: RegistrationParams,
-) -> np.ndarray:
-    """The placed generic mesh (V, 3) laid onto one frame's surface, each vertex's
-    neighbourhood kept similar to the generic model's, the feature points (L, 3) as handles:
-    the vertices slide along the skin to where the model's proportions put them."""
-    handles = np.full(placed.shape, np.nan)
-    handles[np.asarray(model.coarse_features)] = targets
-    planes = tangent_planes(surface, model.coarse_faces, params.min_facing)
-    return fit(
-        placed, handles, np.full(len(placed), params.feature_weight), planes, params.reference
-    )
-
-
 def place_generic(model: FaceModel, targets: np.ndarray) -> np.ndarray:
     """The generic coarse mesh (V, 3) placed by a similarity on one frame's 3D feature
     points (L, 3), NaN rows where unknown (the paper fits the first frame by hand)."""
@@ -199,16 +180,27 @@ class _FrameFit:
     ) -> tuple[np.ndarray, np.ndarray]:
         """The coarse and dense fit of one frame; `skin_targets` (n, 3), NaN rows where
         none, are vertices' skin points tracked in the texture."""
+        coarse = self.coarse(prior, feature_targets, surface, skin_targets, self.params.frame)
+        D0 = self.upsample @ coarse
+        onto = normal_foot(surface, D0, vertex_normals(D0, self.dense_faces))
+        return coarse, D0 + self._dense_solver.solve(np.nan_to_num(onto - D0))
+
+    def coarse(
+        self,
+        prior: np.ndarray,
+        feature_targets: np.ndarray,
+        surface: Surface,
+        skin_targets: np.ndarray | None,
+        asap: AsapParams,
+    ) -> np.ndarray:
+        """The coarse mesh (V, 3) fitted from `prior`, as similar to it as possible."""
         p = self.params
         handles = np.full(prior.shape, np.nan) if skin_targets is None else skin_targets.copy()
         handles[self.features] = feature_targets
         weights = np.full(len(prior), p.skin_weight)
         weights[self.features] = p.feature_weight
         planes = tangent_planes(surface, self.coarse_faces, p.min_facing)
-        coarse = self.asap(prior, handles, weights, planes, p.frame)
-        D0 = self.upsample @ coarse
-        onto = normal_foot(surface, D0, vertex_normals(D0, self.dense_faces))
-        return coarse, D0 + self._dense_solver.solve(np.nan_to_num(onto - D0))
+        return self.asap(prior, handles, weights, planes, asap)
 
     @cached_property
     def _dense_solver(self) -> SuperLU:
@@ -319,8 +311,9 @@ def fit_sequence(
     coarse = np.zeros((n, len(model.coarse_vertices), 3))
     dense = np.zeros((n, len(model.dense_vertices), 3))
     # the reference frame: the generic model placed on the subject, laid onto its surface
+    # (each vertex's neighbourhood kept similar to the model's), then fitted as every frame
     placed = place_generic(model, feature_targets[ref])
-    laid = lay_on_surface(model, fit.asap, placed, feature_targets[ref], surfaces[ref], params)
+    laid = fit.coarse(placed, feature_targets[ref], surfaces[ref], None, params.reference)
     coarse[ref], dense[ref] = fit(laid, feature_targets[ref], surfaces[ref])
     step = progress or (lambda n: None)
     step(1)
