@@ -126,7 +126,9 @@ def _camera(f: GemFile, video: str) -> tuple[PinholeIntrinsics, TextureGeometry]
     return session_rig(f, v.attrs.get("session", "")).camera_field(0), FIELD
 
 
-def fit_picture(f: GemFile, video: str, t: int, resolution: str = "coarse", scale: int = 2):
+def fit_picture(
+    f: GemFile, video: str, t: int, resolution: str = "coarse", scale: int = 2
+) -> tuple[np.ndarray, int]:
     """A database frame's fitted mesh and tracked feature points over its texture (RGB
     uint8), and the frame's reason code."""
     camera, geometry = _camera(f, video)
