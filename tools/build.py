@@ -34,6 +34,7 @@ from gem3d.dataset.splits import leave_one_subject_out
 from gem3d.dataset.writer import create
 
 from . import workers
+from .annotations import AnnotationFolder
 from .registered import RegisteredVideo
 from .shards import shard_folder, shard_path, write_shard
 from .sources import open_source
@@ -92,9 +93,9 @@ def is_unusable(exc: BaseException) -> bool:
     return isinstance(exc, GemFileError | ValueError) and UNUSABLE in str(exc)
 
 
-def _takes_progress(register: Register) -> bool:
+def _takes(register: Register, keyword: str) -> bool:
     try:
-        return "progress" in inspect.signature(register).parameters
+        return keyword in inspect.signature(register).parameters
     except (TypeError, ValueError):
         return False
 
@@ -105,6 +106,7 @@ def build_video(
     shard: str,
     register: Register | None = None,
     params: Any = None,
+    annotations: str | None = None,
 ) -> VideoOutcome:
     """Register one video and write its shard (a worker's job: paths in, a summary out).
 
@@ -118,6 +120,8 @@ def build_video(
         when it takes a ``progress`` keyword, it is called with the number of frames just
         registered and drives the video's bar, otherwise writing the shard does
     params : registration parameters, passed on
+    annotations : an annotations folder (`gem3d.tools.annotations`), read here and passed
+        on as ``annotations=`` (the register must take that keyword)
     """
     start = time.perf_counter()
     with open_source(source_path) as source:
@@ -128,23 +132,28 @@ def build_video(
         def step(n: int) -> None:
             workers.report(("frames", video_id, int(n)))
 
-        kwargs = {"progress": step} if _takes_progress(register) else {}
+        kwargs: dict[str, Any] = {"progress": step} if _takes(register, "progress") else {}
+        if annotations is not None:
+            kwargs["annotations"] = AnnotationFolder(annotations)
         try:
             reg = register(source.handle, video_id, params, **kwargs)
         except (GemFileError, ValueError) as exc:
             if not is_unusable(exc):
                 raise
             return VideoOutcome(video_id, n_frames, skipped=str(exc))
-        write_shard(shard, source, reg, progress=None if kwargs else step)
+        write_shard(shard, source, reg, progress=None if "progress" in kwargs else step)
         messages = tuple(reg.messages)
         del reg
     return VideoOutcome(video_id, n_frames, messages=messages, seconds=time.perf_counter() - start)
 
 
-def _plan(source_path: Path) -> tuple[list[str], str]:
-    """The source's videos and kind (bad input raises GemFileError here, before any work)."""
+def _plan(source_path: Path, annotations: Path | None) -> tuple[list[str], str]:
+    """The source's videos and kind (bad input, in the source or the annotations, raises
+    GemFileError here, before any work)."""
     with open_source(source_path) as source:
         source.check()
+        if annotations is not None:
+            AnnotationFolder(annotations).check(source.videos, source.subjects, source.kind)
         return source.videos, source.kind
 
 
@@ -224,6 +233,7 @@ def build(
     *,
     register: Register | None = None,
     params: Any = None,
+    annotations: str | os.PathLike | None = None,
     workers_count: int = 1,
     scheduler: str | None = None,
     resume: bool = False,
@@ -241,6 +251,8 @@ def build(
         `register_scan_video` for scans); must be picklable for ``workers_count > 1`` and
         cloudpicklable for a Dask scheduler
     params : registration parameters, passed to `register`
+    annotations : a folder of hand annotations (`gem3d.tools.annotations`): first-frame
+        feature points of captured videos, neutral meshes of subjects
     workers_count : videos registered at once in local spawned processes (1: in this process)
     scheduler : address of a Dask distributed scheduler to run the videos on instead
     resume : finish an earlier build: keep its shards, redo only the videos without one
@@ -254,15 +266,19 @@ def build(
         raise GemFileError(output, "already exists (choose another output or remove it)")
     if workers_count < 1:
         raise ValueError(f"workers must be at least 1, not {workers_count}")
-    videos, kind = _plan(source)
+    annotations = None if annotations is None else Path(annotations)
+    videos, kind = _plan(source, annotations)
     register = register or _default_for(kind)
+    if annotations is not None and not _takes(register, "annotations"):
+        raise ValueError("this registration takes no annotations")
     folder = shard_folder(output)
     done = _prepare_shards(folder, videos, resume)
     if resume:
         for stale in _partials(output.parent, output.name):  # a killed assembly's temp file
             stale.unlink()
+    notes = None if annotations is None else str(annotations)
     jobs = [
-        (str(source), v, str(shard_path(folder, v)), register, params)
+        (str(source), v, str(shard_path(folder, v)), register, params, notes)
         for v in videos
         if v not in done
     ]

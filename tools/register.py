@@ -2,8 +2,9 @@
 
 Per frame: decode the fields (texture, range points), smooth the range points into a surface
 (RBF), track the 22 feature points in the texture from the first frame's annotation. On the
-first frame with geometry the generic coarse model is placed on the tracked points, lifted
-onto the range surface, and laid onto that surface as similarly as possible to itself
+first frame with geometry the generic coarse model (or the subject's neutral fitted by hand,
+`annotations`) is placed on the tracked points, lifted onto the range surface, and laid onto
+that surface as similarly as possible to itself
 (`asap`); every later frame fits that reference mesh, moved with the head, the same way: the
 feature points and the skin points tracked in the texture between them (`skin_tracking`)
 pull it, and every vertex facing the camera is drawn onto the surface's tangent planes. The
@@ -32,6 +33,7 @@ from gem3d.dataset.errors import GemFileError
 from gem3d.dataset.reader import GemFile
 from gem3d.dataset.schema import current_schema
 
+from .annotations import AnnotationFolder, first_frame_annotation
 from .asap import AsapFit, AsapParams, SurfaceTargets
 from .capture_file import decode_video, session_rig
 from .pose import robust_rigid_fit
@@ -145,14 +147,21 @@ def tangent_planes(surface: Surface, faces: np.ndarray, min_facing: float) -> Su
     return planes
 
 
-def place_generic(model: FaceModel, targets: np.ndarray) -> np.ndarray:
-    """The generic coarse mesh (V, 3) placed by a similarity on one frame's 3D feature
-    points (L, 3), NaN rows where unknown (the paper fits the first frame by hand)."""
+def place_model(
+    model: FaceModel, targets: np.ndarray, neutral: np.ndarray | None = None
+) -> np.ndarray:
+    """The subject's coarse mesh (V, 3) placed on one frame's 3D feature points (L, 3), NaN
+    rows where unknown: its hand-fitted neutral (V, 3) rigidly when annotated, else the
+    generic model by a similarity (the paper fits the first frame by hand)."""
     ok = np.isfinite(targets).all(axis=1)
     if ok.sum() < 6:
         raise ValueError("no valid first frame: too few feature points on the range data")
+    features = np.asarray(model.coarse_features)
+    if neutral is not None:
+        R, t = robust_rigid_fit(neutral[features], targets)
+        return neutral @ R.T + t
     generic = model.coarse_vertices.astype(np.float64)
-    s, R, t = umeyama(generic[np.asarray(model.coarse_features)][ok], targets[ok])
+    s, R, t = umeyama(generic[features][ok], targets[ok])
     return s * generic @ R.T + t
 
 
@@ -270,6 +279,7 @@ def fit_sequence(
     params: RegistrationParams | None = None,
     progress: Callable[[int], None] | None = None,
     skin: SkinTracker | None = None,
+    neutral: np.ndarray | None = None,
 ) -> SequenceFit:
     """Fit the generic model to every frame of a video and separate the head pose.
 
@@ -283,6 +293,8 @@ def fit_sequence(
     progress : called with the number of frames just done
     skin : where the input has texture, the skin points of the reference frame's fit
         tracked through the video (see `skin_tracking`)
+    neutral : the subject's neutral coarse mesh (V, 3) fitted by hand, any rigid frame: the
+        reference frame starts from it instead of from the generic model
 
     Frames with too few feature points get `tracking_lost`, frames with no surface
     `fit_failed`; both are bridged. Raises ValueError (unusable) if no frame has geometry.
@@ -310,10 +322,11 @@ def fit_sequence(
     )
     coarse = np.zeros((n, len(model.coarse_vertices), 3))
     dense = np.zeros((n, len(model.dense_vertices), 3))
-    # the reference frame: the generic model placed on the subject, laid onto its surface
-    # (each vertex's neighbourhood kept similar to the model's), then fitted as every frame
-    placed = place_generic(model, feature_targets[ref])
-    laid = fit.coarse(placed, feature_targets[ref], surfaces[ref], None, params.reference)
+    # the reference frame: the subject's neutral (else the generic model) placed on it, laid
+    # onto its surface (each vertex's neighbourhood kept similar), then fitted as every frame
+    placed = place_model(model, feature_targets[ref], neutral)
+    lay_on = params.reference if neutral is None else params.frame  # a known shape: as a frame
+    laid = fit.coarse(placed, feature_targets[ref], surfaces[ref], None, lay_on)
     coarse[ref], dense[ref] = fit(laid, feature_targets[ref], surfaces[ref])
     step = progress or (lambda n: None)
     step(1)
@@ -405,26 +418,21 @@ def register_video(
     video_id: str,
     params: RegistrationParams | None = None,
     progress: Callable[[int], None] | None = None,
+    annotations: AnnotationFolder | None = None,
 ) -> RegisteredVideo:
     """Register one video of an open captures file; raises GemFileError if it is unusable.
-    `progress` is called with the number of frames just fitted."""
+    `progress` is called with the number of frames just fitted; `annotations` may give the
+    first frame's feature points (instead of the captures' annotation group) and the
+    subject's neutral mesh fitted by hand."""
     model = generic_model()
     video = f.video(video_id)
     rig = session_rig(f, video.attrs.get("session", ""))
     intrinsics = rig.camera_field(0)
-    if "annotation/feature_points" not in video:
-        raise GemFileError(
-            f.path, "no first-frame annotation of the feature points", f"/videos/{video_id}"
-        )
-    names = list(video["annotation/names"][()])
-    if not set(model.feature_names) <= set(names):
-        raise GemFileError(
-            f.path,
-            "annotation does not name the model's 22 feature points",
-            f"/videos/{video_id}/annotation",
-        )
-    order = [names.index(n) for n in model.feature_names]
-    annotation = video["annotation/feature_points"][()][order].astype(np.float64)
+    annotations = annotations or AnnotationFolder.empty()
+    annotation = annotations.feature_points.get(video_id)
+    if annotation is None:
+        annotation = first_frame_annotation(f, video_id, model)
+    neutral = annotations.neutrals.get(str(video.attrs.get("subject", "")))
 
     frames = list(decode_video(f, video_id))
     textures = [frame_texture(x) for x in frames]
@@ -452,7 +460,7 @@ def register_video(
         model, surfaces, intrinsics, lambda ref, p: track_points(textures[ref:], p)[0]
     )
     try:
-        seq = fit_sequence(model, surfaces, lifted, reason, params, progress, skin)
+        seq = fit_sequence(model, surfaces, lifted, reason, params, progress, skin, neutral)
     except ValueError as exc:
         raise GemFileError(f.path, str(exc), f"/videos/{video_id}") from None
     truth = None
@@ -463,6 +471,7 @@ def register_video(
         video.attrs,
         seq,
         video_labels(video, seq.local, seq.reference),
+        neutral_source="first_frame" if neutral is None else "annotated",
         ground_truth=truth,
         messages=frame_messages(seq.reason),
         texture=np.stack([x.texture for x in frames]),
@@ -478,12 +487,14 @@ def registered_from_fit(
     seq: SequenceFit,
     labels: tuple[np.ndarray, int, str],
     *,
+    neutral_source: str = "first_frame",
     ground_truth: dict[str, np.ndarray] | None,
     messages: list[str],
     **frames: Any,
 ) -> RegisteredVideo:
     """A registered video from its fit and labels (intensity, apex, source); `frames` holds
-    what the input gives per frame (texture, range points and pixels, tracked points)."""
+    what the input gives per frame (texture, range points and pixels, tracked points);
+    `neutral_source` says whether the fit started from an annotated neutral mesh."""
     intensity, apex, source = labels
     return RegisteredVideo(
         video_id=video_id,
@@ -495,6 +506,7 @@ def registered_from_fit(
         intensity=intensity,
         intensity_source=source,
         apex_frame=apex,
+        neutral_source=neutral_source,
         valid=seq.reason == 0,
         reason=seq.reason,
         ground_truth=ground_truth,

@@ -38,6 +38,7 @@ from scipy.spatial import cKDTree
 
 from gem3d.dataset.errors import GemFileError
 
+from .annotations import AnnotationFolder
 from .register import (
     REASON,
     RegistrationParams,
@@ -272,6 +273,7 @@ class _Job:
     video: ScanVideo
     params: RegistrationParams | None
     progress: Progress | None
+    neutral: np.ndarray | None = None  # the subject's neutral coarse mesh fitted by hand
     model: FaceModel = field(default_factory=generic_model)
 
     def read_frames(self, faces: bool = True) -> list[ScanFrame]:
@@ -280,7 +282,9 @@ class _Job:
 
     def fit(self, surfaces: list, targets: np.ndarray, frames: list[ScanFrame]) -> SequenceFit:
         try:
-            return fit_sequence(self.model, surfaces, targets, _reasons(frames), self.params)
+            return fit_sequence(
+                self.model, surfaces, targets, _reasons(frames), self.params, neutral=self.neutral
+            )
         except ValueError as exc:  # "unusable video: no valid first frame (...)"
             raise GemFileError(self.video.folder, str(exc)) from None
 
@@ -299,6 +303,7 @@ class _Job:
             _attrs(self.scans, self.video, scan_camera.fps if scan_camera else None),
             seq,
             video_labels(None, seq.local, seq.reference),
+            neutral_source="first_frame" if self.neutral is None else "annotated",
             ground_truth=_truth(self.video, len(frames), scan_camera),
             messages=_messages(frames, seq.reason),
             **({"texture": None, "range_points": None, "range_pixels": None,
@@ -438,6 +443,7 @@ def register_scan_video(
     params: RegistrationParams | None = None,
     *,
     progress: Progress | None = None,
+    annotations: AnnotationFolder | None = None,
 ) -> RegisteredVideo:
     """Register one video of a scans folder (its layout decides how; module docstring).
 
@@ -447,6 +453,8 @@ def register_scan_video(
     video_id : e.g. "F001_anger"
     params : the fit's weights (textured and landmarks layouts)
     progress : called with 1 after each frame is read
+    annotations : may hold the subject's neutral mesh fitted by hand (textured and landmarks
+        layouts start from it; registered scans need no fit)
 
     Raises
     ------
@@ -457,4 +465,7 @@ def register_scan_video(
     video = scans.video(video_id)
     if not any(m is not None for m in video.meshes):
         raise _unusable(video, "no scan files NNNN.ply|.obj|.wrl in its folder")
-    return REGISTER[video.layout](_Job(scans, video, params, progress))
+    neutral = (annotations or AnnotationFolder.empty()).neutrals.get(video.subject)
+    if video.layout == "registered":
+        neutral = None  # already in the model's topology: nothing is fitted
+    return REGISTER[video.layout](_Job(scans, video, params, progress, neutral))

@@ -38,6 +38,7 @@ class RegisteredVideo:
     landmarks: np.ndarray | None = None  # (T, L, 3) float32 given with scans, NaN where missing
     camera: dict[str, np.ndarray] | None = None  # a scanned video's camera: matrix, distortion,
     # resolution (its texture, range pixels and feature points refer to it)
+    neutral_source: str = "first_frame"  # "annotated": fitted from a neutral mesh by hand
 
     @property
     def n_frames(self) -> int:

@@ -63,12 +63,13 @@ def neutral_from_frame(reg: RegisteredVideo, t: int = 0) -> dict[str, np.ndarray
 
 
 def write_neutral(out: FileWriter, subject: str, reg: RegisteredVideo) -> None:
-    """`/subjects/<subject>/neutral` from the video's registered first frame."""
+    """`/subjects/<subject>/neutral` from the video's registered first frame (annotated: its
+    fit started from the subject's neutral mesh fitted by hand)."""
     base = f"/subjects/{subject}/neutral"
     for name, value in neutral_from_frame(reg, 0).items():
         out.write(f"{base}/{name}", value)
     scanned = True if reg.attrs.get("scanned") else None
-    out.set_attrs(base, source="first_frame", video=reg.video_id, frame=0, scanned=scanned)
+    out.set_attrs(base, source=reg.neutral_source, video=reg.video_id, frame=0, scanned=scanned)
 
 
 def stream_video(

@@ -7,6 +7,7 @@ from typing import Any
 
 import click
 
+from ..annotations import AnnotationFolder
 from ..build import BuildReport, VideoOutcome, build
 from ..workers import ClusterError, require_dask
 from .options import is_quiet, message, output_option, progress
@@ -92,6 +93,10 @@ def summary(report: BuildReport) -> list[str]:
 )
 @click.option("--resume", is_flag=True, help="Finish a killed build: redo only missing shards.")
 @click.option("--keep-shards", is_flag=True, help="Keep DB.shards/ after assembling.")
+@click.option(
+    "--annotations", metavar="DIR", type=click.Path(),
+    help="Hand annotations: VIDEO.json first-frame points, SUBJECT.obj|.ply neutral meshes.",
+)  # fmt: skip
 def build_command(
     source: str,
     output: str,
@@ -99,6 +104,7 @@ def build_command(
     scheduler: str | None,
     resume: bool,
     keep_shards: bool,
+    annotations: str | None,
 ) -> None:
     """Register every video of SOURCE (fit, pose, label) into a database.
 
@@ -107,6 +113,10 @@ def build_command(
     with 3D landmarks, or already in the generic model's topology). Each finished video goes
     to its own shard in OUTPUT.shards/; the database is assembled from the shards when all are
     done, and appears at OUTPUT only when complete.
+
+    --annotations DIR adds a lab's hand annotations: VIDEO.json, a captured video's 22
+    first-frame feature points (instead of the captures' own); SUBJECT.obj|.ply, a subject's
+    neutral coarse mesh fitted by hand, which every video of the subject starts from.
     """
     from ..sources import open_source
 
@@ -120,11 +130,13 @@ def build_command(
     with open_source(source) as f:
         f.check()  # bad input is one line before any bar is drawn (the build checks again)
         n_videos = len(f.videos)
+        if annotations is not None:
+            AnnotationFolder(annotations).check(f.videos, f.subjects, f.kind)
     bars = Bars(n_videos)
     try:
         report = build(
             source, output, workers_count=workers, scheduler=scheduler, resume=resume,
-            keep_shards=keep_shards, events=bars,
+            keep_shards=keep_shards, annotations=annotations, events=bars,
         )  # fmt: skip
     except ClusterError as exc:
         raise click.ClickException(str(exc)) from None

@@ -1,5 +1,5 @@
 """`gem3d export`: a frame's mesh as PLY/OBJ, a texture or raw field as PNG, a registered
-frame's fit drawn over its texture as PNG."""
+frame's fit drawn over its texture as PNG, a file's annotations as an annotations folder."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ from gem3d.dataset.export import write_mesh, write_png
 from gem3d.dataset.reader import GemFile
 from gem3d.dataset.schema import current_schema
 
+from ..annotations import annotations_in, write_annotations
 from ..capture_file import session_rig
 from ..overlay import FIELD, SQUARE, TextureGeometry, facing_camera, fit_overlay
 from ..rig import PinholeIntrinsics
@@ -161,3 +162,24 @@ def fit(file: str, video: str, frame: int, resolution: str, scale: int, output: 
     write_png(output, image)
     note = "" if reason == 0 else f", flagged {current_schema().enums['frame_reason'][reason]}"
     message(f"wrote {output} ({image.shape[1]}x{image.shape[0]}, frame {t}{note})")
+
+
+@export.command("annotations")
+@click.argument("file", type=click.Path(dir_okay=False))
+@click.option(
+    "-o", "--output", required=True, type=click.Path(file_okay=False), help="Folder to write."
+)
+def annotations(file: str, output: str) -> None:
+    """Write FILE's annotations as a folder `gem3d build --annotations` reads.
+
+    Captures: each video's first-frame feature points (VIDEO.json). A database: each captured
+    video's frame-0 points and each subject's neutral coarse mesh (SUBJECT.obj), to correct by
+    hand and build again. Subjects: the generator's neutral meshes (a perfect hand fit).
+    """
+    with GemFile(file, ("captures", "database", "subjects")) as f:
+        points, neutrals = annotations_in(f)
+    written = write_annotations(output, points, neutrals)
+    message(
+        f"wrote {len(written)} files to {output} "
+        f"({len(points)} videos' first-frame points, {len(neutrals)} neutral meshes)"
+    )

@@ -1,0 +1,145 @@
+"""Hand annotations beside the captures: first-frame points and neutral meshes, read, checked,
+exported and used by registration and the build."""
+
+import shutil
+
+import h5py
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from gem3d.dataset import GemFileError, open_file, validate
+from gem3d.eval.accuracy_registration import score_video
+from gem3d.tools.annotations import AnnotationFolder, annotations_in, write_annotations
+from gem3d.tools.cli.main import cli
+from gem3d.tools.register import register_video
+from gem3d.tools.topology import generic_model
+
+VIDEO = "S01_surprise"
+MODEL = generic_model()
+
+
+@pytest.fixture(scope="module")
+def folder(tiny_captures):
+    return tiny_captures(5, [VIDEO])
+
+
+@pytest.fixture(scope="module")
+def stripped(folder, tmp_path_factory):
+    """The captures without their annotation group, and its export as an annotations folder
+    with the subject's true neutral (a perfect hand fit)."""
+    root = tmp_path_factory.mktemp("annotated")
+    out = CliRunner().invoke(
+        cli, ["export", "annotations", str(folder / "captures.h5"), "-o", str(root / "notes")]
+    )
+    assert out.exit_code == 0, out.output
+    assert "1 videos' first-frame points" in out.output
+    out = CliRunner().invoke(
+        cli, ["export", "annotations", str(folder / "subjects.h5"), "-o", str(root / "notes")]
+    )
+    assert out.exit_code == 0 and "1 neutral meshes" in out.output, out.output
+    shutil.copy(folder / "captures.h5", root / "captures.h5")
+    with h5py.File(root / "captures.h5", "r+") as f:
+        del f[f"videos/{VIDEO}/annotation"]
+    return root
+
+
+@pytest.fixture(scope="module")
+def plain(folder):
+    with open_file(folder / "captures.h5") as f:
+        return register_video(f, VIDEO)
+
+
+def test_folder_round_trip(tmp_path):
+    rng = np.random.default_rng(0)
+    points = rng.uniform(50, 300, (22, 2))
+    neutral = MODEL.coarse_vertices + rng.normal(0, 1, MODEL.coarse_vertices.shape)
+    write_annotations(tmp_path, {"S07_fear": points}, {"S07": neutral})
+    (tmp_path / "notes.txt").write_text("ignored")
+    notes = AnnotationFolder(tmp_path)
+    assert list(notes.feature_points) == ["S07_fear"] and list(notes.neutrals) == ["S07"]
+    np.testing.assert_allclose(notes.feature_points["S07_fear"], points, atol=1e-3)
+    np.testing.assert_allclose(notes.neutrals["S07"], neutral, atol=1e-4)
+    notes.check(["S07_fear", "S07_anger"], ["S07"], "captures")
+
+
+@pytest.mark.parametrize(
+    "name, text, why",
+    [
+        ("S01_anger.json", '{"frame": 2, "points": {}}', "points"),
+        ("S01_anger.json", '{"frame": 0, "points": {"nose_tip": [1, 2]}}', "no "),
+        ("S01_anger.json", "{not json", "not an annotation file"),
+        ("S01.ply", "ply\nformat nonsense\n", "does not parse"),
+        ("S01.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", "has 3 vertices"),
+    ],
+)
+def test_a_bad_file_is_one_line(tmp_path, name, text, why):
+    (tmp_path / name).write_text(text)
+    with pytest.raises(GemFileError) as error:
+        AnnotationFolder(tmp_path)
+    assert why in str(error.value) and "\n" not in str(error.value)
+
+
+def test_first_frame_points_must_be_of_frame_0(tmp_path):
+    points = {n: [10.0, 20.0] for n in MODEL.feature_names}
+    (tmp_path / "S01_anger.json").write_text(str({"frame": 3, "points": points}).replace("'", '"'))
+    with pytest.raises(GemFileError, match="tracking starts at frame 0"):
+        AnnotationFolder(tmp_path)
+
+
+def test_check_refuses_what_the_source_lacks(tmp_path):
+    write_annotations(tmp_path, {"S01_anger": np.zeros((22, 2))}, {"S09": MODEL.coarse_vertices})
+    notes = AnnotationFolder(tmp_path)
+    with pytest.raises(GemFileError, match="no subject of the source: S09"):
+        notes.check(["S01_anger"], ["S01"], "captures")
+    with pytest.raises(GemFileError, match="no video of the source: S01_anger"):
+        notes.check(["S01_fear"], ["S09"], "captures")
+    with pytest.raises(GemFileError, match="annotation.json"):
+        notes.check(["S01_anger"], ["S09"], "scans")
+    with pytest.raises(GemFileError, match="not an annotations folder"):
+        AnnotationFolder(tmp_path / "S01_anger.json")
+
+
+def test_exported_first_frame_points_register_the_same(folder, stripped, plain):
+    with open_file(folder / "captures.h5") as f:
+        exported, neutrals = annotations_in(f)
+    assert list(exported) == [VIDEO] and neutrals == {}
+    notes = AnnotationFolder.empty()
+    notes.feature_points = AnnotationFolder(stripped / "notes").feature_points
+    with open_file(stripped / "captures.h5") as f:
+        with pytest.raises(GemFileError, match="no first-frame annotation"):
+            register_video(f, VIDEO)
+        again = register_video(f, VIDEO, annotations=notes)
+    assert again.neutral_source == "first_frame"
+    np.testing.assert_allclose(again.feature_points[0], plain.feature_points[0], atol=1e-3)
+    np.testing.assert_allclose(again.coarse, plain.coarse, atol=0.05)
+
+
+def test_a_neutral_fitted_by_hand_makes_the_reference_frame_better(stripped, plain, tmp_path):
+    out = CliRunner().invoke(
+        cli,
+        ["build", str(stripped / "captures.h5"), "-o", str(tmp_path / "db.h5"),
+         "--annotations", str(stripped / "notes")],
+    )  # fmt: skip
+    assert out.exit_code == 0, out.output
+    assert validate(tmp_path / "db.h5") == []
+    with open_file(tmp_path / "db.h5") as db:
+        assert db["subjects/S01/neutral"].attrs["source"] == "annotated"
+    with open_file(stripped / "captures.h5") as f:
+        annotated = register_video(f, VIDEO, annotations=AnnotationFolder(stripped / "notes"))
+    before, after = score_video(plain), score_video(annotated)
+    assert after["reference_rms_mm"] < 0.6 * before["reference_rms_mm"]
+    assert after["coarse_rms_mm"] < before["coarse_rms_mm"]
+
+
+def test_build_refuses_annotations_of_another_source(stripped, tmp_path):
+    notes = tmp_path / "notes"
+    shutil.copytree(stripped / "notes", notes)
+    shutil.copy(notes / "S01.obj", notes / "S02.obj")
+    out = CliRunner().invoke(
+        cli,
+        ["build", str(stripped / "captures.h5"), "-o", str(tmp_path / "db.h5"),
+         "--annotations", str(notes)],
+    )  # fmt: skip
+    assert out.exit_code != 0 and "annotates no subject of the source: S02" in out.output
+    assert not (tmp_path / "db.h5").exists()

@@ -1,0 +1,164 @@
+"""A lab's hand annotations of its captures, kept beside them in one folder.
+
+Layout::
+
+    ANNOTATIONS/
+      S01_anger.json      a captured video's first-frame feature points, by hand: the scans'
+                          annotation.json format (``{"frame": 0, "source": "hand", "points":
+                          {"right_eye_outer": [x, y], ...}}``, field-0 pixels of frame 0); it
+                          takes the place of the captures' own annotation group
+      S01.obj | S01.ply   a subject's neutral coarse mesh fitted by hand (the paper fits the
+                          first frame by hand): the generic model's coarse topology in its
+                          vertex order, mm, in any rigid frame; registration starts every video
+                          of the subject from it instead of the generic model
+
+Files of other names are ignored. Every file is read and checked when the folder is opened,
+so a bad one stops a build before any work.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable
+from pathlib import Path
+
+import numpy as np
+
+from gem3d.dataset.errors import GemFileError
+from gem3d.dataset.reader import GemFile
+
+from .scans import ScanUnreadable, read_annotation, read_mesh, write_annotation, write_scan_mesh
+from .topology import FaceModel, generic_model
+
+VIDEO_SUFFIX = ".json"
+NEUTRAL_SUFFIXES = (".obj", ".ply")
+
+
+class AnnotationFolder:
+    """The annotations in a folder: first-frame feature points by video, neutral coarse
+    meshes by subject (see the module docstring)."""
+
+    def __init__(self, path: str | os.PathLike, model: FaceModel | None = None) -> None:
+        self.path = Path(path)
+        model = model or generic_model()
+        if not self.path.is_dir():
+            raise GemFileError(self.path, "is not an annotations folder")
+        self.feature_points: dict[str, np.ndarray] = {}
+        self.neutrals: dict[str, np.ndarray] = {}
+        for file in sorted(self.path.iterdir()):
+            suffix = file.suffix.lower()
+            if suffix == VIDEO_SUFFIX:
+                self.feature_points[file.stem] = _first_frame_points(file, model)
+            elif suffix in NEUTRAL_SUFFIXES:
+                if file.stem in self.neutrals:
+                    raise GemFileError(file, f"a second neutral mesh of subject {file.stem!r}")
+                self.neutrals[file.stem] = _neutral_mesh(file, model)
+
+    @classmethod
+    def empty(cls) -> AnnotationFolder:
+        """No annotations (every video from its captures' own annotation)."""
+        folder = cls.__new__(cls)
+        folder.path, folder.feature_points, folder.neutrals = Path(), {}, {}
+        return folder
+
+    def check(self, videos: Iterable[str], subjects: Iterable[str], kind: str) -> None:
+        """Refuse annotations of videos or subjects the source does not have (a typo would
+        otherwise go unnoticed), and feature points for scans (they carry their own)."""
+        if self.feature_points and kind != "captures":
+            name = next(iter(self.feature_points))
+            raise GemFileError(
+                self.path / f"{name}{VIDEO_SUFFIX}",
+                "scans carry their first-frame points in their own folder (annotation.json)",
+            )
+        for name, known, what in (
+            (self.feature_points, set(videos), "video"),
+            (self.neutrals, set(subjects), "subject"),
+        ):
+            unknown = sorted(set(name) - known)
+            if unknown:
+                raise GemFileError(self.path, f"annotates no {what} of the source: {unknown[0]}")
+
+
+def _first_frame_points(path: Path, model: FaceModel) -> np.ndarray:
+    frame, points, _ = read_annotation(path, model.feature_names)
+    if frame != 0:
+        raise GemFileError(path, f"annotates frame {frame}: tracking starts at frame 0")
+    return points
+
+
+def _neutral_mesh(path: Path, model: FaceModel) -> np.ndarray:
+    try:
+        vertices, _ = read_mesh(path, faces=False)
+    except ScanUnreadable as exc:
+        raise GemFileError(path, str(exc)) from None
+    if vertices.shape != model.coarse_vertices.shape:
+        raise GemFileError(
+            path,
+            f"has {len(vertices)} vertices; a neutral coarse mesh has the generic model's "
+            f"{len(model.coarse_vertices)}, in its order",
+        )
+    return vertices
+
+
+def first_frame_annotation(f: GemFile, video_id: str, model: FaceModel) -> np.ndarray:
+    """The captures' first-frame feature points of a video (L, 2), in the model's order."""
+    video = f.video(video_id)
+    if "annotation/feature_points" not in video:
+        raise GemFileError(
+            f.path, "no first-frame annotation of the feature points", f"/videos/{video_id}"
+        )
+    names = list(video["annotation/names"][()])
+    if not set(model.feature_names) <= set(names):
+        raise GemFileError(
+            f.path,
+            "annotation does not name the model's 22 feature points",
+            f"/videos/{video_id}/annotation",
+        )
+    order = [names.index(n) for n in model.feature_names]
+    return video["annotation/feature_points"][()][order].astype(np.float64)
+
+
+def annotations_in(
+    f: GemFile, model: FaceModel | None = None
+) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """What a file holds that an annotations folder can: first-frame points (L, 2) by video
+    and neutral coarse meshes (V, 3) by subject. Captures: each video's annotation; a
+    database: each captured video's frame-0 tracked points (where all are found) and each
+    subject's neutral (head frame), to correct by hand and build again; subjects: the
+    generator's neutrals, a perfect hand fit (to measure what one would give)."""
+    model = model or generic_model()
+    points: dict[str, np.ndarray] = {}
+    neutrals: dict[str, np.ndarray] = {}
+    for video_id in f.videos:
+        video = f.video(video_id)
+        if f.kind == "captures":
+            points[video_id] = first_frame_annotation(f, video_id, model)
+        elif f.kind == "database" and not video.attrs.get("scanned") and "feature_points" in video:
+            first = np.asarray(video["feature_points"][0], np.float64)
+            if np.isfinite(first).all():
+                points[video_id] = first
+    if f.kind in ("database", "subjects"):
+        neutrals = {s: f[f"subjects/{s}/neutral/coarse"].read() for s in f.subjects}
+    return points, neutrals
+
+
+def write_annotations(
+    folder: str | os.PathLike,
+    feature_points: dict[str, np.ndarray],
+    neutrals: dict[str, np.ndarray],
+    model: FaceModel | None = None,
+) -> list[Path]:
+    """Write an annotations folder: first-frame points (L, 2) by video (model order), neutral
+    coarse meshes (V, 3) by subject (as OBJ, with the model's quads), each file atomically."""
+    model = model or generic_model()
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    written = [
+        write_annotation(folder / f"{v}{VIDEO_SUFFIX}", model.feature_names, p, 0, "hand")
+        for v, p in feature_points.items()
+    ]
+    written += [
+        write_scan_mesh(folder / f"{s}.obj", np.asarray(V, np.float64), model.coarse_faces)
+        for s, V in neutrals.items()
+    ]
+    return written
