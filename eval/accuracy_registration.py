@@ -11,7 +11,9 @@ chin, the jaw's sides, beyond the outer stripes) have no data: their error is th
 model's extrapolation, not the fit's. And it is split by direction: along the true surface's
 normal (how well the mesh lies on the face) and along the skin (where on the face each vertex
 sits: correspondence, which range data cannot show); and the reference frame's error alone
-(the neutral fit every later frame inherits).
+(the neutral fit every later frame inherits). The videos are registered once more with each
+subject's true neutral mesh given as a hand-fitted annotation (`gem3d.tools.annotations`), to
+show what the paper's manual first-frame fit would give.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from scipy.spatial import cKDTree
 from gem3d.dataset.export import write_png
 from gem3d.dataset.reader import GemFile
 from gem3d.tools import synth
+from gem3d.tools.annotations import AnnotationFolder, annotations_in
 from gem3d.tools.capture_file import SimulationOptions, simulate_captures
 from gem3d.tools.capture_sim import CaptureParams
 from gem3d.tools.realism import rigid_align
@@ -145,14 +148,28 @@ def one_per_expression(ids: list[str], expressions: dict[str, str], n: int) -> l
 
 
 def _register_captures(
-    subjects: Path, captures: Path, chosen: list[str], noise: float, seed: int
+    subjects: Path,
+    captures: Path,
+    chosen: list[str],
+    noise: float,
+    seed: int,
+    annotations: AnnotationFolder | None = None,
 ) -> list[RegisteredVideo]:
     options = SimulationOptions(params=CaptureParams().with_noise_scale(noise), seed=seed)
     simulate_captures(subjects, captures, videos=chosen, options=options)
     with GemFile(captures) as f:
-        videos = [register_video(f, vid) for vid in chosen]
+        videos = [register_video(f, vid, annotations=annotations) for vid in chosen]
     captures.unlink()
     return videos
+
+
+def hand_fitted_neutrals(subjects: Path) -> AnnotationFolder:
+    """The subjects' true neutral meshes as hand-fitted annotations: what a perfect manual
+    fit of the first frame (the paper's practice) would give registration."""
+    notes = AnnotationFolder.empty()
+    with GemFile(subjects) as f:
+        notes.neutrals = annotations_in(f)[1]
+    return notes
 
 
 def _mean(rows: list[dict]) -> dict:
@@ -185,6 +202,14 @@ def run(
         rows = [score_video(r) for r in registered]
         written = _write_figures(registered, Path(figures)) if figures is not None else []
         del registered
+        annotated = _mean(
+            [
+                score_video(r)
+                for r in _register_captures(
+                    subjects, captures, chosen, 1.0, seed, hand_fitted_neutrals(subjects)
+                )
+            ]
+        )
         sweep = {
             noise: _mean(
                 [
@@ -201,6 +226,7 @@ def run(
         "rows": rows,
         "mean": mean,
         "noise_sweep": {str(k): v for k, v in sweep.items()},
+        "hand_fitted_neutrals": annotated,
         "targets": TARGETS,
         "checks": checks,
         "figures": written,
@@ -250,7 +276,7 @@ def format_report(result: dict) -> str:
         )
     t = result["targets"]
     verdict = ", ".join(f"{k} {'met' if ok else 'MISSED'}" for k, ok in result["checks"].items())
-    m = result["mean"]
+    m, h = result["mean"], result["hand_fitted_neutrals"]
     lines += ["", "camera noise scale: coarse, seen, mouth p95, deformation, rotation"]
     for noise, n in [("1.0", m), *result["noise_sweep"].items()]:
         lines.append(
@@ -272,6 +298,10 @@ def format_report(result: dict) -> str:
         f" vertices {m['mouth_seen_p95_mm']:.2f} mm",
         f"derived intensity labels: correlation with the true intensity {m['intensity_corr']:.2f}"
         " (mean over the videos)",
+        f"with each subject's neutral mesh fitted by hand (annotated; here the true one):"
+        f" coarse {h['coarse_rms_mm']:.2f} mm, mouth p95 {h['mouth_p95_mm']:.2f} mm,"
+        f" deformation {h['deformation_rms_mm']:.2f} mm, reference frame"
+        f" {h['reference_rms_mm']:.2f} mm, rotation {h['rotation_deg']:.2f} deg",
         *(f"figure: {path}" for path in result.get("figures", [])),
         f"targets: coarse RMS <= {t['coarse_rms_mm']} mm, mouth p95 <= {t['mouth_p95_mm']} mm,"
         f" drift <= {t['drift_px']} px, rotation <= {t['rotation_deg']} deg: {verdict}",

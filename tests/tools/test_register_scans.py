@@ -16,6 +16,7 @@ from click.testing import CliRunner
 from PIL import Image
 
 from gem3d.dataset import GemFileError, open_file, validate
+from gem3d.tools.annotations import annotations_in, write_annotations
 from gem3d.tools.build import build
 from gem3d.tools.cli.main import cli
 from gem3d.tools.realism import rigid_align
@@ -302,3 +303,15 @@ def test_meshes_of_another_topology_without_camera_or_landmarks(tmp_path):
     with pytest.raises(GemFileError, match="not in the generic model's topology") as err:
         build(tmp_path / "scans", tmp_path / "db.h5")
     assert "camera" in str(err.value) and "\n" not in str(err.value)
+
+
+def test_a_neutral_fitted_by_hand_starts_the_fit(scans, scan_builds, scan_subjects, tmp_path):
+    with open_file(scan_subjects) as f:
+        neutral = annotations_in(f)[1]["S01"]  # the generator's: a perfect hand fit
+    write_annotations(tmp_path / "notes", {}, {"F001": neutral})
+    report = build(scans("landmarks", "obj"), tmp_path / "db.h5", annotations=tmp_path / "notes")
+    assert validate(report.output) == []
+    with open_file(report.output) as db:
+        assert db["subjects/F001/neutral"].attrs["source"] == "annotated"
+    annotated, plain = errors(report.output)[0], errors(scan_builds("landmarks", "obj").output)[0]
+    assert annotated < 0.8 * plain, (annotated, plain)
