@@ -202,14 +202,12 @@ def run(
         rows = [score_video(r) for r in registered]
         written = _write_figures(registered, Path(figures)) if figures is not None else []
         del registered
-        annotated = _mean(
-            [
-                score_video(r)
-                for r in _register_captures(
-                    subjects, captures, chosen, 1.0, seed, hand_fitted_neutrals(subjects)
-                )
-            ]
-        )
+        annotated_rows = [
+            score_video(r)
+            for r in _register_captures(
+                subjects, captures, chosen, 1.0, seed, hand_fitted_neutrals(subjects)
+            )
+        ]
         sweep = {
             noise: _mean(
                 [
@@ -226,7 +224,8 @@ def run(
         "rows": rows,
         "mean": mean,
         "noise_sweep": {str(k): v for k, v in sweep.items()},
-        "hand_fitted_neutrals": annotated,
+        "hand_fitted_neutrals": _mean(annotated_rows),
+        "hand_fitted_rows": annotated_rows,
         "targets": TARGETS,
         "checks": checks,
         "figures": written,
@@ -301,7 +300,12 @@ def format_report(result: dict) -> str:
         f"with each subject's neutral mesh fitted by hand (annotated; here the true one):"
         f" coarse {h['coarse_rms_mm']:.2f} mm, mouth p95 {h['mouth_p95_mm']:.2f} mm,"
         f" deformation {h['deformation_rms_mm']:.2f} mm, reference frame"
-        f" {h['reference_rms_mm']:.2f} mm, rotation {h['rotation_deg']:.2f} deg",
+        f" {h['reference_rms_mm']:.2f} mm, rotation {h['rotation_deg']:.2f} deg; per video"
+        f" coarse / mouth p95: "
+        + ", ".join(
+            f"{r['video']} {r['coarse_rms_mm']:.2f} / {r['mouth_p95_mm']:.2f}"
+            for r in result["hand_fitted_rows"]
+        ),
         *(f"figure: {path}" for path in result.get("figures", [])),
         f"targets: coarse RMS <= {t['coarse_rms_mm']} mm, mouth p95 <= {t['mouth_p95_mm']} mm,"
         f" drift <= {t['drift_px']} px, rotation <= {t['rotation_deg']} deg: {verdict}",

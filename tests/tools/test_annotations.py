@@ -33,7 +33,7 @@ def stripped(folder, tmp_path_factory):
         cli, ["export", "annotations", str(folder / "captures.h5"), "-o", str(root / "notes")]
     )
     assert out.exit_code == 0, out.output
-    assert "1 videos' first-frame points" in out.output
+    assert "first-frame points of 1 videos" in out.output
     out = CliRunner().invoke(
         cli, ["export", "annotations", str(folder / "subjects.h5"), "-o", str(root / "notes")]
     )
@@ -122,6 +122,7 @@ def test_a_neutral_fitted_by_hand_makes_the_reference_frame_better(stripped, pla
          "--annotations", str(stripped / "notes")],
     )  # fmt: skip
     assert out.exit_code == 0, out.output
+    assert "first-frame points of 1 videos, 1 neutral meshes" in out.output
     assert validate(tmp_path / "db.h5") == []
     with open_file(tmp_path / "db.h5") as db:
         assert db["subjects/S01/neutral"].attrs["source"] == "annotated"

@@ -131,7 +131,12 @@ def build_command(
         f.check()  # bad input is one line before any bar is drawn (the build checks again)
         n_videos = len(f.videos)
         if annotations is not None:
-            AnnotationFolder(annotations).check(f.videos, f.subjects, f.kind)
+            notes = AnnotationFolder(annotations)
+            notes.check(f.videos, f.subjects, f.kind)
+            message(
+                f"annotations from {annotations}: first-frame points of "
+                f"{len(notes.feature_points)} videos, {len(notes.neutrals)} neutral meshes"
+            )
     bars = Bars(n_videos)
     try:
         report = build(

@@ -181,5 +181,5 @@ def annotations(file: str, output: str) -> None:
     written = write_annotations(output, points, neutrals)
     message(
         f"wrote {len(written)} files to {output} "
-        f"({len(points)} videos' first-frame points, {len(neutrals)} neutral meshes)"
+        f"(first-frame points of {len(points)} videos, {len(neutrals)} neutral meshes)"
     )
