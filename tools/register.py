@@ -7,7 +7,8 @@ first frame with geometry the generic coarse model (or the subject's neutral fit
 that surface as similarly as possible to itself
 (`asap`); every later frame fits that reference mesh, moved with the head, the same way: the
 feature points and the skin points tracked in the texture between them (`skin_tracking`)
-pull it, and every vertex facing the camera is drawn onto the surface's tangent planes. The
+pull it, the lip vertices are pulled to the edges of the range data's hole at the mouth
+(`lip_rim`), and every vertex facing the camera is drawn onto the surface's tangent planes. The
 dense mesh follows through the fixed correspondence and is refined on the range data; the
 rigid head pose is separated from the local deformation. Frames without geometry are flagged,
 bridged.
@@ -36,6 +37,7 @@ from gem3d.dataset.schema import current_schema
 from .annotations import AnnotationFolder, first_frame_annotation
 from .asap import AsapFit, AsapParams, SurfaceTargets
 from .capture_file import decode_video, session_rig
+from .lip_rim import LipRim
 from .pose import robust_rigid_fit
 from .range_surface import fit_range_surface
 from .realism import rigid_align
@@ -76,6 +78,7 @@ class RegistrationParams:
 
     feature_weight: float = 20.0  # tracked feature points
     skin_weight: float = 2.0  # skin points tracked in the texture
+    rim_weight: float = 10.0  # lip vertices pulled to the edges of the mouth's hole (0: off)
     frame: AsapParams = AsapParams(iterations=3)  # each frame, from the moved reference
     reference: AsapParams = AsapParams(iterations=15)  # laying the generic model on the first
     min_facing: float = 0.3  # cosine between a vertex normal and its ray, to be drawn along it
@@ -186,10 +189,14 @@ class _FrameFit:
         feature_targets: np.ndarray,
         surface: Surface,
         skin_targets: np.ndarray | None = None,
+        rim_targets: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """The coarse and dense fit of one frame; `skin_targets` (n, 3), NaN rows where
-        none, are vertices' skin points tracked in the texture."""
-        coarse = self.coarse(prior, feature_targets, surface, skin_targets, self.params.frame)
+        none, are vertices' skin points tracked in the texture, `rim_targets` likewise the
+        lip vertices' points on the edges of the mouth's hole (`lip_rim`)."""
+        coarse = self.coarse(
+            prior, feature_targets, surface, skin_targets, self.params.frame, rim_targets
+        )
         D0 = self.upsample @ coarse
         onto = normal_foot(surface, D0, vertex_normals(D0, self.dense_faces))
         return coarse, D0 + self._dense_solver.solve(np.nan_to_num(onto - D0))
@@ -201,12 +208,16 @@ class _FrameFit:
         surface: Surface,
         skin_targets: np.ndarray | None,
         asap: AsapParams,
+        rim_targets: np.ndarray | None = None,
     ) -> np.ndarray:
         """The coarse mesh (V, 3) fitted from `prior`, as similar to it as possible."""
         p = self.params
         handles = np.full(prior.shape, np.nan) if skin_targets is None else skin_targets.copy()
-        handles[self.features] = feature_targets
         weights = np.full(len(prior), p.skin_weight)
+        if rim_targets is not None:
+            on_rim = np.isfinite(rim_targets).all(axis=1)
+            handles[on_rim], weights[on_rim] = rim_targets[on_rim], p.rim_weight
+        handles[self.features] = feature_targets
         weights[self.features] = p.feature_weight
         planes = tangent_planes(surface, self.coarse_faces, p.min_facing)
         return self.asap(prior, handles, weights, planes, asap)
@@ -335,6 +346,8 @@ def fit_sequence(
     still_points = dense[ref][still]
     still_normals = vertex_normals(dense[ref], model.dense_faces)[still]
     tracked = skin(reference, ref) if skin is not None else np.full((n, *reference.shape), np.nan)
+    up = head_pose(model, reference[None])[0][0][:, 1]  # the head's up in the camera frame
+    rim = LipRim.at_reference(surfaces[ref], reference, model.coarse_lip_pairs, up)
     motion = np.tile(np.eye(4), (n, 1, 1))  # rigid motion of each frame since the reference
     for t in np.flatnonzero(has_geometry):
         if t != ref:  # the reference mesh moved rigidly with the head, then pulled along
@@ -342,7 +355,8 @@ def fit_sequence(
             R, tr = surface_icp(still_points, still_normals, surfaces[t], R, tr)
             motion[t, :3, :3], motion[t, :3, 3] = R, tr
             prior = reference @ R.T + tr
-            coarse[t], dense[t] = fit(prior, feature_targets[t], surfaces[t], tracked[t])
+            lips = rim.targets(surfaces[t], prior, R @ up) if params.rim_weight > 0 else None
+            coarse[t], dense[t] = fit(prior, feature_targets[t], surfaces[t], tracked[t], lips)
             step(1)
     coarse, dense = bridge(coarse, has_geometry), bridge(dense, has_geometry)
     reason[~has_geometry & (reason == 0)] = REASON["bridged"]

@@ -1,0 +1,81 @@
+"""The lips' edges from the range data's hole: measured at the reference, followed after."""
+
+import numpy as np
+import pytest
+
+from gem3d.tools.lip_rim import LipRim, RimParams, hole_edges
+
+UP = np.array([0.0, -1.0, 0.0])  # the camera's y points down: the head's up is -y
+DEPTH = 600.0
+
+
+class PlaneWithHole:
+    """The plane Z = DEPTH seen along camera rays, with no surface for head heights in
+    (low, high) (mm along UP), like a mouth."""
+
+    along_rays = True
+
+    def __init__(self, low: float | None, high: float | None):
+        self.low, self.high = low, high
+
+    def project_onto(self, points):
+        foot = points * (DEPTH / points[:, 2:])
+        if self.low is not None:
+            height = foot @ UP
+            foot[(height > self.low) & (height < self.high)] = np.nan
+        return foot
+
+
+def lips(upper: float, lower: float) -> tuple[np.ndarray, np.ndarray]:
+    """Three lip pairs across the mouth at the given heights, on the plane."""
+    x = np.array([-10.0, 0.0, 10.0])
+    V = np.zeros((6, 3))
+    V[:3, 0] = V[3:, 0] = x
+    V[:3, 1], V[3:, 1] = -upper, -lower
+    V[:, 2] = DEPTH
+    return V, np.column_stack([np.arange(3), np.arange(3, 6)])
+
+
+def test_hole_edges_are_found_along_up():
+    V, pairs = lips(0.0, 0.0)
+    edges, feet = hole_edges(PlaneWithHole(-8.0, 6.0), V, pairs, UP, RimParams())
+    np.testing.assert_allclose(edges, [[6.0, -8.0]] * 3, atol=0.5)
+    np.testing.assert_allclose(feet[:, 0] @ UP, 6.0, atol=0.5)
+    np.testing.assert_allclose(feet[:, 1, 2], DEPTH)
+
+
+def test_lips_follow_the_edges_of_the_hole_they_had_at_the_reference():
+    rest, pairs = lips(0.0, 0.0)  # closed lips whose vermilion does not decode
+    rim = LipRim.at_reference(PlaneWithHole(-8.0, 6.0), rest, pairs, UP)
+    np.testing.assert_allclose(rim.offsets, [[6.0, -8.0]] * 3, atol=0.5)
+    targets = rim.targets(PlaneWithHole(-15.0, 9.0), rest, UP)  # the mouth opens
+    np.testing.assert_allclose(targets[:3] @ UP, 3.0, atol=1.0)
+    np.testing.assert_allclose(targets[3:] @ UP, -7.0, atol=1.0)
+    np.testing.assert_allclose(targets[:, 0], rest[:, 0], atol=1e-9)
+
+
+def test_decoded_lips_put_the_rims_on_the_opening():
+    rest, pairs = lips(0.0, 0.0)
+    rim = LipRim.at_reference(PlaneWithHole(None, None), rest, pairs, UP)
+    assert np.all(rim.offsets == 0.0)
+    targets = rim.targets(PlaneWithHole(-12.0, 4.0), rest, UP)
+    np.testing.assert_allclose(targets[:3] @ UP, 4.0, atol=0.6)
+    np.testing.assert_allclose(targets[3:] @ UP, -12.0, atol=0.6)
+
+
+@pytest.mark.parametrize(
+    "surface",
+    [PlaneWithHole(None, None), PlaneWithHole(-40.0, 40.0), PlaneWithHole(-0.5, 0.5)],
+    ids=["closed", "unbounded", "too-thin"],
+)
+def test_no_hole_near_the_lips_pulls_nothing(surface):
+    rest, pairs = lips(0.0, 0.0)
+    rim = LipRim.at_reference(PlaneWithHole(None, None), rest, pairs, UP)
+    assert np.isnan(rim.targets(surface, rest, UP)).all()
+
+
+def test_a_surface_matched_by_closest_point_shows_no_hole():
+    surface = PlaneWithHole(-8.0, 6.0)
+    surface.along_rays = False
+    rest, pairs = lips(0.0, 0.0)
+    assert np.isnan(hole_edges(surface, rest, pairs, UP, RimParams())[0]).all()

@@ -1,0 +1,123 @@
+"""The lips' edges, seen as the edges of the range data's hole at the mouth.
+
+The structured light may find no skin on the lips themselves (dark vermilion) and finds none
+between parted lips: around the lip line the range surface has a hole, whose top edge moves
+with the upper lip and whose bottom edge moves with the lower lip. At the reference frame the
+hole's edges are measured along the head's up direction through each pair of facing lip
+vertices of the generic model's lip line (its slit), relative to those vertices (no hole
+there: the lips decode, and an opening's edges are the lips' inner rims). In every later frame
+each lip vertex is pulled to its edge of the hole, less that offset. Where a frame shows no
+hole near a pair, the pair gets nothing. The four mouth feature points alone leave the lips
+between them to the model's closed-mouth shape, and are often lost as the mouth opens.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+
+class RaySurface(Protocol):
+    along_rays: bool
+
+    def project_onto(self, points: np.ndarray) -> np.ndarray: ...
+
+
+@dataclass(frozen=True)
+class RimParams:
+    """How far from the lip line the hole is looked for, and how tall it must be."""
+
+    window_mm: float = 25.0  # searched up and down from the lip line
+    step_mm: float = 0.5  # sampling step along the search line
+    min_gap_mm: float = 2.0  # shorter runs without surface are not the mouth's hole
+
+
+@dataclass(frozen=True)
+class LipRim:
+    """Where each lip vertex sat below its edge of the hole at the reference frame."""
+
+    pairs: np.ndarray  # (P, 2) facing lip vertices (upper, lower)
+    offsets: np.ndarray  # (P, 2) signed mm along up: edge minus vertex (upper, lower)
+    params: RimParams
+
+    @classmethod
+    def at_reference(
+        cls,
+        surface: RaySurface,
+        vertices: np.ndarray,
+        pairs: np.ndarray,
+        up: np.ndarray,
+        params: RimParams | None = None,
+    ) -> LipRim:
+        """Measure the hole's edges against the reference fit `vertices` (V, 3)."""
+        params = params or RimParams()
+        pairs = np.asarray(pairs)
+        up = _unit(up)
+        edges, _ = hole_edges(surface, vertices, pairs, up, params)
+        centre = 0.5 * (vertices[pairs[:, 0]] + vertices[pairs[:, 1]])
+        height = np.stack([(vertices[pairs[:, k]] - centre) @ up for k in (0, 1)], axis=1)
+        return cls(pairs, np.where(np.isfinite(edges), edges - height, 0.0), params)
+
+    def targets(self, surface: RaySurface, vertices: np.ndarray, up: np.ndarray) -> np.ndarray:
+        """Points (V, 3) the lip vertices are pulled to in a frame (the mesh placed there,
+        `vertices` (V, 3), and the head's up direction), NaN rows elsewhere."""
+        up = _unit(up)
+        out = np.full(vertices.shape, np.nan)
+        edges, feet = hole_edges(surface, vertices, self.pairs, up, self.params)
+        for k in (0, 1):
+            found = np.isfinite(edges[:, k])
+            out[self.pairs[found, k]] = feet[found, k] - self.offsets[found, k, None] * up
+        return out
+
+
+def hole_edges(
+    surface: RaySurface,
+    vertices: np.ndarray,
+    pairs: np.ndarray,
+    up: np.ndarray,
+    params: RimParams,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The hole's top and bottom edge on the line along `up` through each pair's midpoint.
+
+    Returns
+    -------
+    edges : (P, 2) signed distance (mm, along up) of the top and bottom edge from the
+        midpoint, NaN where no hole is found (or the surface is not matched along rays)
+    feet : (P, 2, 3) the surface points at those edges, NaN likewise
+    """
+    edges = np.full((len(pairs), 2), np.nan)
+    feet = np.full((len(pairs), 2, 3), np.nan)
+    if not surface.along_rays:
+        return edges, feet
+    s = np.arange(-params.window_mm, params.window_mm + 0.5 * params.step_mm, params.step_mm)
+    centres = 0.5 * (vertices[pairs[:, 0]] + vertices[pairs[:, 1]])
+    lines = centres[:, None, :] + s[None, :, None] * up
+    on = surface.project_onto(lines.reshape(-1, 3)).reshape(lines.shape)
+    for k, foot in enumerate(on):
+        run = _nearest_run(~np.isfinite(foot).all(axis=1), s, params.min_gap_mm / params.step_mm)
+        if run is not None:
+            top, bottom = run[1] + 1, run[0] - 1
+            edges[k] = s[top], s[bottom]
+            feet[k] = foot[top], foot[bottom]
+    return edges, feet
+
+
+def _nearest_run(off: np.ndarray, s: np.ndarray, min_length: float) -> tuple[int, int] | None:
+    """The run of `off` samples (first, last) nearest to s = 0, bounded by surface on both
+    sides and at least `min_length` samples long."""
+    index = np.flatnonzero(off)
+    if len(index) == 0:
+        return None
+    runs = np.split(index, np.flatnonzero(np.diff(index) > 1) + 1)
+    runs = [r for r in runs if r[0] > 0 and r[-1] < len(s) - 1 and len(r) >= min_length]
+    if not runs:
+        return None
+    best = min(runs, key=lambda r: 0.0 if s[r[0]] <= 0 <= s[r[-1]] else min(abs(s[r[[0, -1]]])))
+    return int(best[0]), int(best[-1])
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    v = np.asarray(v, float)
+    return v / np.linalg.norm(v)
