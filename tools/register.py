@@ -1,17 +1,17 @@
 """Registration of one captured video (paper Sec. 3.2): from raw fields to fitted meshes.
 
 Per frame: decode the fields (texture, range points), smooth the range points into a surface
-(RBF), track the 22 feature points in the texture from the first frame's annotation. On the
-first frame with geometry the generic coarse model (or the subject's neutral fitted by hand,
+(RBF), track the 22 feature points in the texture from the first frame's annotation (a lost
+point is looked for again where the head's rigid motion in 3D puts it). On the first frame
+with geometry the generic coarse model (or the subject's neutral fitted by hand,
 `annotations`) is placed on the tracked points, lifted onto the range surface, and laid onto
-that surface as similarly as possible to itself
-(`asap`); every later frame fits that reference mesh, moved with the head, the same way: the
-feature points and the skin points tracked in the texture between them (`skin_tracking`)
-pull it, the lip vertices are pulled to the edges of the range data's hole at the mouth
-(`lip_rim`), and every vertex facing the camera is drawn onto the surface's tangent planes. The
-dense mesh follows through the fixed correspondence and is refined on the range data; the
-rigid head pose is separated from the local deformation. Frames without geometry are flagged,
-bridged.
+that surface as similarly as possible to itself (`asap`); every later frame fits that
+reference mesh, moved with the head, the same way: the feature points and the skin points
+tracked in the texture between them (`skin_tracking`) pull it, the lip vertices are pulled to
+the edges of the range data's hole at the mouth (`lip_rim`), and every vertex facing the
+camera is drawn onto the surface's tangent planes. The dense mesh follows through the fixed
+correspondence and is refined on the range data; the rigid head pose is separated from the
+local deformation. Frames without geometry are flagged, bridged.
 
 The paper warps the mesh's 2D projection by the 22 points and recovers depth; a 2D warp does
 not follow the mesh's topology (it closes the parted lips, drags the jaw), so the pull is done
@@ -43,6 +43,7 @@ from .range_surface import fit_range_surface
 from .realism import rigid_align
 from .registered import RegisteredVideo
 from .rig import PinholeIntrinsics
+from .rigid_prediction import rigid_predictor
 from .skin_tracking import track_skin
 from .surface_icp import surface_icp
 from .topology import FaceModel, generic_model
@@ -452,7 +453,6 @@ def register_video(
     textures = [frame_texture(x) for x in frames]
     if textures[0] is None:
         raise GemFileError(f.path, "unusable video: no valid first frame", f"/videos/{video_id}")
-    tracked, _ = track_points(textures, annotation)
     surfaces = []
     for x in frames:
         try:
@@ -463,6 +463,7 @@ def register_video(
             )
         except ValueError:
             surfaces.append(None)
+    tracked, _ = track_points(textures, annotation, predict=rigid_predictor(surfaces, intrinsics))
     lifted = np.stack(
         [
             s.point_at(p) if s is not None else np.full((len(p), 3), np.nan)

@@ -19,7 +19,7 @@ forward-backward check.
 from __future__ import annotations
 
 import warnings
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
 import cv2
@@ -93,6 +93,12 @@ class TrackerParams:
     def y_scale(self) -> float:
         """Tracking-image rows per field-0 pixel."""
         return 2.0 if self.upsample else 1.0
+
+
+#: ``predict(history, now) -> guesses``: where the lost points (NaN rows of `now`, the frame
+#: being tracked, (N, 2) field-0 pixels) are, from the earlier frames' points `history`
+#: (a list of (N, 2), NaN where lost); (N, 2) with NaN rows where it cannot tell.
+Predictor = Callable[[list[np.ndarray], np.ndarray], np.ndarray]
 
 
 @dataclass
@@ -340,10 +346,18 @@ def _refine_to_first(state: _State, image: np.ndarray, points: np.ndarray, param
     return out
 
 
-def _reacquire(state: _State, image: np.ndarray, points, status, params: TrackerParams):
-    """Re-test lost points at the position their neighbours predict: from their last good
-    appearance, then from the first frame's (the face comes back to its neutral look).
-    Points sharing a view are tested in one LK call."""
+def _reacquire(
+    state: _State,
+    image: np.ndarray,
+    points,
+    status,
+    params: TrackerParams,
+    predicted: np.ndarray | None = None,
+):
+    """Re-test lost points at the position their neighbours predict (or `predicted`, (N, 2)
+    tracking coords, where finite): from their last good appearance, then from the first
+    frame's (the face comes back to its neutral look). Points sharing a view are tested in
+    one LK call."""
     pending = {int(j): [] for j in np.flatnonzero(status != STATUS["ok"])}
     for j, views in pending.items():
         memory = state.memory.get(j)
@@ -358,7 +372,10 @@ def _reacquire(state: _State, image: np.ndarray, points, status, params: Tracker
             view_image, position, others = views[stage]
             others = others.copy()
             others[j] = np.nan
-            guess = predict_from_neighbours(others, points, position, params.min_neighbours)
+            if predicted is not None and np.isfinite(predicted[j]).all():
+                guess = predicted[j]
+            else:
+                guess = predict_from_neighbours(others, points, position, params.min_neighbours)
             if guess is None:
                 continue
             if not _inside(guess[None], image.shape, params)[0]:
@@ -396,6 +413,7 @@ def track_points(
     textures: Iterable[np.ndarray | None],
     initial: np.ndarray,
     params: TrackerParams = TrackerParams(),
+    predict: Predictor | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Track feature points through a video's texture images.
 
@@ -408,6 +426,8 @@ def track_points(
         The points on the first frame, field-0 pixel coordinates ``(x, y)`` (the hand
         annotation).
     params : TrackerParams
+    predict : where lost points are, for re-testing them (:data:`Predictor`; default, and
+        where it cannot tell: an affine map of the points tracked both then and now)
 
     Returns
     -------
@@ -444,7 +464,11 @@ def track_points(
         points, status = _follow(state, image, params)
         if params.refine_to_first:
             points = _refine_to_first(state, image, points, params)
-        points, status = _reacquire(state, image, points, status, params)
+        predicted = None
+        if predict is not None and (status != STATUS["ok"]).any():
+            history = [from_tracking(p, params) for p in all_points]
+            predicted = to_tracking(predict(history, from_tracking(points, params)), params)
+        points, status = _reacquire(state, image, points, status, params, predicted)
         _remember(state, image, points, status)
         all_points.append(points.copy())
         all_status.append(status)

@@ -133,6 +133,34 @@ def test_lost_point_is_reacquired():
     np.testing.assert_allclose(points[4, 5], start[5] + [4.0, 0.0], atol=0.2)
 
 
+def test_a_lost_point_is_looked_for_where_the_predictor_puts_it():
+    pattern = random_texture(4)
+    start = grid_points()
+    extra = [0.0, 0.0, 0.0, 9.0, 9.0]  # point 5's skin jumps 9 px while hidden (a nose, turning)
+    textures = []
+    for k, jump in enumerate(extra):
+        frame = field_image(pattern, float(k), 0.0)
+        x, y = start[5] + [k, 0.0]
+        mask = np.zeros(SHAPE, np.uint8)
+        cv2.circle(mask, (int(x + jump), int(y)), 18, 1, -1)
+        moved = field_image(pattern, k + jump, 0.0)
+        frame[mask == 1] = moved[mask == 1]
+        textures.append(frame)
+    cv2.circle(textures[2], (int(start[5, 0] + 2), int(start[5, 1])), 12, (255, 255, 255), -1)
+    truth = start[5] + [4.0 + extra[4], 0.0]
+
+    def predict(history, now):
+        out = np.full(now.shape, np.nan)
+        out[5] = start[5] + [len(history) + extra[len(history)], 0.0]
+        return out
+
+    _, planar = track_points(textures, start)
+    points, status = track_points(textures, start, predict=predict)
+    assert (planar[3:, 5] != STATUS["ok"]).all()  # the neighbours' affine map looks 9 px off
+    assert (status[3:, 5] == STATUS["ok"]).all()
+    np.testing.assert_allclose(points[4, 5], truth, atol=0.3)
+
+
 def test_drift_on_a_simulated_video(simulated):
     textures, annotation, truth = simulated
     assert len(textures) == len(truth) and all(t is not None for t in textures)
