@@ -28,24 +28,35 @@ class LiftingSurface(Protocol):
 def rigid_predictor(surfaces: Sequence[LiftingSurface | None], intrinsics: PinholeIntrinsics):
     """A `tracking.Predictor` for a video whose frame t has range surface ``surfaces[t]``
     (None: no geometry) seen by the camera `intrinsics` (field-0 pixels)."""
+    lifted: dict[int, np.ndarray] = {}  # each earlier frame's points in 3D, lifted once
+
+    def lift(k: int, points: np.ndarray) -> np.ndarray:
+        if k not in lifted:
+            found = np.isfinite(points).all(axis=1)
+            lifted[k] = np.full((len(points), 3), np.nan)
+            if found.any():
+                lifted[k][found] = surfaces[k].point_at(points[found])
+        return lifted[k]
 
     def predict(history: list[np.ndarray], now: np.ndarray) -> np.ndarray:
         t = len(history)
         out = np.full(now.shape, np.nan)
         if t >= len(surfaces) or surfaces[t] is None:
             return out
-        lost = np.flatnonzero(~np.isfinite(now).all(axis=1))
+        found = np.isfinite(now).all(axis=1)
+        current = np.full((len(now), 3), np.nan)
+        current[found] = surfaces[t].point_at(now[found])
         motions: dict[int, tuple[np.ndarray, np.ndarray] | None] = {}
-        for j in lost:
+        for j in np.flatnonzero(~found):
             k = _last_found_with_geometry(history, surfaces, j)
             if k is None:
                 continue
+            then = lift(k, history[k])
             if k not in motions:
-                motions[k] = _rigid_motion(surfaces[k], history[k], surfaces[t], now)
-            x = surfaces[k].point_at(history[k][j][None])[0]
-            if motions[k] is not None and np.isfinite(x).all():
+                motions[k] = _rigid_motion(then, current)
+            if motions[k] is not None and np.isfinite(then[j]).all():
                 R, tr = motions[k]
-                out[j] = intrinsics.project((R @ x + tr)[None])[0]
+                out[j] = intrinsics.project((R @ then[j] + tr)[None])[0]
         return out
 
     return predict
@@ -58,13 +69,9 @@ def _last_found_with_geometry(history, surfaces, j: int) -> int | None:
     return None
 
 
-def _rigid_motion(surface_a, points_a, surface_b, points_b):
-    """Robust rigid motion (R, t) of the points found in both frames, lifted; None if too few."""
-    both = np.flatnonzero(np.isfinite(points_a).all(axis=1) & np.isfinite(points_b).all(axis=1))
-    if len(both) < MIN_POINTS:
+def _rigid_motion(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """Robust rigid motion (R, t) of the points (n, 3) found in both frames; None if too few."""
+    both = np.isfinite(a).all(axis=1) & np.isfinite(b).all(axis=1)
+    if both.sum() < MIN_POINTS:
         return None
-    a, b = surface_a.point_at(points_a[both]), surface_b.point_at(points_b[both])
-    ok = np.isfinite(a).all(axis=1) & np.isfinite(b).all(axis=1)
-    if ok.sum() < MIN_POINTS:
-        return None
-    return robust_rigid_fit(a[ok], b[ok])
+    return robust_rigid_fit(a[both], b[both])
