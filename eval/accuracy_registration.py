@@ -28,7 +28,7 @@ from scipy.spatial import cKDTree
 from gem3d.dataset.export import write_png
 from gem3d.dataset.reader import GemFile
 from gem3d.tools import synth
-from gem3d.tools.annotations import AnnotationFolder, annotations_in
+from gem3d.tools.annotations import Annotations, annotations_in
 from gem3d.tools.capture_file import SimulationOptions, simulate_captures
 from gem3d.tools.capture_sim import CaptureParams
 from gem3d.tools.realism import rigid_align
@@ -153,7 +153,7 @@ def _register_captures(
     chosen: list[str],
     noise: float,
     seed: int,
-    annotations: AnnotationFolder | None = None,
+    annotations: Annotations | None = None,
 ) -> list[RegisteredVideo]:
     options = SimulationOptions(params=CaptureParams().with_noise_scale(noise), seed=seed)
     simulate_captures(subjects, captures, videos=chosen, options=options)
@@ -163,13 +163,11 @@ def _register_captures(
     return videos
 
 
-def hand_fitted_neutrals(subjects: Path) -> AnnotationFolder:
+def hand_fitted_neutrals(subjects: Path) -> Annotations:
     """The subjects' true neutral meshes as hand-fitted annotations: what a perfect manual
     fit of the first frame (the paper's practice) would give registration."""
-    notes = AnnotationFolder.empty()
     with GemFile(subjects) as f:
-        notes.neutrals = annotations_in(f)[1]
-    return notes
+        return Annotations(neutrals=annotations_in(f)[1])
 
 
 def _mean(rows: list[dict]) -> dict:

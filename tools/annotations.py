@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Iterable
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -34,32 +35,31 @@ VIDEO_SUFFIX = ".json"
 NEUTRAL_SUFFIXES = (".obj", ".ply")
 
 
-class AnnotationFolder:
-    """The annotations in a folder: first-frame feature points by video, neutral coarse
-    meshes by subject (see the module docstring)."""
+@dataclass
+class Annotations:
+    """Hand annotations: first-frame feature points (L, 2) by video, neutral coarse meshes
+    (V, 3) by subject (none by default), and the folder they were read from."""
 
-    def __init__(self, path: str | os.PathLike, model: FaceModel | None = None) -> None:
-        self.path = Path(path)
-        model = model or generic_model()
-        if not self.path.is_dir():
-            raise GemFileError(self.path, "is not an annotations folder")
-        self.feature_points: dict[str, np.ndarray] = {}
-        self.neutrals: dict[str, np.ndarray] = {}
-        for file in sorted(self.path.iterdir()):
-            suffix = file.suffix.lower()
-            if suffix == VIDEO_SUFFIX:
-                self.feature_points[file.stem] = _first_frame_points(file, model)
-            elif suffix in NEUTRAL_SUFFIXES:
-                if file.stem in self.neutrals:
-                    raise GemFileError(file, f"a second neutral mesh of subject {file.stem!r}")
-                self.neutrals[file.stem] = _neutral_mesh(file, model)
+    feature_points: dict[str, np.ndarray] = field(default_factory=dict)
+    neutrals: dict[str, np.ndarray] = field(default_factory=dict)
+    path: Path | None = None
 
     @classmethod
-    def empty(cls) -> AnnotationFolder:
-        """No annotations (every video from its captures' own annotation)."""
-        folder = cls.__new__(cls)
-        folder.path, folder.feature_points, folder.neutrals = Path(), {}, {}
-        return folder
+    def read(cls, path: str | os.PathLike, model: FaceModel | None = None) -> Annotations:
+        """Read and check every annotation file of a folder (see the module docstring)."""
+        path, model = Path(path), model or generic_model()
+        if not path.is_dir():
+            raise GemFileError(path, "is not an annotations folder")
+        out = cls(path=path)
+        for file in sorted(path.iterdir()):
+            suffix = file.suffix.lower()
+            if suffix == VIDEO_SUFFIX:
+                out.feature_points[file.stem] = _first_frame_points(file, model)
+            elif suffix in NEUTRAL_SUFFIXES:
+                if file.stem in out.neutrals:
+                    raise GemFileError(file, f"a second neutral mesh of subject {file.stem!r}")
+                out.neutrals[file.stem] = _neutral_mesh(file, model)
+        return out
 
     def check(self, videos: Iterable[str], subjects: Iterable[str], kind: str) -> None:
         """Refuse annotations of videos or subjects the source does not have (a typo would
@@ -67,7 +67,7 @@ class AnnotationFolder:
         if self.feature_points and kind != "captures":
             name = next(iter(self.feature_points))
             raise GemFileError(
-                self.path / f"{name}{VIDEO_SUFFIX}",
+                Path(self.path or ".") / f"{name}{VIDEO_SUFFIX}",
                 "scans carry their first-frame points in their own folder (annotation.json)",
             )
         for name, known, what in (
@@ -76,7 +76,9 @@ class AnnotationFolder:
         ):
             unknown = sorted(set(name) - known)
             if unknown:
-                raise GemFileError(self.path, f"annotates no {what} of the source: {unknown[0]}")
+                raise GemFileError(
+                    self.path or Path("."), f"annotates no {what} of the source: {unknown[0]}"
+                )
 
 
 def _first_frame_points(path: Path, model: FaceModel) -> np.ndarray:

@@ -34,7 +34,7 @@ from gem3d.dataset.splits import leave_one_subject_out
 from gem3d.dataset.writer import create
 
 from . import workers
-from .annotations import AnnotationFolder
+from .annotations import Annotations
 from .registered import RegisteredVideo
 from .shards import shard_folder, shard_path, write_shard
 from .sources import open_source
@@ -134,7 +134,7 @@ def build_video(
 
         kwargs: dict[str, Any] = {"progress": step} if _takes(register, "progress") else {}
         if annotations is not None:
-            kwargs["annotations"] = AnnotationFolder(annotations)
+            kwargs["annotations"] = Annotations.read(annotations)
         try:
             reg = register(source.handle, video_id, params, **kwargs)
         except (GemFileError, ValueError) as exc:
@@ -153,7 +153,7 @@ def _plan(source_path: Path, annotations: Path | None) -> tuple[list[str], str]:
     with open_source(source_path) as source:
         source.check()
         if annotations is not None:
-            AnnotationFolder(annotations).check(source.videos, source.subjects, source.kind)
+            Annotations.read(annotations).check(source.videos, source.subjects, source.kind)
         return source.videos, source.kind
 
 

@@ -34,7 +34,7 @@ from gem3d.dataset.errors import GemFileError
 from gem3d.dataset.reader import GemFile
 from gem3d.dataset.schema import current_schema
 
-from .annotations import AnnotationFolder, first_frame_annotation
+from .annotations import Annotations, first_frame_annotation
 from .asap import AsapFit, AsapParams, SurfaceTargets
 from .capture_file import decode_video, session_rig
 from .lip_rim import LipRim
@@ -433,7 +433,7 @@ def register_video(
     video_id: str,
     params: RegistrationParams | None = None,
     progress: Callable[[int], None] | None = None,
-    annotations: AnnotationFolder | None = None,
+    annotations: Annotations | None = None,
 ) -> RegisteredVideo:
     """Register one video of an open captures file; raises GemFileError if it is unusable.
     `progress` is called with the number of frames just fitted; `annotations` may give the
@@ -443,7 +443,7 @@ def register_video(
     video = f.video(video_id)
     rig = session_rig(f, video.attrs.get("session", ""))
     intrinsics = rig.camera_field(0)
-    annotations = annotations or AnnotationFolder.empty()
+    annotations = annotations or Annotations()
     annotation = annotations.feature_points.get(video_id)
     if annotation is None:
         annotation = first_frame_annotation(f, video_id, model)

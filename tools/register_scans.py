@@ -38,7 +38,7 @@ from scipy.spatial import cKDTree
 
 from gem3d.dataset.errors import GemFileError
 
-from .annotations import AnnotationFolder
+from .annotations import Annotations
 from .register import (
     REASON,
     RegistrationParams,
@@ -443,7 +443,7 @@ def register_scan_video(
     params: RegistrationParams | None = None,
     *,
     progress: Progress | None = None,
-    annotations: AnnotationFolder | None = None,
+    annotations: Annotations | None = None,
 ) -> RegisteredVideo:
     """Register one video of a scans folder (its layout decides how; module docstring).
 
@@ -465,7 +465,7 @@ def register_scan_video(
     video = scans.video(video_id)
     if not any(m is not None for m in video.meshes):
         raise _unusable(video, "no scan files NNNN.ply|.obj|.wrl in its folder")
-    neutral = (annotations or AnnotationFolder.empty()).neutrals.get(video.subject)
+    neutral = (annotations or Annotations()).neutrals.get(video.subject)
     if video.layout == "registered":
         neutral = None  # already in the model's topology: nothing is fitted
     return REGISTER[video.layout](_Job(scans, video, params, progress, neutral))

@@ -10,7 +10,7 @@ from click.testing import CliRunner
 
 from gem3d.dataset import GemFileError, open_file, validate
 from gem3d.eval.accuracy_registration import score_video
-from gem3d.tools.annotations import AnnotationFolder, annotations_in, write_annotations
+from gem3d.tools.annotations import Annotations, annotations_in, write_annotations
 from gem3d.tools.cli.main import cli
 from gem3d.tools.register import register_video
 from gem3d.tools.topology import generic_model
@@ -56,7 +56,7 @@ def test_folder_round_trip(tmp_path):
     neutral = MODEL.coarse_vertices + rng.normal(0, 1, MODEL.coarse_vertices.shape)
     write_annotations(tmp_path, {"S07_fear": points}, {"S07": neutral})
     (tmp_path / "notes.txt").write_text("ignored")
-    notes = AnnotationFolder(tmp_path)
+    notes = Annotations.read(tmp_path)
     assert list(notes.feature_points) == ["S07_fear"] and list(notes.neutrals) == ["S07"]
     np.testing.assert_allclose(notes.feature_points["S07_fear"], points, atol=1e-3)
     np.testing.assert_allclose(notes.neutrals["S07"], neutral, atol=1e-4)
@@ -76,7 +76,7 @@ def test_folder_round_trip(tmp_path):
 def test_a_bad_file_is_one_line(tmp_path, name, text, why):
     (tmp_path / name).write_text(text)
     with pytest.raises(GemFileError) as error:
-        AnnotationFolder(tmp_path)
+        Annotations.read(tmp_path)
     assert why in str(error.value) and "\n" not in str(error.value)
 
 
@@ -84,12 +84,12 @@ def test_first_frame_points_must_be_of_frame_0(tmp_path):
     points = {n: [10.0, 20.0] for n in MODEL.feature_names}
     (tmp_path / "S01_anger.json").write_text(str({"frame": 3, "points": points}).replace("'", '"'))
     with pytest.raises(GemFileError, match="tracking starts at frame 0"):
-        AnnotationFolder(tmp_path)
+        Annotations.read(tmp_path)
 
 
 def test_check_refuses_what_the_source_lacks(tmp_path):
     write_annotations(tmp_path, {"S01_anger": np.zeros((22, 2))}, {"S09": MODEL.coarse_vertices})
-    notes = AnnotationFolder(tmp_path)
+    notes = Annotations.read(tmp_path)
     with pytest.raises(GemFileError, match="no subject of the source: S09"):
         notes.check(["S01_anger"], ["S01"], "captures")
     with pytest.raises(GemFileError, match="no video of the source: S01_anger"):
@@ -97,15 +97,14 @@ def test_check_refuses_what_the_source_lacks(tmp_path):
     with pytest.raises(GemFileError, match="annotation.json"):
         notes.check(["S01_anger"], ["S09"], "scans")
     with pytest.raises(GemFileError, match="not an annotations folder"):
-        AnnotationFolder(tmp_path / "S01_anger.json")
+        Annotations.read(tmp_path / "S01_anger.json")
 
 
 def test_exported_first_frame_points_register_the_same(folder, stripped, plain):
     with open_file(folder / "captures.h5") as f:
         exported, neutrals = annotations_in(f)
     assert list(exported) == [VIDEO] and neutrals == {}
-    notes = AnnotationFolder.empty()
-    notes.feature_points = AnnotationFolder(stripped / "notes").feature_points
+    notes = Annotations(feature_points=Annotations.read(stripped / "notes").feature_points)
     with open_file(stripped / "captures.h5") as f:
         with pytest.raises(GemFileError, match="no first-frame annotation"):
             register_video(f, VIDEO)
@@ -127,7 +126,7 @@ def test_a_neutral_fitted_by_hand_makes_the_reference_frame_better(stripped, pla
     with open_file(tmp_path / "db.h5") as db:
         assert db["subjects/S01/neutral"].attrs["source"] == "annotated"
     with open_file(stripped / "captures.h5") as f:
-        annotated = register_video(f, VIDEO, annotations=AnnotationFolder(stripped / "notes"))
+        annotated = register_video(f, VIDEO, annotations=Annotations.read(stripped / "notes"))
     before, after = score_video(plain), score_video(annotated)
     assert after["reference_rms_mm"] < 0.6 * before["reference_rms_mm"]
     assert after["coarse_rms_mm"] < before["coarse_rms_mm"]

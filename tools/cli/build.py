@@ -7,7 +7,7 @@ from typing import Any
 
 import click
 
-from ..annotations import AnnotationFolder
+from ..annotations import Annotations
 from ..build import BuildReport, VideoOutcome, build
 from ..workers import ClusterError, require_dask
 from .options import is_quiet, message, output_option, progress
@@ -131,7 +131,7 @@ def build_command(
         f.check()  # bad input is one line before any bar is drawn (the build checks again)
         n_videos = len(f.videos)
         if annotations is not None:
-            notes = AnnotationFolder(annotations)
+            notes = Annotations.read(annotations)
             notes.check(f.videos, f.subjects, f.kind)
             message(
                 f"annotations from {annotations}: first-frame points of "
