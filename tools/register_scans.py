@@ -53,6 +53,7 @@ from .register import (
 from .registered import RegisteredVideo
 from .render import Camera, rasterize, vertex_normals
 from .rig import PinholeIntrinsics
+from .rigid_prediction import rigid_predictor
 from .scans import (
     ScanCamera,
     ScanFolder,
@@ -63,7 +64,7 @@ from .scans import (
     read_truth,
 )
 from .topology import FaceModel, generic_model
-from .tracking import TrackerParams, track_points
+from .tracking import Predictor, TrackerParams, track_points
 
 Progress = Callable[[int], None]
 MAX_JUMP_MM = 10.0  # RaySurface: a depth step larger than this inside a pixel is an edge
@@ -209,10 +210,21 @@ def border_vertices(n: int, triangles: np.ndarray) -> np.ndarray:
     return out
 
 
-def track_square_pixels(textures: list[np.ndarray | None], annotation: np.ndarray) -> np.ndarray:
-    """The feature points (T, L, 2) tracked through square-pixel images (NaN where lost)."""
+def track_square_pixels(
+    textures: list[np.ndarray | None],
+    annotation: np.ndarray,
+    predict: Predictor | None = None,
+) -> np.ndarray:
+    """The feature points (T, L, 2) tracked through square-pixel images (NaN where lost);
+    `predict` (image pixels in and out) says where lost points are."""
     shift = np.array([0.0, ROW_OFFSET])
-    tracked, _ = track_points(textures, np.asarray(annotation) + shift, TRACKER)
+    shifted = None
+    if predict is not None:
+
+        def shifted(history: list[np.ndarray], now: np.ndarray) -> np.ndarray:
+            return predict([h - shift for h in history], now - shift) + shift
+
+    tracked, _ = track_points(textures, np.asarray(annotation) + shift, TRACKER, shifted)
     return (tracked - shift).astype(np.float32)
 
 
@@ -336,7 +348,6 @@ def register_textured(job: _Job) -> RegisteredVideo:
     if frames[0].texture is None:
         why = frames[0].why or "no readable image"
         raise _unusable(video, f"the annotated frame {video.numbers[0]}: {why}")
-    tracked = track_square_pixels([f.texture for f in frames], annotation)
     surfaces, points, pixels = [], [], []
     for f in frames:
         if f.has_mesh:
@@ -349,6 +360,8 @@ def register_textured(job: _Job) -> RegisteredVideo:
             surfaces.append(None)
             points.append(np.zeros((0, 3), np.float32))
             pixels.append(np.zeros((0, 2), np.float32))
+    textures = [f.texture for f in frames]
+    tracked = track_square_pixels(textures, annotation, rigid_predictor(surfaces, k))
     lifted = np.stack(
         [
             s.point_at(p) if s is not None else np.full((len(p), 3), np.nan)

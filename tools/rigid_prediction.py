@@ -27,7 +27,7 @@ class LiftingSurface(Protocol):
 
 def rigid_predictor(surfaces: Sequence[LiftingSurface | None], intrinsics: PinholeIntrinsics):
     """A `tracking.Predictor` for a video whose frame t has range surface ``surfaces[t]``
-    (None: no geometry) seen by the camera `intrinsics` (field-0 pixels)."""
+    (None: no geometry) seen by the camera `intrinsics` (the pixels the points are in)."""
     lifted: dict[int, np.ndarray] = {}  # each earlier frame's points in 3D, lifted once
 
     def lift(k: int, points: np.ndarray) -> np.ndarray:
