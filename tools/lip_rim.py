@@ -19,7 +19,9 @@ from typing import Protocol
 import numpy as np
 
 
-class RaySurface(Protocol):
+class Surface(Protocol):
+    """A frame's measured surface, as `register.Surface`."""
+
     along_rays: bool
 
     def project_onto(self, points: np.ndarray) -> np.ndarray: ...
@@ -45,7 +47,7 @@ class LipRim:
     @classmethod
     def at_reference(
         cls,
-        surface: RaySurface,
+        surface: Surface,
         vertices: np.ndarray,
         pairs: np.ndarray,
         up: np.ndarray,
@@ -60,7 +62,7 @@ class LipRim:
         height = np.stack([(vertices[pairs[:, k]] - centre) @ up for k in (0, 1)], axis=1)
         return cls(pairs, np.where(np.isfinite(edges), edges - height, 0.0), params)
 
-    def targets(self, surface: RaySurface, vertices: np.ndarray, up: np.ndarray) -> np.ndarray:
+    def targets(self, surface: Surface, vertices: np.ndarray, up: np.ndarray) -> np.ndarray:
         """Points (V, 3) the lip vertices are pulled to in a frame (the mesh placed there,
         `vertices` (V, 3), and the head's up direction), NaN rows elsewhere."""
         up = _unit(up)
@@ -73,7 +75,7 @@ class LipRim:
 
 
 def hole_edges(
-    surface: RaySurface,
+    surface: Surface,
     vertices: np.ndarray,
     pairs: np.ndarray,
     up: np.ndarray,

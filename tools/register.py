@@ -348,7 +348,9 @@ def fit_sequence(
     still_normals = vertex_normals(dense[ref], model.dense_faces)[still]
     tracked = skin(reference, ref) if skin is not None else np.full((n, *reference.shape), np.nan)
     up = head_pose(model, reference[None])[0][0][:, 1]  # the head's up in the camera frame
-    rim = LipRim.at_reference(surfaces[ref], reference, model.coarse_lip_pairs, up)
+    rim = None
+    if params.rim_weight > 0:
+        rim = LipRim.at_reference(surfaces[ref], reference, model.coarse_lip_pairs, up)
     motion = np.tile(np.eye(4), (n, 1, 1))  # rigid motion of each frame since the reference
     for t in np.flatnonzero(has_geometry):
         if t != ref:  # the reference mesh moved rigidly with the head, then pulled along
@@ -356,7 +358,7 @@ def fit_sequence(
             R, tr = surface_icp(still_points, still_normals, surfaces[t], R, tr)
             motion[t, :3, :3], motion[t, :3, 3] = R, tr
             prior = reference @ R.T + tr
-            lips = rim.targets(surfaces[t], prior, R @ up) if params.rim_weight > 0 else None
+            lips = rim.targets(surfaces[t], prior, R @ up) if rim is not None else None
             coarse[t], dense[t] = fit(prior, feature_targets[t], surfaces[t], tracked[t], lips)
             step(1)
     coarse, dense = bridge(coarse, has_geometry), bridge(dense, has_geometry)

@@ -454,10 +454,11 @@ def track_points(
     state = _State(image0, start, image0, start.copy())
     status0 = np.where(_inside(start, image0.shape, params), STATUS["ok"], STATUS["outside"])
     state.points[status0 != STATUS["ok"]] = np.nan
-    all_points, all_status = [state.points.copy()], [status0.astype(np.uint8)]
+    history = [from_tracking(state.points, params)]  # field-0 coordinates, frame by frame
+    all_status = [status0.astype(np.uint8)]
     for texture in frames:
         if texture is None:
-            all_points.append(np.full_like(start, np.nan))
+            history.append(np.full_like(history[0], np.nan))
             all_status.append(np.full(len(start), STATUS["missing_frame"], np.uint8))
             continue
         image = tracking_image(texture, gain, params)
@@ -466,13 +467,12 @@ def track_points(
             points = _refine_to_first(state, image, points, params)
         predicted = None
         if predict is not None and (status != STATUS["ok"]).any():
-            history = [from_tracking(p, params) for p in all_points]
             predicted = to_tracking(predict(history, from_tracking(points, params)), params)
         points, status = _reacquire(state, image, points, status, params, predicted)
         _remember(state, image, points, status)
-        all_points.append(points.copy())
+        history.append(from_tracking(points, params))
         all_status.append(status)
-    out = from_tracking(np.stack(all_points), params)
+    out = np.stack(history)
     return out, np.stack(all_status)
 
 
