@@ -3,9 +3,9 @@
 Per frame: decode the fields (texture, range points), smooth the range points into a surface
 (RBF), track the 22 feature points in the texture from the first frame's annotation (a lost
 point is looked for again where the head's rigid motion in 3D puts it). On the first frame
-with geometry the generic coarse model (or the subject's neutral fitted by hand,
-`annotations`) is placed on the tracked points, lifted onto the range surface, and laid onto
-that surface as similarly as possible to itself (`asap`); every later frame fits that
+with geometry the subject's neutral fitted by hand (`annotations`), else the most probable
+face of a neutral shape model (`shape_model`), is placed on the tracked points lifted onto the
+range surface and on that surface, and laid onto it as similarly as possible to itself (`asap`); every later frame fits that
 reference mesh, moved with the head, the same way: the feature points and the skin points
 tracked in the texture between them (`skin_tracking`) pull it, the lip vertices are pulled to
 the edges of the range data's hole at the mouth (`lip_rim`), and every vertex facing the
@@ -44,6 +44,7 @@ from .realism import rigid_align
 from .registered import RegisteredVideo
 from .rig import PinholeIntrinsics
 from .rigid_prediction import rigid_predictor
+from .shape_model import ShapeModel, population_shape_model
 from .skin_tracking import track_skin
 from .surface_icp import surface_icp
 from .topology import FaceModel, generic_model
@@ -82,6 +83,8 @@ class RegistrationParams:
     rim_weight: float = 10.0  # lip vertices pulled to the edges of the mouth's hole (0: off)
     frame: AsapParams = AsapParams(iterations=3)  # each frame, from the moved reference
     reference: AsapParams = AsapParams(iterations=15)  # laying the generic model on the first
+    shape_modes: int = 30  # modes of the neutral shape model placed first (0: generic model)
+    shape_noise_mm: float = 1.0  # its fit's tolerance at a point or a tangent plane
     min_facing: float = 0.3  # cosine between a vertex normal and its ray, to be drawn along it
     dense_smoothness: float = 2.0  # weight of the Laplacian of the dense refinement
     dense_prior: float = 0.2  # pull of the dense refinement toward the upsampled coarse fit
@@ -152,11 +155,17 @@ def tangent_planes(surface: Surface, faces: np.ndarray, min_facing: float) -> Su
 
 
 def place_model(
-    model: FaceModel, targets: np.ndarray, neutral: np.ndarray | None = None
+    model: FaceModel,
+    targets: np.ndarray,
+    neutral: np.ndarray | None = None,
+    shape: ShapeModel | None = None,
+    planes: SurfaceTargets | None = None,
+    noise_mm: float = 1.0,
 ) -> np.ndarray:
     """The subject's coarse mesh (V, 3) placed on one frame's 3D feature points (L, 3), NaN
-    rows where unknown: its hand-fitted neutral (V, 3) rigidly when annotated, else the
-    generic model by a similarity (the paper fits the first frame by hand)."""
+    rows where unknown (the paper fits the first frame by hand): its hand-fitted neutral
+    (V, 3) rigidly when annotated, else the most probable face of the `shape` model on the
+    points and the surface's tangent `planes`, else the generic model by a similarity."""
     ok = np.isfinite(targets).all(axis=1)
     if ok.sum() < 6:
         raise ValueError("no valid first frame: too few feature points on the range data")
@@ -164,6 +173,8 @@ def place_model(
     if neutral is not None:
         R, t = robust_rigid_fit(neutral[features], targets)
         return neutral @ R.T + t
+    if shape is not None:
+        return shape.fit(features, targets, planes, noise_mm)
     generic = model.coarse_vertices.astype(np.float64)
     s, R, t = umeyama(generic[features][ok], targets[ok])
     return s * generic @ R.T + t
@@ -334,10 +345,14 @@ def fit_sequence(
     )
     coarse = np.zeros((n, len(model.coarse_vertices), 3))
     dense = np.zeros((n, len(model.dense_vertices), 3))
-    # the reference frame: the subject's neutral (else the generic model) placed on it, laid
-    # onto its surface (each vertex's neighbourhood kept similar), then fitted as every frame
-    placed = place_model(model, feature_targets[ref], neutral)
-    lay_on = params.reference if neutral is None else params.frame  # a known shape: as a frame
+    # the reference frame: the subject's neutral (else the shape model's most probable face,
+    # else the generic model) placed on it, laid onto its surface (each vertex's
+    # neighbourhood kept similar), then fitted as every frame
+    shape = population_shape_model(params.shape_modes) if params.shape_modes > 0 else None
+    planes = tangent_planes(surfaces[ref], model.coarse_faces, params.min_facing)
+    placed = place_model(model, feature_targets[ref], neutral, shape, planes, params.shape_noise_mm)
+    generic = neutral is None and shape is None
+    lay_on = params.reference if generic else params.frame  # a face's own shape: as a frame
     laid = fit.coarse(placed, feature_targets[ref], surfaces[ref], None, lay_on)
     coarse[ref], dense[ref] = fit(laid, feature_targets[ref], surfaces[ref])
     step = progress or (lambda n: None)

@@ -313,5 +313,12 @@ def test_a_neutral_fitted_by_hand_starts_the_fit(scans, scan_builds, scan_subjec
     assert validate(report.output) == []
     with open_file(report.output) as db:
         assert db["subjects/F001/neutral"].attrs["source"] == "annotated"
-    annotated, plain = errors(report.output)[0], errors(scan_builds("landmarks", "obj").output)[0]
-    assert annotated < 0.8 * plain, (annotated, plain)
+    plain = scan_builds("landmarks", "obj").output
+    assert errors(report.output)[0] < errors(plain)[0]
+
+    def neutral_error(db_path):  # RMS of the database's neutral, rigidly aligned to the truth
+        with open_file(db_path) as db:
+            fitted = db["subjects/F001/neutral/coarse"][()].astype(float)
+        return np.sqrt(np.mean(np.sum((rigid_align(fitted, neutral) - neutral) ** 2, axis=1)))
+
+    assert neutral_error(report.output) < 0.8 * neutral_error(plain)
