@@ -4,14 +4,15 @@ Per frame: decode the fields (texture, range points), smooth the range points in
 (RBF), track the 22 feature points in the texture from the first frame's annotation (a lost
 point is looked for again where the head's rigid motion in 3D puts it). On the first frame
 with geometry the subject's neutral fitted by hand (`annotations`), else the most probable
-face of a neutral shape model (`shape_model`), is placed on the tracked points lifted onto the
-range surface and on that surface, and laid onto it as similarly as possible to itself (`asap`); every later frame fits that
-reference mesh, moved with the head, the same way: the feature points and the skin points
-tracked in the texture between them (`skin_tracking`) pull it, the lip vertices are pulled to
-the edges of the range data's hole at the mouth (`lip_rim`), and every vertex facing the
-camera is drawn onto the surface's tangent planes. The dense mesh follows through the fixed
-correspondence and is refined on the range data; the rigid head pose is separated from the
-local deformation. Frames without geometry are flagged, bridged.
+face of a neutral shape model (`shape_model`), is placed on the tracked points lifted onto
+the range surface and on that surface, and laid onto it as similarly as possible to itself
+(`asap`); every later frame fits that reference mesh, moved with the head, the same way: the
+feature points and the skin points tracked in the texture between them (`skin_tracking`)
+pull it, the lip vertices are pulled to the edges of the range data's hole at the mouth
+(`lip_rim`), and every vertex facing the camera is drawn onto the surface's tangent planes.
+The dense mesh follows through the fixed correspondence and is refined on the range data;
+the rigid head pose is separated from the local deformation. Frames without geometry are
+flagged, bridged.
 
 The paper warps the mesh's 2D projection by the 22 points and recovers depth; a 2D warp does
 not follow the mesh's topology (it closes the parted lips, drags the jaw), so the pull is done
