@@ -86,12 +86,12 @@ def score_video(r: RegisteredVideo) -> dict:
         rot.append(
             _angle(r.rotation[t] @ r.rotation[ref].T, gt["rotation"][t] @ gt["rotation"][ref].T)
         )
-        moved = r.translation[t] - r.rotation[t] @ r.rotation[ref].T @ r.translation[ref]
-        true = (
-            gt["translation"][t]
-            - gt["rotation"][t] @ gt["rotation"][ref].T @ gt["translation"][ref]
-        )
-        trans.append(float(np.linalg.norm(moved - true)))
+        # where the fitted head motion since the reference takes the true head origin: at
+        # the head, not at the camera's origin 750 mm away (where a rotation error of 0.5
+        # deg alone would be a translation error of 6.5 mm)
+        head = gt["translation"][ref]
+        moved = r.rotation[t] @ r.rotation[ref].T @ (head - r.translation[ref]) + r.translation[t]
+        trans.append(float(np.linalg.norm(moved - gt["translation"][t])))
     seen = np.stack(seen)
     truth = gt["coarse"].astype(np.float64)
     every = aligned_local(r, "coarse", np.arange(r.n_frames))  # bridged frames too
@@ -293,6 +293,8 @@ def format_report(result: dict) -> str:
         f" {m['reference_rms_mm']:.2f} mm",
         f"seen vertices: {m['seen_fraction']:.0%} of vertex-frames; mouth p95 over seen mouth"
         f" vertices {m['mouth_seen_p95_mm']:.2f} mm",
+        f"head pose since the reference frame: rotation {m['rotation_deg']:.2f} deg (max"
+        f" {m['rotation_max_deg']:.2f}), translation at the head {m['translation_mm']:.2f} mm",
         f"derived intensity labels: correlation with the true intensity {m['intensity_corr']:.2f}"
         " (mean over the videos)",
         f"with each subject's neutral mesh fitted by hand (annotated; here the true one):"

@@ -102,3 +102,15 @@ def test_the_command_writes_its_figures(monkeypatch, tmp_path):
     assert f"figure: {figure}" in result.output and figure.stat().st_size > 10_000
     refused = CliRunner().invoke(cli, ["eval", "accuracy", "capture", "--figures", "x"])
     assert refused.exit_code == 2 and "draws no figures" in refused.output
+
+
+def test_pose_translation_is_measured_at_the_head_not_at_the_camera(registered_video):
+    r = registered_video(np.random.default_rng(5))
+    turn = np.array([[np.cos(0.01), -np.sin(0.01), 0.0], [np.sin(0.01), np.cos(0.01), 0.0],
+                     [0.0, 0.0, 1.0]])  # fmt: skip
+    r.rotation, r.translation = r.rotation.copy(), r.translation.copy()  # not the truth's
+    r.rotation[1:] = r.rotation[1:] @ turn  # 0.57 deg off, about the head's own origin
+    r.translation[3] += (0.0, 0.0, 2.0)  # the last frame's head 2 mm too far
+    s = score_video(r)
+    assert abs(s["rotation_deg"] - 0.75 * np.degrees(0.01)) < 1e-6
+    assert abs(s["translation_mm"] - 0.5) < 1e-6  # 2 mm in one of 4 frames
