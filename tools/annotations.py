@@ -11,6 +11,11 @@ Layout::
                           first frame by hand): the generic model's coarse topology in its
                           vertex order, mm, in any rigid frame; registration starts every video
                           of the subject from it instead of the generic model
+      population/NAME.obj|.ply
+                          neutral coarse meshes of other faces (a lab's earlier hand fits or
+                          registered neutrals), each in any rigid frame: registration learns
+                          its neutral shape model from them (`shape_model`) instead of from
+                          the synthetic population
 
 Files of other names are ignored. Every file is read and checked when the folder is opened,
 so a bad one stops a build before any work.
@@ -29,20 +34,35 @@ from gem3d.dataset.errors import GemFileError
 from gem3d.dataset.reader import GemFile
 
 from .scans import ScanUnreadable, read_annotation, read_mesh, write_annotation, write_scan_mesh
+from .shape_model import ShapeModel, learn_shape_model
 from .topology import FaceModel, generic_model
 
 VIDEO_SUFFIX = ".json"
 NEUTRAL_SUFFIXES = (".obj", ".ply")
+POPULATION = "population"  # subfolder of neutral meshes the shape model is learned from
 
 
 @dataclass
 class Annotations:
     """Hand annotations: first-frame feature points (L, 2) by video, neutral coarse meshes
-    (V, 3) by subject (none by default), and the folder they were read from."""
+    (V, 3) by subject, neutral meshes of a population by name (none by default), and the
+    folder they were read from."""
 
     feature_points: dict[str, np.ndarray] = field(default_factory=dict)
     neutrals: dict[str, np.ndarray] = field(default_factory=dict)
+    population: dict[str, np.ndarray] = field(default_factory=dict)
     path: Path | None = None
+
+    def shape_model(self, n_modes: int) -> ShapeModel | None:
+        """The neutral shape model learned from the population (None without one): at most
+        `n_modes` modes, the meshes rigidly aligned first."""
+        if not self.population:
+            return None
+        if len(self.population) < 2:
+            raise GemFileError(
+                Path(self.path or ".") / POPULATION, "a shape model needs 2 or more meshes"
+            )
+        return learn_shape_model(np.stack(list(self.population.values())), n_modes, align=True)
 
     @classmethod
     def read(cls, path: str | os.PathLike, model: FaceModel | None = None) -> Annotations:
@@ -59,11 +79,19 @@ class Annotations:
                 if file.stem in out.neutrals:
                     raise GemFileError(file, f"a second neutral mesh of subject {file.stem!r}")
                 out.neutrals[file.stem] = _neutral_mesh(file, model)
+        if (path / POPULATION).is_dir():
+            out.population = {
+                file.stem: _neutral_mesh(file, model)
+                for file in sorted((path / POPULATION).iterdir())
+                if file.suffix.lower() in NEUTRAL_SUFFIXES
+            }
         return out
 
     def check(self, videos: Iterable[str], subjects: Iterable[str], kind: str) -> None:
         """Refuse annotations of videos or subjects the source does not have (a typo would
-        otherwise go unnoticed), and feature points for scans (they carry their own)."""
+        otherwise go unnoticed), feature points for scans (they carry their own), and a
+        population too small to learn a shape model from."""
+        self.shape_model(1)
         if self.feature_points and kind != "captures":
             name = next(iter(self.feature_points))
             raise GemFileError(

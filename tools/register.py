@@ -304,6 +304,7 @@ def fit_sequence(
     progress: Callable[[int], None] | None = None,
     skin: SkinTracker | None = None,
     neutral: np.ndarray | None = None,
+    shape: ShapeModel | None = None,
 ) -> SequenceFit:
     """Fit the generic model to every frame of a video and separate the head pose.
 
@@ -319,6 +320,8 @@ def fit_sequence(
         tracked through the video (see `skin_tracking`)
     neutral : the subject's neutral coarse mesh (V, 3) fitted by hand, any rigid frame: the
         reference frame starts from it instead of from the generic model
+    shape : the neutral shape model placed on the reference frame when no `neutral` is
+        given (default: the synthetic population's, `params.shape_modes` modes)
 
     Frames with too few feature points get `tracking_lost`, frames with no surface
     `fit_failed`; both are bridged. Raises ValueError (unusable) if no frame has geometry.
@@ -349,7 +352,8 @@ def fit_sequence(
     # the reference frame: the subject's neutral (else the shape model's most probable face,
     # else the generic model) placed on it, laid onto its surface (each vertex's
     # neighbourhood kept similar), then fitted as every frame
-    shape = population_shape_model(params.shape_modes) if params.shape_modes > 0 else None
+    if shape is None and params.shape_modes > 0:
+        shape = population_shape_model(params.shape_modes)
     planes = tangent_planes(surfaces[ref], model.coarse_faces, params.min_facing)
     placed = place_model(model, feature_targets[ref], neutral, shape, planes, params.shape_noise_mm)
     generic = neutral is None and shape is None
@@ -455,8 +459,8 @@ def register_video(
 ) -> RegisteredVideo:
     """Register one video of an open captures file; raises GemFileError if it is unusable.
     `progress` is called with the number of frames just fitted; `annotations` may give the
-    first frame's feature points (instead of the captures' annotation group) and the
-    subject's neutral mesh fitted by hand."""
+    first frame's feature points (instead of the captures' annotation group), the subject's
+    neutral mesh fitted by hand, and a population to learn the neutral shape model from."""
     model = generic_model()
     video = f.video(video_id)
     rig = session_rig(f, video.attrs.get("session", ""))
@@ -466,6 +470,7 @@ def register_video(
     if annotation is None:
         annotation = first_frame_annotation(f, video_id, model)
     neutral = annotations.neutrals.get(str(video.attrs.get("subject", "")))
+    shape = annotations.shape_model((params or RegistrationParams()).shape_modes)
 
     frames = list(decode_video(f, video_id))
     textures = [frame_texture(x) for x in frames]
@@ -493,7 +498,7 @@ def register_video(
         model, surfaces, intrinsics, lambda ref, p: track_points(textures[ref:], p)[0]
     )
     try:
-        seq = fit_sequence(model, surfaces, lifted, reason, params, progress, skin, neutral)
+        seq = fit_sequence(model, surfaces, lifted, reason, params, progress, skin, neutral, shape)
     except ValueError as exc:
         raise GemFileError(f.path, str(exc), f"/videos/{video_id}") from None
     truth = None

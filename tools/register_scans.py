@@ -63,6 +63,7 @@ from .scans import (
     read_camera,
     read_truth,
 )
+from .shape_model import ShapeModel
 from .topology import FaceModel, generic_model
 from .tracking import Predictor, TrackerParams, track_points
 
@@ -286,6 +287,7 @@ class _Job:
     params: RegistrationParams | None
     progress: Progress | None
     neutral: np.ndarray | None = None  # the subject's neutral coarse mesh fitted by hand
+    shape: ShapeModel | None = None  # the neutral shape model, when not the default one
     model: FaceModel = field(default_factory=generic_model)
 
     def read_frames(self, faces: bool = True) -> list[ScanFrame]:
@@ -295,7 +297,13 @@ class _Job:
     def fit(self, surfaces: list, targets: np.ndarray, frames: list[ScanFrame]) -> SequenceFit:
         try:
             return fit_sequence(
-                self.model, surfaces, targets, _reasons(frames), self.params, neutral=self.neutral
+                self.model,
+                surfaces,
+                targets,
+                _reasons(frames),
+                self.params,
+                neutral=self.neutral,
+                shape=self.shape,
             )
         except ValueError as exc:  # "unusable video: no valid first frame (...)"
             raise GemFileError(self.video.folder, str(exc)) from None
@@ -467,7 +475,8 @@ def register_scan_video(
     params : the fit's weights (textured and landmarks layouts)
     progress : called with 1 after each frame is read
     annotations : may hold the subject's neutral mesh fitted by hand (textured and landmarks
-        layouts start from it; registered scans need no fit)
+        layouts start from it; registered scans need no fit) and a population to learn the
+        neutral shape model from
 
     Raises
     ------
@@ -478,7 +487,9 @@ def register_scan_video(
     video = scans.video(video_id)
     if not any(m is not None for m in video.meshes):
         raise _unusable(video, "no scan files NNNN.ply|.obj|.wrl in its folder")
-    neutral = (annotations or Annotations()).neutrals.get(video.subject)
+    annotations = annotations or Annotations()
+    neutral = annotations.neutrals.get(video.subject)
+    shape = annotations.shape_model((params or RegistrationParams()).shape_modes)
     if video.layout == "registered":
-        neutral = None  # already in the model's topology: nothing is fitted
-    return REGISTER[video.layout](_Job(scans, video, params, progress, neutral))
+        neutral = shape = None  # already in the model's topology: nothing is fitted
+    return REGISTER[video.layout](_Job(scans, video, params, progress, neutral, shape))

@@ -10,8 +10,9 @@ the surface's: fitting its principal modes (a maximum a posteriori fit, Blanz & 
 carries what the points and the surface show to the vertices between them.
 
 The default population is the synthetic identities' (`identity`), drawn with a seed of its
-own, never the subjects being registered; a lab with its own registered neutral faces learns
-its model from them (`learn_shape_model`).
+own, never the subjects being registered; a lab with neutral faces of its own (earlier hand
+fits, registered neutrals) learns its model from them (an annotations folder's
+``population/``, `learn_shape_model`).
 """
 
 from __future__ import annotations
@@ -84,15 +85,30 @@ class ShapeModel:
         return shape @ R.T + t
 
 
-def learn_shape_model(neutrals: np.ndarray, n_modes: int) -> ShapeModel:
-    """Principal component model of neutral coarse meshes (N, V, 3), all in one head frame."""
+def learn_shape_model(neutrals: np.ndarray, n_modes: int, align: bool = False) -> ShapeModel:
+    """Principal component model of neutral coarse meshes (N, V, 3), all in one head frame,
+    or with `align` each in its own rigid frame (then aligned onto their mean, Procrustes)."""
     neutrals = np.asarray(neutrals, dtype=np.float64)
     if neutrals.ndim != 3 or neutrals.shape[2] != 3 or len(neutrals) < 2:
         raise ValueError(f"expected neutral meshes of shape (N >= 2, V, 3), got {neutrals.shape}")
+    if align:
+        neutrals = _aligned(neutrals)
     mean = neutrals.mean(axis=0)
     _, s, Vt = np.linalg.svd((neutrals - mean).reshape(len(neutrals), -1), full_matrices=False)
     k = min(n_modes, int((s > 1e-9 * s[0]).sum()))  # no modes the population does not vary in
     return ShapeModel(mean, Vt[:k].reshape(k, *mean.shape), s[:k] / np.sqrt(len(neutrals) - 1))
+
+
+def _aligned(meshes: np.ndarray, passes: int = 3) -> np.ndarray:
+    """Meshes (N, V, 3) rigidly aligned onto their mean (generalised Procrustes, no scale)."""
+    ones = np.ones(meshes.shape[1])
+    target = meshes[0]
+    for _ in range(passes):
+        meshes = np.stack(
+            [m @ R.T + t for m in meshes for R, t in [weighted_kabsch(m, target, ones)]]
+        )
+        target = meshes.mean(axis=0)
+    return meshes
 
 
 @lru_cache(maxsize=4)

@@ -146,3 +146,42 @@ def test_build_refuses_annotations_of_another_source(stripped, tmp_path):
     )  # fmt: skip
     assert out.exit_code != 0 and "annotates no subject of the source: S02" in out.output
     assert not (tmp_path / "db.h5").exists()
+
+
+def test_a_population_is_read_and_must_be_two_or_more(tmp_path):
+    rng = np.random.default_rng(1)
+    faces = {f"P{k}": MODEL.coarse_vertices + rng.normal(0, 1, MODEL.coarse_vertices.shape)
+             for k in range(3)}  # fmt: skip
+    write_annotations(tmp_path / "population", {}, faces)
+    notes = Annotations.read(tmp_path)
+    assert sorted(notes.population) == ["P0", "P1", "P2"] and notes.neutrals == {}
+    notes.check([], [], "captures")  # population meshes name no subject of the source
+    assert len(notes.shape_model(30).sd) == 2  # three faces vary in two modes
+    (tmp_path / "population" / "P1.obj").unlink()
+    (tmp_path / "population" / "P2.obj").unlink()
+    with pytest.raises(GemFileError, match="2 or more meshes"):
+        Annotations.read(tmp_path).check([], [], "captures")
+
+
+def test_registration_learns_its_shape_model_from_a_population(stripped, plain, tmp_path):
+    """A population of the subject's own face, moved and a little varied: the learned model's
+    most probable face is nearly the subject's, so the first frame starts much closer."""
+    rng = np.random.default_rng(2)
+    truth = Annotations.read(stripped / "notes").neutrals["S01"]
+    population = {}
+    for k in range(6):
+        turn, _ = np.linalg.qr(np.eye(3) + rng.normal(0, 0.05, (3, 3)))
+        turn *= np.sign(np.linalg.det(turn))
+        population[f"P{k}"] = (truth + rng.normal(0, 0.3, truth.shape)) @ turn.T + rng.normal(
+            0, 5, 3
+        )
+    write_annotations(tmp_path / "notes" / "population", {}, population)
+    with open_file(stripped / "captures.h5") as f:
+        notes = Annotations(
+            feature_points=Annotations.read(stripped / "notes").feature_points,
+            population=Annotations.read(tmp_path / "notes").population,
+        )
+        learned = register_video(f, VIDEO, annotations=notes)
+    assert learned.neutral_source == "first_frame"
+    before, after = score_video(plain), score_video(learned)
+    assert after["reference_rms_mm"] < 0.75 * before["reference_rms_mm"], (before, after)

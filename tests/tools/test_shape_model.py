@@ -101,3 +101,11 @@ def test_population_model_places_a_new_identity_better_than_the_generic_model():
         generic = rms(place_model(model, targets), truth)
         learned = rms(place_model(model, targets, shape=population_shape_model(30)), truth)
         assert learned < 0.7 * generic, (learned, generic)
+
+
+def test_aligned_learning_ignores_each_face_s_rigid_frame():
+    _, _, X = population(np.random.default_rng(5))
+    moved_each = np.stack([moved(x, seed=k) for k, x in enumerate(X)])
+    a, b = learn_shape_model(X, 3, align=True), learn_shape_model(moved_each, 3, align=True)
+    np.testing.assert_allclose(a.sd, b.sd, rtol=1e-6)
+    np.testing.assert_allclose(rigid_align(b.mean, a.mean), a.mean, atol=1e-6)

@@ -95,7 +95,8 @@ def summary(report: BuildReport) -> list[str]:
 @click.option("--keep-shards", is_flag=True, help="Keep DB.shards/ after assembling.")
 @click.option(
     "--annotations", metavar="DIR", type=click.Path(),
-    help="Hand annotations: VIDEO.json first-frame points, SUBJECT.obj|.ply neutral meshes.",
+    help="Hand annotations: VIDEO.json first-frame points, SUBJECT.obj|.ply neutral meshes,"
+    " population/ meshes for the shape model.",
 )  # fmt: skip
 def build_command(
     source: str,
@@ -116,7 +117,9 @@ def build_command(
 
     --annotations DIR adds a lab's hand annotations: VIDEO.json, a captured video's 22
     first-frame feature points (instead of the captures' own); SUBJECT.obj|.ply, a subject's
-    neutral coarse mesh fitted by hand, which every video of the subject starts from.
+    neutral coarse mesh fitted by hand, which every video of the subject starts from;
+    population/*.obj|.ply, neutral meshes of other faces to learn the neutral shape model
+    from (instead of the synthetic population's).
     """
     from ..sources import open_source
 
@@ -136,6 +139,7 @@ def build_command(
             message(
                 f"annotations from {annotations}: first-frame points of "
                 f"{len(notes.feature_points)} videos, {len(notes.neutrals)} neutral meshes"
+                + (f", a population of {len(notes.population)}" if notes.population else "")
             )
     bars = Bars(n_videos)
     try:
