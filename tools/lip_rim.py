@@ -13,10 +13,14 @@ between them to the model's closed-mouth shape, and are often lost as the mouth 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
+
+#: `planes(x) -> (points, normals)`, as `asap.SurfaceTargets`
+SurfaceTargets = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 
 
 class Surface(Protocol):
@@ -123,3 +127,57 @@ def _nearest_run(off: np.ndarray, s: np.ndarray, min_length: float) -> tuple[int
 def _unit(v: np.ndarray) -> np.ndarray:
     v = np.asarray(v, float)
     return v / np.linalg.norm(v)
+
+
+@dataclass(frozen=True)
+class HoleExits:
+    """Mouth vertices on skin the scanner decoded at the reference frame, and their side of
+    the lip line: in a later frame such a vertex found inside the mouth's hole (its camera ray
+    meets no surface) sits where the scanner sees through the face, which its skin cannot;
+    it is drawn out to the hole's edge on its side, onto the plane across the head's up
+    there (free to slide along the edge and in depth)."""
+
+    vertices: np.ndarray  # (n,) vertex indices
+    side: np.ndarray  # (n,) +1 above the lip line, -1 below
+    params: RimParams
+
+    @classmethod
+    def at_reference(
+        cls,
+        surface: Surface,
+        vertices: np.ndarray,
+        candidates: np.ndarray,
+        pairs: np.ndarray,
+        up: np.ndarray,
+        params: RimParams | None = None,
+    ) -> HoleExits:
+        """The `candidates` (mouth-region vertex indices) that lie on decoded skin in the
+        reference fit `vertices` (V, 3), clear of the lip line (through the lip `pairs`)."""
+        up = _unit(up)
+        candidates = np.asarray(candidates)
+        line = vertices[np.asarray(pairs).ravel()].mean(axis=0)
+        height = (vertices[candidates] - line) @ up
+        on_skin = np.isfinite(surface.project_onto(vertices[candidates])).all(axis=1)
+        keep = on_skin & (np.abs(height) >= 1.0) & surface.along_rays
+        return cls(candidates[keep], np.sign(height[keep]), params or RimParams())
+
+    def planes(self, inner: SurfaceTargets, surface: Surface, up: np.ndarray) -> SurfaceTargets:
+        """`inner` with the vertices inside the hole drawn to its edges (head's `up`)."""
+        up = _unit(up)
+        s = np.arange(self.params.step_mm, self.params.window_mm, self.params.step_mm)
+
+        def planes(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            points, normals = inner(x)
+            inside = ~np.isfinite(surface.project_onto(x[self.vertices])).all(axis=1)
+            v, side = self.vertices[inside], self.side[inside]
+            if len(v):
+                lines = x[v, None, :] + (side[:, None] * s[None, :])[:, :, None] * up
+                on = surface.project_onto(lines.reshape(-1, 3)).reshape(lines.shape)
+                found = np.isfinite(on).all(axis=2)
+                first = np.argmax(found, axis=1)
+                hit = found.any(axis=1)
+                points[v[hit]] = on[hit, first[hit]]
+                normals[v[hit]] = side[hit, None] * up
+            return points, normals
+
+        return planes

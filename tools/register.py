@@ -9,10 +9,10 @@ the range surface and on that surface, and laid onto it as similarly as possible
 (`asap`); every later frame fits that reference mesh, moved with the head, the same way: the
 feature points and the skin points tracked in the texture between them (`skin_tracking`)
 pull it, the lip vertices are pulled to the edges of the range data's hole at the mouth
-(`lip_rim`), and every vertex facing the camera is drawn onto the surface's tangent planes.
-The dense mesh follows through the fixed correspondence and is refined on the range data;
-the rigid head pose is separated from the local deformation. Frames without geometry are
-flagged, bridged.
+(`lip_rim`; mouth skin found inside the hole is drawn out of it), and every vertex facing
+the camera is drawn onto the surface's tangent planes. The dense mesh follows through the
+fixed correspondence and is refined on the range data; the rigid head pose is separated from
+the local deformation. Frames without geometry are flagged, bridged.
 
 The paper warps the mesh's 2D projection by the 22 points and recovers depth; a 2D warp does
 not follow the mesh's topology (it closes the parted lips, drags the jaw), so the pull is done
@@ -24,7 +24,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, partial
 from typing import Any, Protocol
 
 import numpy as np
@@ -38,7 +38,7 @@ from gem3d.dataset.schema import current_schema
 from .annotations import Annotations, first_frame_annotation
 from .asap import AsapFit, AsapParams, SurfaceTargets
 from .capture_file import decode_video, session_rig
-from .lip_rim import LipRim
+from .lip_rim import HoleExits, LipRim
 from .pose import robust_rigid_fit
 from .range_surface import fit_range_surface
 from .realism import rigid_align
@@ -203,12 +203,13 @@ class _FrameFit:
         surface: Surface,
         skin_targets: np.ndarray | None = None,
         rim_targets: np.ndarray | None = None,
+        exits: Callable[[SurfaceTargets], SurfaceTargets] | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """The coarse and dense fit of one frame; `skin_targets` (n, 3), NaN rows where
         none, are vertices' skin points tracked in the texture, `rim_targets` likewise the
         lip vertices' points on the edges of the mouth's hole (`lip_rim`)."""
         coarse = self.coarse(
-            prior, feature_targets, surface, skin_targets, self.params.frame, rim_targets
+            prior, feature_targets, surface, skin_targets, self.params.frame, rim_targets, exits
         )
         D0 = self.upsample @ coarse
         onto = normal_foot(surface, D0, vertex_normals(D0, self.dense_faces))
@@ -222,6 +223,7 @@ class _FrameFit:
         skin_targets: np.ndarray | None,
         asap: AsapParams,
         rim_targets: np.ndarray | None = None,
+        exits: Callable[[SurfaceTargets], SurfaceTargets] | None = None,
     ) -> np.ndarray:
         """The coarse mesh (V, 3) fitted from `prior`, as similar to it as possible."""
         p = self.params
@@ -233,6 +235,8 @@ class _FrameFit:
         handles[self.features] = feature_targets
         weights[self.features] = p.feature_weight
         planes = tangent_planes(surface, self.coarse_faces, p.min_facing)
+        if exits is not None:
+            planes = exits(planes)
         return self.asap(prior, handles, weights, planes, asap)
 
     @cached_property
@@ -371,6 +375,9 @@ def fit_sequence(
     rim = None
     if params.rim_weight > 0:
         rim = LipRim.at_reference(surfaces[ref], reference, model.coarse_lip_pairs, up)
+        hole = HoleExits.at_reference(
+            surfaces[ref], reference, model.coarse_regions["mouth"], model.coarse_lip_pairs, up
+        )
     motion = np.tile(np.eye(4), (n, 1, 1))  # rigid motion of each frame since the reference
     for t in np.flatnonzero(has_geometry):
         if t != ref:  # the reference mesh moved rigidly with the head, then pulled along
@@ -378,8 +385,13 @@ def fit_sequence(
             R, tr = surface_icp(still_points, still_normals, surfaces[t], R, tr)
             motion[t, :3, :3], motion[t, :3, 3] = R, tr
             prior = reference @ R.T + tr
-            lips = rim.targets(surfaces[t], prior, R @ up) if rim is not None else None
-            coarse[t], dense[t] = fit(prior, feature_targets[t], surfaces[t], tracked[t], lips)
+            lips = exits = None
+            if rim is not None:
+                lips = rim.targets(surfaces[t], prior, R @ up)
+                exits = partial(hole.planes, surface=surfaces[t], up=R @ up)
+            coarse[t], dense[t] = fit(
+                prior, feature_targets[t], surfaces[t], tracked[t], lips, exits
+            )
             step(1)
     coarse, dense = bridge(coarse, has_geometry), bridge(dense, has_geometry)
     reason[~has_geometry & (reason == 0)] = REASON["bridged"]

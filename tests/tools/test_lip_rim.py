@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from gem3d.tools.lip_rim import LipRim, RimParams, hole_edges
+from gem3d.tools.lip_rim import HoleExits, LipRim, RimParams, hole_edges
 
 UP = np.array([0.0, -1.0, 0.0])  # the camera's y points down: the head's up is -y
 DEPTH = 600.0
@@ -79,3 +79,42 @@ def test_a_surface_matched_by_closest_point_shows_no_hole():
     surface.along_rays = False
     rest, pairs = lips(0.0, 0.0)
     assert np.isnan(hole_edges(surface, rest, pairs, UP, RimParams())[0]).all()
+
+
+def skin_around_lips():
+    """Closed lips (six vertices on the lip line) and four more mouth vertices, two 5 mm
+    above it and two 5 mm below."""
+    V, pairs = lips(0.0, 0.0)
+    around = np.array(
+        [[-5.0, -5.0, DEPTH], [5.0, -5.0, DEPTH], [-5.0, 5.0, DEPTH], [5.0, 5.0, DEPTH]]
+    )
+    return np.vstack([V, around]), pairs
+
+
+def no_planes(x):
+    return np.full(x.shape, np.nan), np.full(x.shape, np.nan)
+
+
+def test_decoded_skin_inside_a_later_hole_is_drawn_to_its_edge_on_its_side():
+    rest, pairs = skin_around_lips()
+    exits = HoleExits.at_reference(PlaneWithHole(None, None), rest, np.arange(10), pairs, UP)
+    np.testing.assert_array_equal(exits.vertices, [6, 7, 8, 9])  # the lip line is the rim's
+    np.testing.assert_array_equal(exits.side, [1, 1, -1, -1])
+    opened = PlaneWithHole(-9.0, 7.0)  # both sides' skin now inside the hole
+    points, normals = exits.planes(no_planes, opened, UP)(rest)
+    np.testing.assert_allclose(points[6:8] @ UP, 7.0, atol=0.6)  # up to the upper edge
+    np.testing.assert_allclose(points[8:] @ UP, -9.0, atol=0.6)  # down to the lower edge
+    np.testing.assert_allclose(normals[6:8], [UP, UP])
+    np.testing.assert_allclose(normals[8:], [-UP, -UP])
+    assert np.isnan(points[:6]).all()  # the lip line and skin outside the hole: untouched
+    points, _ = exits.planes(no_planes, PlaneWithHole(-3.0, 3.0), UP)(rest)
+    assert np.isnan(points).all()
+
+
+def test_skin_that_did_not_decode_at_the_reference_may_stay_in_the_hole():
+    rest, pairs = skin_around_lips()
+    exits = HoleExits.at_reference(PlaneWithHole(-6.0, 6.0), rest, np.arange(10), pairs, UP)
+    assert len(exits.vertices) == 0
+    surface = PlaneWithHole(None, None)
+    surface.along_rays = False
+    assert len(HoleExits.at_reference(surface, rest, np.arange(10), pairs, UP).vertices) == 0
