@@ -131,14 +131,15 @@ def _unit(v: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class HoleExits:
-    """Mouth vertices on skin the scanner decoded at the reference frame, and their side of
-    the lip line: in a later frame such a vertex found inside the mouth's hole (its camera ray
-    meets no surface) sits where the scanner sees through the face, which its skin cannot;
-    it is drawn out to the hole's edge on its side, onto the plane across the head's up
-    there (free to slide along the edge and in depth)."""
+    """Mouth vertices on skin the scanner decoded at the reference frame, and their way out
+    of the mouth: in a later frame such a vertex found inside the mouth's hole (its camera
+    ray meets no surface) sits where the scanner sees through the face, which its skin
+    cannot; it is drawn out to the hole's edge, onto the plane across its way out there (free
+    to slide along the edge and in depth). The way out is up or down for skin above or below
+    the lip line, outward along it for the corners (the hole cannot reach past them)."""
 
     vertices: np.ndarray  # (n,) vertex indices
-    side: np.ndarray  # (n,) +1 above the lip line, -1 below
+    way: np.ndarray  # (n, 2) the way out in (up, right) of the head: (+-1, 0) or (0, +-1)
     params: RimParams
 
     @classmethod
@@ -149,35 +150,44 @@ class HoleExits:
         candidates: np.ndarray,
         pairs: np.ndarray,
         up: np.ndarray,
+        right: np.ndarray,
         params: RimParams | None = None,
     ) -> HoleExits:
         """The `candidates` (mouth-region vertex indices) that lie on decoded skin in the
-        reference fit `vertices` (V, 3), clear of the lip line (through the lip `pairs`)."""
-        up = _unit(up)
-        candidates = np.asarray(candidates)
-        line = vertices[np.asarray(pairs).ravel()].mean(axis=0)
+        reference fit `vertices` (V, 3), off the lip line (through the lip `pairs`) or on it
+        beyond them; `up` and `right` are the head's axes."""
+        up, right = _unit(up), _unit(right)
+        candidates, pairs = np.asarray(candidates), np.asarray(pairs).ravel()
+        line = vertices[pairs].mean(axis=0)
         height = (vertices[candidates] - line) @ up
+        lateral = (vertices[candidates] - line) @ right
+        reach = np.abs((vertices[pairs] - line) @ right).max() + 1.0
         on_skin = np.isfinite(surface.project_onto(vertices[candidates])).all(axis=1)
-        keep = on_skin & (np.abs(height) >= 1.0) & surface.along_rays
-        return cls(candidates[keep], np.sign(height[keep]), params or RimParams())
+        off_line, beyond = np.abs(height) >= 1.0, np.abs(lateral) > reach
+        way = np.column_stack([np.sign(height) * off_line, np.sign(lateral) * ~off_line])
+        keep = on_skin & (off_line | beyond) & surface.along_rays
+        return cls(candidates[keep], way[keep], params or RimParams())
 
-    def planes(self, inner: SurfaceTargets, surface: Surface, up: np.ndarray) -> SurfaceTargets:
-        """`inner` with the vertices inside the hole drawn to its edges (head's `up`)."""
-        up = _unit(up)
+    def planes(
+        self, inner: SurfaceTargets, surface: Surface, up: np.ndarray, right: np.ndarray
+    ) -> SurfaceTargets:
+        """`inner` with the vertices inside the hole drawn to its edges (the head's axes in
+        this frame: `up`, `right`)."""
+        axes = np.stack([_unit(up), _unit(right)])
         s = np.arange(self.params.step_mm, self.params.window_mm, self.params.step_mm)
 
         def planes(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             points, normals = inner(x)
             inside = ~np.isfinite(surface.project_onto(x[self.vertices])).all(axis=1)
-            v, side = self.vertices[inside], self.side[inside]
+            v, out = self.vertices[inside], self.way[inside] @ axes
             if len(v):
-                lines = x[v, None, :] + (side[:, None] * s[None, :])[:, :, None] * up
+                lines = x[v, None, :] + s[None, :, None] * out[:, None, :]
                 on = surface.project_onto(lines.reshape(-1, 3)).reshape(lines.shape)
                 found = np.isfinite(on).all(axis=2)
                 first = np.argmax(found, axis=1)
                 hit = found.any(axis=1)
                 points[v[hit]] = on[hit, first[hit]]
-                normals[v[hit]] = side[hit, None] * up
+                normals[v[hit]] = out[hit]
             return points, normals
 
         return planes

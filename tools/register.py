@@ -371,12 +371,14 @@ def fit_sequence(
     still_points = dense[ref][still]
     still_normals = vertex_normals(dense[ref], model.dense_faces)[still]
     tracked = skin(reference, ref) if skin is not None else np.full((n, *reference.shape), np.nan)
-    up = head_pose(model, reference[None])[0][0][:, 1]  # the head's up in the camera frame
+    axes = head_pose(model, reference[None])[0][0]
+    right, up = axes[:, 0], axes[:, 1]  # the head's axes in the camera frame
     rim = None
     if params.rim_weight > 0:
         rim = LipRim.at_reference(surfaces[ref], reference, model.coarse_lip_pairs, up)
+        mouth = model.coarse_regions["mouth"]
         hole = HoleExits.at_reference(
-            surfaces[ref], reference, model.coarse_regions["mouth"], model.coarse_lip_pairs, up
+            surfaces[ref], reference, mouth, model.coarse_lip_pairs, up, right
         )
     motion = np.tile(np.eye(4), (n, 1, 1))  # rigid motion of each frame since the reference
     for t in np.flatnonzero(has_geometry):
@@ -388,7 +390,7 @@ def fit_sequence(
             lips = exits = None
             if rim is not None:
                 lips = rim.targets(surfaces[t], prior, R @ up)
-                exits = partial(hole.planes, surface=surfaces[t], up=R @ up)
+                exits = partial(hole.planes, surface=surfaces[t], up=R @ up, right=R @ right)
             coarse[t], dense[t] = fit(
                 prior, feature_targets[t], surfaces[t], tracked[t], lips, exits
             )

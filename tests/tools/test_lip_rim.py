@@ -26,6 +26,20 @@ class PlaneWithHole:
         return foot
 
 
+class MouthHole(PlaneWithHole):
+    """`PlaneWithHole` whose hole ends `half_width` from x = 0, like an opened mouth's."""
+
+    def __init__(self, low: float | None, high: float | None, half_width: float = np.inf):
+        super().__init__(low, high)
+        self.half_width = half_width
+
+    def project_onto(self, points):
+        foot = points * (DEPTH / points[:, 2:])
+        hole = np.isnan(super().project_onto(points)).any(axis=1)
+        foot[hole & (np.abs(foot[:, 0]) < self.half_width)] = np.nan
+        return foot
+
+
 def lips(upper: float, lower: float) -> tuple[np.ndarray, np.ndarray]:
     """Three lip pairs across the mouth at the given heights, on the plane."""
     x = np.array([-10.0, 0.0, 10.0])
@@ -81,40 +95,42 @@ def test_a_surface_matched_by_closest_point_shows_no_hole():
     assert np.isnan(hole_edges(surface, rest, pairs, UP, RimParams())[0]).all()
 
 
+RIGHT = np.array([1.0, 0.0, 0.0])
+
+
 def skin_around_lips():
-    """Closed lips (six vertices on the lip line) and four more mouth vertices, two 5 mm
-    above it and two 5 mm below."""
+    """Closed lips (six vertices on the lip line, 10 mm apart), four more mouth vertices, two
+    5 mm above it and two 5 mm below, and the corners on the line 25 mm out."""
     V, pairs = lips(0.0, 0.0)
-    around = np.array(
-        [[-5.0, -5.0, DEPTH], [5.0, -5.0, DEPTH], [-5.0, 5.0, DEPTH], [5.0, 5.0, DEPTH]]
-    )
-    return np.vstack([V, around]), pairs
+    around = [[-5.0, -5.0], [5.0, -5.0], [-5.0, 5.0], [5.0, 5.0], [-25.0, 0.0], [25.0, 0.0]]
+    return np.vstack([V, np.column_stack([around, np.full(6, DEPTH)])]), pairs
 
 
 def no_planes(x):
     return np.full(x.shape, np.nan), np.full(x.shape, np.nan)
 
 
-def test_decoded_skin_inside_a_later_hole_is_drawn_to_its_edge_on_its_side():
+def test_decoded_skin_inside_a_later_hole_is_drawn_to_its_edge_on_its_way_out():
     rest, pairs = skin_around_lips()
-    exits = HoleExits.at_reference(PlaneWithHole(None, None), rest, np.arange(10), pairs, UP)
-    np.testing.assert_array_equal(exits.vertices, [6, 7, 8, 9])  # the lip line is the rim's
-    np.testing.assert_array_equal(exits.side, [1, 1, -1, -1])
-    opened = PlaneWithHole(-9.0, 7.0)  # both sides' skin now inside the hole
-    points, normals = exits.planes(no_planes, opened, UP)(rest)
+    exits = HoleExits.at_reference(MouthHole(None, None), rest, np.arange(12), pairs, UP, RIGHT)
+    np.testing.assert_array_equal(exits.vertices, [6, 7, 8, 9, 10, 11])  # not the rim's pairs
+    np.testing.assert_array_equal(exits.way, [[1, 0], [1, 0], [-1, 0], [-1, 0], [0, -1], [0, 1]])
+    opened = MouthHole(-9.0, 7.0, half_width=30.0)  # all that skin now inside the hole
+    points, normals = exits.planes(no_planes, opened, UP, RIGHT)(rest)
     np.testing.assert_allclose(points[6:8] @ UP, 7.0, atol=0.6)  # up to the upper edge
-    np.testing.assert_allclose(points[8:] @ UP, -9.0, atol=0.6)  # down to the lower edge
-    np.testing.assert_allclose(normals[6:8], [UP, UP])
-    np.testing.assert_allclose(normals[8:], [-UP, -UP])
-    assert np.isnan(points[:6]).all()  # the lip line and skin outside the hole: untouched
-    points, _ = exits.planes(no_planes, PlaneWithHole(-3.0, 3.0), UP)(rest)
-    assert np.isnan(points).all()
+    np.testing.assert_allclose(points[8:10] @ UP, -9.0, atol=0.6)  # down to the lower edge
+    np.testing.assert_allclose(points[10:, 0], [-30.0, 30.0], atol=0.6)  # corners outward
+    np.testing.assert_allclose(normals[6:], [UP, UP, -UP, -UP, -RIGHT, RIGHT])
+    assert np.isnan(points[:6]).all()  # the rim's pairs: untouched
+    parted = MouthHole(-3.0, 3.0, half_width=20.0)  # the skin off the hole: untouched too
+    assert np.isnan(exits.planes(no_planes, parted, UP, RIGHT)(rest)[0]).all()
 
 
 def test_skin_that_did_not_decode_at_the_reference_may_stay_in_the_hole():
     rest, pairs = skin_around_lips()
-    exits = HoleExits.at_reference(PlaneWithHole(-6.0, 6.0), rest, np.arange(10), pairs, UP)
+    dark = MouthHole(-6.0, 6.0, half_width=30.0)  # closed lips whose skin does not decode
+    assert len(HoleExits.at_reference(dark, rest, np.arange(12), pairs, UP, RIGHT).vertices) == 0
+    seen_closest = MouthHole(None, None)
+    seen_closest.along_rays = False
+    exits = HoleExits.at_reference(seen_closest, rest, np.arange(12), pairs, UP, RIGHT)
     assert len(exits.vertices) == 0
-    surface = PlaneWithHole(None, None)
-    surface.along_rays = False
-    assert len(HoleExits.at_reference(surface, rest, np.arange(10), pairs, UP).vertices) == 0
