@@ -81,7 +81,7 @@ class RegistrationParams:
 
     feature_weight: float = 20.0  # tracked feature points
     skin_weight: float = 2.0  # skin points tracked in the texture
-    rim_weight: float = 10.0  # lip vertices pulled to the edges of the mouth's hole (0: off)
+    rim_weight: float = 10.0  # lips pulled to the mouth hole's edges (0: off, no exits either)
     frame: AsapParams = AsapParams(iterations=3)  # each frame, from the moved reference
     reference: AsapParams = AsapParams(iterations=15)  # laying the generic model on the first
     shape_modes: int = 30  # modes of the neutral shape model placed first (0: generic model)
@@ -207,7 +207,8 @@ class _FrameFit:
     ) -> tuple[np.ndarray, np.ndarray]:
         """The coarse and dense fit of one frame; `skin_targets` (n, 3), NaN rows where
         none, are vertices' skin points tracked in the texture, `rim_targets` likewise the
-        lip vertices' points on the edges of the mouth's hole (`lip_rim`)."""
+        lip vertices' points on the edges of the mouth's hole, and `exits` adds to the
+        surface's tangent planes those drawing mouth skin out of that hole (`lip_rim`)."""
         coarse = self.coarse(
             prior, feature_targets, surface, skin_targets, self.params.frame, rim_targets, exits
         )
