@@ -58,11 +58,14 @@ class Annotations:
         `n_modes` modes, the meshes rigidly aligned first."""
         if not self.population:
             return None
-        if len(self.population) < 2:
+        self._check_population()
+        return learn_shape_model(np.stack(list(self.population.values())), n_modes, align=True)
+
+    def _check_population(self) -> None:
+        if len(self.population) == 1:
             raise GemFileError(
                 Path(self.path or ".") / POPULATION, "a shape model needs 2 or more meshes"
             )
-        return learn_shape_model(np.stack(list(self.population.values())), n_modes, align=True)
 
     @classmethod
     def read(cls, path: str | os.PathLike, model: FaceModel | None = None) -> Annotations:
@@ -91,7 +94,7 @@ class Annotations:
         """Refuse annotations of videos or subjects the source does not have (a typo would
         otherwise go unnoticed), feature points for scans (they carry their own), and a
         population too small to learn a shape model from."""
-        self.shape_model(1)
+        self._check_population()
         if self.feature_points and kind != "captures":
             name = next(iter(self.feature_points))
             raise GemFileError(

@@ -13,14 +13,12 @@ between them to the model's closed-mouth shape, and are often lost as the mouth 
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 
-#: `planes(x) -> (points, normals)`, as `asap.SurfaceTargets`
-SurfaceTargets = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+from .asap import SurfaceTargets
 
 
 class Surface(Protocol):

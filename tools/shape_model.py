@@ -17,21 +17,18 @@ fits, registered neutrals) learns its model from them (an annotations folder's
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
 
+from .asap import SurfaceTargets
 from .identity import neutral_face, sample_identity
 from .pose import weighted_kabsch
 from .topology import generic_model
 
 POPULATION_SEED = 20_070_101  # the default population's own stream, apart from any preset's
 POPULATION_SIZE = 300
-
-#: `planes(x) -> (points, normals)` as in `asap.SurfaceTargets`
-Planes = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 
 
 @dataclass(frozen=True)
@@ -51,7 +48,7 @@ class ShapeModel:
         self,
         features: np.ndarray,
         targets: np.ndarray,
-        planes: Planes | None = None,
+        planes: SurfaceTargets | None = None,
         noise_mm: float = 1.0,
         iterations: int = 10,
         surface_iterations: int = 5,
@@ -104,19 +101,27 @@ def _aligned(meshes: np.ndarray, passes: int = 3) -> np.ndarray:
     ones = np.ones(meshes.shape[1])
     target = meshes[0]
     for _ in range(passes):
-        meshes = np.stack(
-            [m @ R.T + t for m in meshes for R, t in [weighted_kabsch(m, target, ones)]]
-        )
+        moved = []
+        for mesh in meshes:
+            R, t = weighted_kabsch(mesh, target, ones)
+            moved.append(mesh @ R.T + t)
+        meshes = np.stack(moved)
         target = meshes.mean(axis=0)
     return meshes
 
 
 @lru_cache(maxsize=4)
 def population_shape_model(n_modes: int) -> ShapeModel:
-    """The generic model's shape model: `POPULATION_SIZE` synthetic identities, half of
-    either sex (about 7 s, once per process)."""
+    """The generic model's shape model of the synthetic population, `n_modes` modes."""
+    return learn_shape_model(_population(), n_modes)
+
+
+@lru_cache(maxsize=1)
+def _population() -> np.ndarray:
+    """`POPULATION_SIZE` synthetic neutral coarse meshes (N, V, 3), half of either sex
+    (about 7 s, once per process)."""
     model = generic_model()
     rng = np.random.default_rng(POPULATION_SEED)
     sexes = ("female", "male") * (POPULATION_SIZE // 2)
     neutrals = [neutral_face(model, sample_identity(rng, s))[model.coarse_to_dense] for s in sexes]
-    return learn_shape_model(np.stack(neutrals), n_modes)
+    return np.stack(neutrals)
