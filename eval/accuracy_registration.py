@@ -13,7 +13,8 @@ normal (how well the mesh lies on the face) and along the skin (where on the fac
 sits: correspondence, which range data cannot show); and the reference frame's error alone
 (the neutral fit every later frame inherits). The videos are registered once more with each
 subject's true neutral mesh given as a hand-fitted annotation (`gem3d.tools.annotations`), to
-show what the paper's manual first-frame fit would give.
+show what the paper's manual first-frame fit would give, and once with the feature points
+tracked perfectly (`perfect_tracker`), to show the tracker's share of the error.
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ from gem3d.tools.annotations import Annotations, annotations_in
 from gem3d.tools.capture_file import SimulationOptions, simulate_captures
 from gem3d.tools.capture_sim import CaptureParams
 from gem3d.tools.realism import rigid_align
-from gem3d.tools.register import register_video, vertex_normals
+from gem3d.tools.register import FeatureTracker, register_video, vertex_normals
 from gem3d.tools.registered import RegisteredVideo
 from gem3d.tools.synth_file import write_subjects
 from gem3d.tools.topology import generic_model
@@ -154,13 +155,37 @@ def _register_captures(
     noise: float,
     seed: int,
     annotations: Annotations | None = None,
+    perfect_tracking: bool = False,
 ) -> list[RegisteredVideo]:
     options = SimulationOptions(params=CaptureParams().with_noise_scale(noise), seed=seed)
     simulate_captures(subjects, captures, videos=chosen, options=options)
     with GemFile(captures) as f:
-        videos = [register_video(f, vid, annotations=annotations) for vid in chosen]
+        videos = [
+            register_video(
+                f,
+                vid,
+                annotations=annotations,
+                track_features=perfect_tracker(f, vid) if perfect_tracking else None,
+            )
+            for vid in chosen
+        ]
     captures.unlink()
     return videos
+
+
+def perfect_tracker(f: GemFile, video_id: str) -> FeatureTracker:
+    """A feature tracker that follows the annotated points with the true image motion of the
+    feature points (the simulator's): no drift, nothing lost while the frame has an image.
+    The annotation's own error stays, so the fit's error splits into the tracker's share and
+    the rest."""
+    truth = f.video(video_id)["ground_truth/feature_points"][()].astype(np.float64)
+
+    def track(textures: list[np.ndarray | None], first: np.ndarray) -> np.ndarray:
+        points = first + (truth - truth[0])
+        points[[t is None for t in textures]] = np.nan
+        return points
+
+    return track
 
 
 def hand_fitted_neutrals(subjects: Path) -> Annotations:
@@ -206,6 +231,12 @@ def run(
                 subjects, captures, chosen, 1.0, seed, hand_fitted_neutrals(subjects)
             )
         ]
+        perfect_rows = [
+            score_video(r)
+            for r in _register_captures(
+                subjects, captures, chosen, 1.0, seed, perfect_tracking=True
+            )
+        ]
         sweep = {
             noise: _mean(
                 [
@@ -224,6 +255,8 @@ def run(
         "noise_sweep": {str(k): v for k, v in sweep.items()},
         "hand_fitted_neutrals": _mean(annotated_rows),
         "hand_fitted_rows": annotated_rows,
+        "perfect_tracking": _mean(perfect_rows),
+        "perfect_tracking_rows": perfect_rows,
         "targets": TARGETS,
         "checks": checks,
         "figures": written,
@@ -237,6 +270,21 @@ def _write_figures(registered: list[RegisteredVideo], folder: Path) -> list[str]
     path = folder / "registration-errors.png"
     write_png(path, error_sheet(registered))
     return [str(path)]
+
+
+def _variant_line(what: str, mean: dict, rows: list[dict]) -> str:
+    """One report line: the figures of a registration variant, then per video."""
+    scored = sum(r["frames"] for r in rows), sum(r["total_frames"] for r in rows)
+    return (
+        f"{what}, {scored[0]}/{scored[1]} frames scored:"
+        f" coarse {mean['coarse_rms_mm']:.2f} mm, mouth p95 {mean['mouth_p95_mm']:.2f} mm,"
+        f" deformation {mean['deformation_rms_mm']:.2f} mm, reference frame"
+        f" {mean['reference_rms_mm']:.2f} mm, rotation {mean['rotation_deg']:.2f} deg; per video"
+        " coarse / mouth p95: "
+        + ", ".join(
+            f"{r['video']} {r['coarse_rms_mm']:.2f} / {r['mouth_p95_mm']:.2f}" for r in rows
+        )
+    )
 
 
 def format_report(result: dict) -> str:
@@ -273,7 +321,7 @@ def format_report(result: dict) -> str:
         )
     t = result["targets"]
     verdict = ", ".join(f"{k} {'met' if ok else 'MISSED'}" for k, ok in result["checks"].items())
-    m, h = result["mean"], result["hand_fitted_neutrals"]
+    m = result["mean"]
     lines += ["", "camera noise scale: coarse, seen, mouth p95, deformation, rotation"]
     for noise, n in [("1.0", m), *result["noise_sweep"].items()]:
         lines.append(
@@ -297,14 +345,16 @@ def format_report(result: dict) -> str:
         f" {m['rotation_max_deg']:.2f}), translation at the head {m['translation_mm']:.2f} mm",
         f"derived intensity labels: correlation with the true intensity {m['intensity_corr']:.2f}"
         " (mean over the videos)",
-        f"with each subject's neutral mesh fitted by hand (annotated; here the true one):"
-        f" coarse {h['coarse_rms_mm']:.2f} mm, mouth p95 {h['mouth_p95_mm']:.2f} mm,"
-        f" deformation {h['deformation_rms_mm']:.2f} mm, reference frame"
-        f" {h['reference_rms_mm']:.2f} mm, rotation {h['rotation_deg']:.2f} deg; per video"
-        f" coarse / mouth p95: "
-        + ", ".join(
-            f"{r['video']} {r['coarse_rms_mm']:.2f} / {r['mouth_p95_mm']:.2f}"
-            for r in result["hand_fitted_rows"]
+        _variant_line(
+            "with each subject's neutral mesh fitted by hand (annotated; here the true one)",
+            result["hand_fitted_neutrals"],
+            result["hand_fitted_rows"],
+        ),
+        _variant_line(
+            "with the feature points tracked perfectly (the annotated points moved as the true"
+            " ones; the tracker's share of the error)",
+            result["perfect_tracking"],
+            result["perfect_tracking_rows"],
         ),
         *(f"figure: {path}" for path in result.get("figures", [])),
         f"targets: coarse RMS <= {t['coarse_rms_mm']} mm, mouth p95 <= {t['mouth_p95_mm']} mm,"

@@ -300,6 +300,11 @@ class SequenceFit:
         return np.einsum("tji,tvj->tvi", self.rotation, self.coarse - self.translation[:, None])
 
 
+#: `track(textures, first) -> points`: the first frame's feature points (L, 2), field-0 pixels,
+#: followed through a video's texture images (None where missing): (T, L, 2), NaN where lost.
+FeatureTracker = Callable[[list[np.ndarray | None], np.ndarray], np.ndarray]
+
+
 def fit_sequence(
     model: FaceModel,
     surfaces: list[Surface | None],
@@ -471,11 +476,15 @@ def register_video(
     params: RegistrationParams | None = None,
     progress: Callable[[int], None] | None = None,
     annotations: Annotations | None = None,
+    track_features: FeatureTracker | None = None,
 ) -> RegisteredVideo:
     """Register one video of an open captures file; raises GemFileError if it is unusable.
     `progress` is called with the number of frames just fitted; `annotations` may give the
     first frame's feature points (instead of the captures' annotation group), the subject's
-    neutral mesh fitted by hand, and a population to learn the neutral shape model from."""
+    neutral mesh fitted by hand, and a population to learn the neutral shape model from;
+    `track_features` replaces the feature tracker (default: Lucas-Kanade through the texture
+    images, predicted from the range surfaces), e.g. to measure how much of the fit's error
+    is the tracker's."""
     model = generic_model()
     video = f.video(video_id)
     rig = session_rig(f, video.attrs.get("session", ""))
@@ -501,7 +510,11 @@ def register_video(
             )
         except ValueError:
             surfaces.append(None)
-    tracked, _ = track_points(textures, annotation, predict=rigid_predictor(surfaces, intrinsics))
+    if track_features is None:
+        predict = rigid_predictor(surfaces, intrinsics)
+        tracked = track_points(textures, annotation, predict=predict)[0]
+    else:
+        tracked = track_features(textures, annotation)
     lifted = np.stack(
         [
             s.point_at(p) if s is not None else np.full((len(p), 3), np.nan)

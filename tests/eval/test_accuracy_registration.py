@@ -100,6 +100,7 @@ def test_the_command_writes_its_figures(monkeypatch, tmp_path):
     assert result.exit_code == 0, result.output
     figure = tmp_path / "figs" / "registration-errors.png"
     assert f"figure: {figure}" in result.output and figure.stat().st_size > 10_000
+    assert "with the feature points tracked perfectly" in result.output
     refused = CliRunner().invoke(cli, ["eval", "accuracy", "capture", "--figures", "x"])
     assert refused.exit_code == 2 and "draws no figures" in refused.output
 

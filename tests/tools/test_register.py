@@ -114,3 +114,21 @@ def test_derived_intensity_follows_a_local_expression_not_the_pose_error():
     intensity, apex = derived_intensity(local, local[0])
     assert np.corrcoef(intensity, truth)[0, 1] > 0.97
     assert abs(apex - T // 2) <= 1 and intensity[0] < 0.1 and intensity.max() == 1.0
+
+
+def test_a_given_feature_tracker_replaces_the_images_one(captures, registered):
+    """The eval's perfect tracker: the annotated points moved as the true ones, so nothing
+    drifts or is lost, and the fit uses exactly those points."""
+    from gem3d.eval.accuracy_registration import perfect_tracker, score_video
+
+    with open_file(captures) as f:
+        track = perfect_tracker(f, VIDEO)
+        truth = f.video(VIDEO)["ground_truth/feature_points"][()]
+        r = register_video(f, VIDEO, track_features=track)
+    ok = np.isfinite(r.feature_points).all(axis=(1, 2))
+    moved = r.feature_points[ok] - r.feature_points[0]
+    assert ok.sum() >= len(ok) - 2
+    assert np.allclose(moved, truth[ok] - truth[0], atol=1e-3)
+    s = score_video(r)
+    assert s["drift_px"] < 1e-3 and s["lost"] == 0.0
+    assert not np.allclose(r.coarse, registered.coarse)  # not the images' tracks
