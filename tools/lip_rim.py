@@ -33,7 +33,9 @@ class Surface(Protocol):
 class RimParams:
     """How far from the lip line the hole is looked for, and how tall it must be."""
 
-    window_mm: float = 25.0  # searched up and down from the lip line
+    window_mm: float = 40.0  # searched up and down from the lip line (a raised upper lip: 30)
+    near_mm: float = 8.0  # the mouth's hole reaches this close to the lip line, or spans it
+    exit_mm: float = 25.0  # searched for the hole's edge from mouth skin found inside it
     step_mm: float = 0.5  # sampling step along the search line
     min_gap_mm: float = 2.0  # shorter runs without surface are not the mouth's hole
 
@@ -100,7 +102,9 @@ def hole_edges(
     lines = centres[:, None, :] + s[None, :, None] * up
     on = surface.project_onto(lines.reshape(-1, 3)).reshape(lines.shape)
     for k, foot in enumerate(on):
-        run = _nearest_run(~np.isfinite(foot).all(axis=1), s, params.min_gap_mm / params.step_mm)
+        run = _nearest_run(
+            ~np.isfinite(foot).all(axis=1), s, params.min_gap_mm / params.step_mm, params.near_mm
+        )
         if run is not None:
             top, bottom = run[1] + 1, run[0] - 1
             edges[k] = s[top], s[bottom]
@@ -108,9 +112,12 @@ def hole_edges(
     return edges, feet
 
 
-def _nearest_run(off: np.ndarray, s: np.ndarray, min_length: float) -> tuple[int, int] | None:
+def _nearest_run(
+    off: np.ndarray, s: np.ndarray, min_length: float, near: float
+) -> tuple[int, int] | None:
     """The run of `off` samples (first, last) nearest to s = 0, bounded by surface on both
-    sides and at least `min_length` samples long."""
+    sides, at least `min_length` samples long, and spanning s = 0 or ending within `near` of
+    it (farther: a nostril or a shadow, not the mouth)."""
     index = np.flatnonzero(off)
     if len(index) == 0:
         return None
@@ -118,7 +125,13 @@ def _nearest_run(off: np.ndarray, s: np.ndarray, min_length: float) -> tuple[int
     runs = [r for r in runs if r[0] > 0 and r[-1] < len(s) - 1 and len(r) >= min_length]
     if not runs:
         return None
-    best = min(runs, key=lambda r: 0.0 if s[r[0]] <= 0 <= s[r[-1]] else min(abs(s[r[[0, -1]]])))
+
+    def distance(r: np.ndarray) -> float:
+        return 0.0 if s[r[0]] <= 0 <= s[r[-1]] else float(min(abs(s[r[[0, -1]]])))
+
+    best = min(runs, key=distance)
+    if distance(best) > near:
+        return None
     return int(best[0]), int(best[-1])
 
 
@@ -172,7 +185,7 @@ class HoleExits:
         """`inner` with the vertices inside the hole drawn to its edges (the head's axes in
         this frame: `up`, `right`)."""
         axes = np.stack([_unit(up), _unit(right)])
-        s = np.arange(self.params.step_mm, self.params.window_mm, self.params.step_mm)
+        s = np.arange(self.params.step_mm, self.params.exit_mm, self.params.step_mm)
 
         def planes(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             points, normals = inner(x)

@@ -52,7 +52,7 @@ from .topology import FaceModel, generic_model
 from .tracking import frame_texture, track_points
 
 REASON = {name: code for code, name in enumerate(current_schema().enums["frame_reason"])}
-MIN_TRACKED = 12  # feature points a frame needs to be fitted
+MIN_TRACKED = 10  # feature points a frame needs to be fitted; with fewer it is bridged
 
 
 class SkinTracker(Protocol):

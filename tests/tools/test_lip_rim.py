@@ -79,13 +79,26 @@ def test_decoded_lips_put_the_rims_on_the_opening():
 
 @pytest.mark.parametrize(
     "surface",
-    [PlaneWithHole(None, None), PlaneWithHole(-40.0, 40.0), PlaneWithHole(-0.5, 0.5)],
-    ids=["closed", "unbounded", "too-thin"],
+    [
+        PlaneWithHole(None, None),
+        PlaneWithHole(-60.0, 60.0),
+        PlaneWithHole(-0.5, 0.5),
+        PlaneWithHole(15.0, 25.0),
+    ],
+    ids=["closed", "unbounded", "too-thin", "a-nostril-not-the-mouth"],
 )
 def test_no_hole_near_the_lips_pulls_nothing(surface):
     rest, pairs = lips(0.0, 0.0)
     rim = LipRim.at_reference(PlaneWithHole(None, None), rest, pairs, UP)
     assert np.isnan(rim.targets(surface, rest, UP)).all()
+
+
+def test_an_upper_lip_raised_30_mm_is_found():
+    rest, pairs = lips(0.0, 0.0)
+    rim = LipRim.at_reference(PlaneWithHole(None, None), rest, pairs, UP)
+    targets = rim.targets(PlaneWithHole(3.0, 30.0), rest, UP)
+    np.testing.assert_allclose(targets[:3] @ UP, 30.0, atol=0.6)
+    np.testing.assert_allclose(targets[3:] @ UP, 3.0, atol=0.6)
 
 
 def test_a_surface_matched_by_closest_point_shows_no_hole():

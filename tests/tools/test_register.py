@@ -9,7 +9,16 @@ from scipy.spatial.transform import Rotation
 
 from gem3d.dataset import open_file
 from gem3d.tools.pose import robust_rigid_fit
-from gem3d.tools.register import derived_intensity, register_video, umeyama
+from gem3d.tools.register import (
+    MIN_TRACKED,
+    REASON,
+    RegistrationParams,
+    derived_intensity,
+    fit_sequence,
+    register_video,
+    umeyama,
+)
+from gem3d.tools.register_scans import ClosestPointSurface
 from gem3d.tools.topology import generic_model
 
 VIDEO = "S01_happiness"
@@ -132,3 +141,23 @@ def test_a_given_feature_tracker_replaces_the_images_one(captures, registered):
     s = score_video(r)
     assert s["drift_px"] < 1e-3 and s["lost"] == 0.0
     assert not np.allclose(r.coarse, registered.coarse)  # not the images' tracks
+
+
+def test_a_frame_is_fitted_from_ten_feature_points_and_bridged_with_fewer():
+    """Fitting from 10 points beats bridging (measured on the quick preset); below that the
+    frame is flagged and its meshes come from its neighbours."""
+    model = generic_model()
+    quads, shift = model.dense_faces, np.array([0.0, 0.0, 600.0])
+    triangles = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
+    surface = ClosestPointSurface(model.dense_vertices.astype(np.float64) + shift, triangles)
+    features = model.coarse_vertices[model.coarse_features].astype(np.float64) + shift
+    targets = np.repeat(features[None], 3, axis=0)
+    targets[1, MIN_TRACKED:] = np.nan
+    targets[2, MIN_TRACKED - 1 :] = np.nan
+    params = RegistrationParams(shape_modes=0, rim_weight=0.0)
+    seq = fit_sequence(model, [surface] * 3, targets, np.zeros(3, np.uint8), params)
+    assert MIN_TRACKED == 10 and seq.reason[0] == seq.reason[1] == 0
+    assert seq.reason[2] == REASON["tracking_lost"]
+    np.testing.assert_allclose(seq.coarse[2], seq.coarse[1])
+    truth = model.coarse_vertices.astype(np.float64) + shift
+    assert np.sqrt(((seq.coarse[1] - truth) ** 2).sum(axis=1).mean()) < 1.0
