@@ -46,13 +46,32 @@ from .registered import RegisteredVideo
 from .rig import PinholeIntrinsics
 from .rigid_prediction import rigid_predictor
 from .shape_model import ShapeModel, population_shape_model
-from .skin_tracking import track_skin
+from .skin_reacquire import ReacquireParams, local_affines, reacquire
+from .skin_tracking import facing_camera, track_skin
 from .surface_icp import surface_icp
 from .topology import FaceModel, generic_model
-from .tracking import frame_texture, track_points
+from .tracking import (
+    TrackerParams,
+    contrast_gain,
+    frame_texture,
+    from_tracking,
+    to_tracking,
+    track_points,
+    tracking_image,
+)
 
 REASON = {name: code for code, name in enumerate(current_schema().enums["frame_reason"])}
 MIN_TRACKED = 10  # feature points a frame needs to be fitted; with fewer it is bridged
+
+
+class SkinReacquirer(Protocol):
+    """Skin of the reference frame's coarse fit `reference` (V, 3), frame `ref`, looked for
+    again in frame `t` around `guess` (V, 3), for the vertices `candidates`: (V, 3)
+    camera-frame targets, NaN where none."""
+
+    def __call__(
+        self, t: int, reference: np.ndarray, ref: int, guess: np.ndarray, candidates: np.ndarray
+    ) -> np.ndarray: ...
 
 
 class SkinTracker(Protocol):
@@ -89,6 +108,7 @@ class RegistrationParams:
     min_facing: float = 0.3  # cosine between a vertex normal and its ray, to be drawn along it
     dense_smoothness: float = 2.0  # weight of the Laplacian of the dense refinement
     dense_prior: float = 0.2  # pull of the dense refinement toward the upsampled coarse fit
+    reacquire: ReacquireParams = ReacquireParams()  # lost lower-face skin looked for again
 
 
 def umeyama(source: np.ndarray, target: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
@@ -315,6 +335,7 @@ def fit_sequence(
     skin: SkinTracker | None = None,
     neutral: np.ndarray | None = None,
     shape: ShapeModel | None = None,
+    reacquire_skin: SkinReacquirer | None = None,
 ) -> SequenceFit:
     """Fit the generic model to every frame of a video and separate the head pose.
 
@@ -332,6 +353,9 @@ def fit_sequence(
         reference frame starts from it instead of from the generic model
     shape : the neutral shape model placed on the reference frame when no `neutral` is
         given (default: the synthetic population's, `params.shape_modes` modes)
+    reacquire_skin : where the input has texture, finds lower-face skin again whose track
+        was lost, around the previous frame's deformation carried to this frame (see
+        `skin_reacquire`)
 
     Frames with too few feature points get `tracking_lost`, frames with no surface
     `fit_failed`; both are bridged. Raises ValueError (unusable) if no frame has geometry.
@@ -387,12 +411,19 @@ def fit_sequence(
             surfaces[ref], reference, mouth, model.coarse_lip_pairs, up, right
         )
     motion = np.tile(np.eye(4), (n, 1, 1))  # rigid motion of each frame since the reference
+    last = ref
     for t in np.flatnonzero(has_geometry):
         if t != ref:  # the reference mesh moved rigidly with the head, then pulled along
             R, tr = robust_rigid_fit(reference[features], feature_targets[t])
             R, tr = surface_icp(still_points, still_normals, surfaces[t], R, tr)
             motion[t, :3, :3], motion[t, :3, 3] = R, tr
             prior = reference @ R.T + tr
+            if reacquire_skin is not None:
+                moved = motion[t] @ np.linalg.inv(motion[last])  # since the last fitted frame
+                guess = coarse[last] @ moved[:3, :3].T + moved[:3, 3]
+                lower = lost_lower_face(model, tracked[t], guess, prior, params.reacquire)
+                found = reacquire_skin(t, reference, ref, guess, lower)
+                tracked[t][lower] = found[lower]
             lips = exits = None
             if rim is not None:
                 lips = rim.targets(surfaces[t], prior, R @ up)
@@ -400,6 +431,7 @@ def fit_sequence(
             coarse[t], dense[t] = fit(
                 prior, feature_targets[t], surfaces[t], tracked[t], lips, exits
             )
+            last = t
             step(1)
     coarse, dense = bridge(coarse, has_geometry), bridge(dense, has_geometry)
     reason[~has_geometry & (reason == 0)] = REASON["bridged"]
@@ -409,6 +441,68 @@ def fit_sequence(
         rotation[t] = motion[t, :3, :3] @ rotation[ref]
         translation[t] = motion[t, :3, :3] @ translation[ref] + motion[t, :3, 3]
     return SequenceFit(coarse, dense, rotation, translation, reason, ref)
+
+
+def lost_lower_face(
+    model: FaceModel,
+    tracked: np.ndarray,
+    guess: np.ndarray,
+    prior: np.ndarray,
+    params: ReacquireParams,
+) -> np.ndarray:
+    """Mouth, jaw and chin vertices (not feature points) with no skin track in `tracked`
+    (V, 3), facing the camera in `guess` (V, 3) and predicted at least
+    `params.min_deformation_mm` from the rigidly moved reference `prior`: where the skin
+    stretches, and where a face that barely moves is better left to the fit."""
+    lower = np.concatenate([model.coarse_regions[k] for k in ("mouth", "jaw", "chin")])
+    lower = np.setdiff1d(lower, model.coarse_features)
+    normals = vertex_normals(guess, model.coarse_faces)
+    keep = (
+        ~np.isfinite(tracked[lower]).all(axis=1)
+        & facing_camera(guess[lower], normals[lower], 0.3)
+        & (np.linalg.norm(guess[lower] - prior[lower], axis=1) >= params.min_deformation_mm)
+    )
+    return lower[keep]
+
+
+def texture_skin_reacquirer(
+    model: FaceModel,
+    surfaces: list[Surface | None],
+    intrinsics: PinholeIntrinsics,
+    textures: list[np.ndarray | None],
+    params: ReacquireParams,
+) -> SkinReacquirer:
+    """The skin re-acquirer of a video with texture images seen by `intrinsics`."""
+    tracker = TrackerParams()
+    rings = mesh_laplacian(len(model.coarse_vertices), model.coarse_faces)
+    rings = [np.flatnonzero(rings[i].toarray().ravel() < 0) for i in range(rings.shape[0])]
+    images: dict[int, np.ndarray] = {}
+
+    def image(t: int, gain: float) -> np.ndarray:
+        if t not in images:
+            images[t] = tracking_image(textures[t], gain, tracker)
+        return images[t]
+
+    def again(
+        t: int, reference: np.ndarray, ref: int, guess: np.ndarray, candidates: np.ndarray
+    ) -> np.ndarray:
+        out = np.full(reference.shape, np.nan)
+        if not len(candidates) or textures[t] is None:
+            return out
+        gain = contrast_gain(textures[ref])
+        at_ref = to_tracking(intrinsics.project(reference), tracker).astype(np.float64)
+        at_guess = to_tracking(intrinsics.project(guess), tracker).astype(np.float64)
+        affines = local_affines(at_ref, at_guess, candidates, [rings[v] for v in candidates])
+        found = reacquire(
+            image(ref, gain), image(t, gain), at_ref[candidates], at_guess[candidates], affines,
+            params,
+        )  # fmt: skip
+        ok = np.isfinite(found).all(axis=1)
+        lifted = surfaces[t].point_at(from_tracking(found[ok], tracker).astype(np.float64))
+        out[candidates[ok]] = lifted
+        return out
+
+    return again
 
 
 def _least_deforming(model: FaceModel, step: int = 3) -> np.ndarray:
@@ -525,8 +619,13 @@ def register_video(
     skin = texture_skin_tracker(
         model, surfaces, intrinsics, lambda ref, p: track_points(textures[ref:], p)[0]
     )
+    again = texture_skin_reacquirer(
+        model, surfaces, intrinsics, textures, (params or RegistrationParams()).reacquire
+    )
     try:
-        seq = fit_sequence(model, surfaces, lifted, reason, params, progress, skin, neutral, shape)
+        seq = fit_sequence(
+            model, surfaces, lifted, reason, params, progress, skin, neutral, shape, again
+        )
     except ValueError as exc:
         raise GemFileError(f.path, str(exc), f"/videos/{video_id}") from None
     truth = None

@@ -22,19 +22,21 @@ class ReacquireParams:
 
     min_deformation_mm: float = 5.0  # only vertices predicted this far from the rigid motion
     window: int = 31  # LK window, tracking-image pixels
-    levels: int = 3  # LK pyramid levels
+    levels: int = 2  # LK pyramid levels
     fb_threshold_px: float = 2.0  # largest forward-backward error kept
 
 
-def local_affines(reference: np.ndarray, guess: np.ndarray, rings: np.ndarray) -> np.ndarray:
-    """Each point's image affine (n, 2, 2) taking its neighbours' offsets at the reference
-    (n, 2) to their offsets in the guess (n, 2); `rings` (n, k) neighbour indices, -1 padded."""
-    out = np.tile(np.eye(2), (len(reference), 1, 1))
-    for i, ring in enumerate(rings):
-        ring = ring[ring >= 0]
+def local_affines(
+    reference: np.ndarray, guess: np.ndarray, centres: np.ndarray, rings: list[np.ndarray]
+) -> np.ndarray:
+    """The image affine (m, 2, 2) at each of the points `centres` (m,) that takes its
+    neighbours' (`rings`, one index array per centre) offsets at the reference (n, 2) to their
+    offsets in the guess (n, 2)."""
+    out = np.tile(np.eye(2), (len(centres), 1, 1))
+    for i, (c, ring) in enumerate(zip(centres, rings, strict=True)):
         if len(ring) < 2:
             continue
-        src, dst = reference[ring] - reference[i], guess[ring] - guess[i]
+        src, dst = reference[ring] - reference[c], guess[ring] - guess[c]
         solution, *_ = np.linalg.lstsq(src, dst, rcond=None)  # dst = src @ solution
         out[i] = solution.T
     return out

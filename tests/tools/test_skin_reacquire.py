@@ -26,8 +26,9 @@ def stretched_pair(seed: int = 0):
 
 def test_local_affines_recover_the_map_of_the_neighbours():
     points = np.array([[0.0, 0.0], [10.0, 0.0], [0.0, 10.0], [-10.0, -5.0]])
-    rings = np.array([[1, 2, 3], [0, 2, -1], [0, 1, -1], [0, 1, 2]])
-    affines = local_affines(points, points @ STRETCH.T + 3.0, rings)
+    rings = [np.array([1, 2, 3]), np.array([0, 2]), np.array([0, 1, 2])]
+    affines = local_affines(points, points @ STRETCH.T + 3.0, np.array([0, 1, 3]), rings)
+    assert affines.shape == (3, 2, 2)
     np.testing.assert_allclose(affines, np.broadcast_to(STRETCH, affines.shape), atol=1e-9)
 
 
