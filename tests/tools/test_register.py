@@ -15,6 +15,7 @@ from gem3d.tools.register import (
     RegistrationParams,
     derived_intensity,
     fit_sequence,
+    lost_lower_face,
     register_video,
     umeyama,
 )
@@ -161,3 +162,19 @@ def test_a_frame_is_fitted_from_ten_feature_points_and_bridged_with_fewer():
     np.testing.assert_allclose(seq.coarse[2], seq.coarse[1])
     truth = model.coarse_vertices.astype(np.float64) + shift
     assert np.sqrt(((seq.coarse[1] - truth) ** 2).sum(axis=1).mean()) < 1.0
+
+
+def test_only_lost_lower_face_skin_that_moved_is_looked_for_again():
+    model = generic_model()
+    facing = model.coarse_vertices.astype(np.float64) * [-1, 1, -1] + [0, 0, 600]
+    mouth, forehead = model.coarse_regions["mouth"], model.coarse_regions["forehead"]
+    guess = facing.copy()
+    guess[mouth, 1] -= 6.0  # the mouth predicted 6 mm down, the forehead 6 mm up
+    guess[forehead, 1] += 6.0
+    tracked = np.full(guess.shape, np.nan)
+    tracked[mouth[:3]] = guess[mouth[:3]]  # these still have their skin tracks
+    chosen = lost_lower_face(model, tracked, guess, facing, RegistrationParams().reacquire)
+    assert len(chosen) > 10 and set(chosen) <= set(mouth) - set(mouth[:3])
+    assert not set(chosen) & set(model.coarse_features)
+    guess[mouth, 1] += 2.0  # 4 mm: too little to bother
+    assert len(lost_lower_face(model, tracked, guess, facing, RegistrationParams().reacquire)) == 0
