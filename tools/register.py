@@ -474,13 +474,16 @@ def texture_skin_reacquirer(
 ) -> SkinReacquirer:
     """The skin re-acquirer of a video with texture images seen by `intrinsics`."""
     tracker = TrackerParams()
-    rings = mesh_laplacian(len(model.coarse_vertices), model.coarse_faces)
-    rings = [np.flatnonzero(rings[i].toarray().ravel() < 0) for i in range(rings.shape[0])]
+    edges = mesh_laplacian(len(model.coarse_vertices), model.coarse_faces)
+    rings = [np.setdiff1d(edges[i].indices, [i]) for i in range(edges.shape[0])]
     images: dict[int, np.ndarray] = {}
+    gains: dict[int, float] = {}
 
-    def image(t: int, gain: float) -> np.ndarray:
+    def image(t: int, ref: int) -> np.ndarray:  # LK's image of frame t, in the reference's gain
+        if ref not in gains:
+            gains[ref] = contrast_gain(textures[ref])
         if t not in images:
-            images[t] = tracking_image(textures[t], gain, tracker)
+            images[t] = tracking_image(textures[t], gains[ref], tracker)
         return images[t]
 
     def again(
@@ -489,12 +492,11 @@ def texture_skin_reacquirer(
         out = np.full(reference.shape, np.nan)
         if not len(candidates) or textures[t] is None:
             return out
-        gain = contrast_gain(textures[ref])
         at_ref = to_tracking(intrinsics.project(reference), tracker).astype(np.float64)
         at_guess = to_tracking(intrinsics.project(guess), tracker).astype(np.float64)
         affines = local_affines(at_ref, at_guess, candidates, [rings[v] for v in candidates])
         found = reacquire(
-            image(ref, gain), image(t, gain), at_ref[candidates], at_guess[candidates], affines,
+            image(ref, ref), image(t, ref), at_ref[candidates], at_guess[candidates], affines,
             params,
         )  # fmt: skip
         ok = np.isfinite(found).all(axis=1)
