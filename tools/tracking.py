@@ -62,6 +62,11 @@ class TrackerParams:
         the contrast gain).
     upsample : bool
         Track on the texture upsampled 2x vertically (square pixels).
+    detail_sigma_px : float
+        LK follows the texture's detail: the grey image minus its Gaussian blur of this
+        width, field-0 pixels (0: the grey image itself). The shading, which changes as the
+        head turns under the fixed light, is what the blur keeps; on weakly textured skin
+        (the forehead, the jaw) it drew the tracks along with it.
     border_px : float
         Points closer than this to the image edge count as outside, field-0 pixels.
     refine_to_first : bool
@@ -71,6 +76,9 @@ class TrackerParams:
         Largest correction the first-frame refinement may make, field-0 pixels.
     reacquire_radius_px : float
         A re-acquired point must land within this distance of its prediction.
+    reacquire_levels : int
+        Pyramid levels when re-acquiring from a prediction: it must land near it anyway, and
+        the coarser levels of a detail image carry little texture and lead LK astray.
     min_neighbours : int
         Tracked points needed to predict a lost point's position.
     iterations : int
@@ -82,10 +90,12 @@ class TrackerParams:
     fb_threshold_px: float = 0.5
     max_error: float = 25.0
     upsample: bool = True
+    detail_sigma_px: float = 3.0
     border_px: float = 4.0
     refine_to_first: bool = True
     refine_max_shift_px: float = 1.5
     reacquire_radius_px: float = 4.0
+    reacquire_levels: int = 1
     min_neighbours: int = 4
     iterations: int = 30
 
@@ -179,12 +189,18 @@ def tracking_image(texture: np.ndarray, gain: float, params: TrackerParams) -> n
     Returns
     -------
     ndarray of shape (2 H, W) (upsampling) or (H, W), uint8
+        The detail (see :class:`TrackerParams`) doubled around mid-grey.
     """
     grey = cv2.convertScaleAbs(cv2.cvtColor(texture, cv2.COLOR_RGB2GRAY), alpha=gain)
-    if not params.upsample:
+    if params.upsample:
+        height, width = grey.shape
+        grey = cv2.resize(grey, (width, 2 * height), interpolation=cv2.INTER_LINEAR)
+    if params.detail_sigma_px <= 0:
         return grey
-    height, width = grey.shape
-    return cv2.resize(grey, (width, 2 * height), interpolation=cv2.INTER_LINEAR)
+    grey = grey.astype(np.float32)
+    sigma = params.detail_sigma_px
+    shading = cv2.GaussianBlur(grey, (0, 0), sigma, sigmaY=sigma * params.y_scale)
+    return np.clip(2.0 * (grey - shading) + 128.0, 0, 255).astype(np.uint8)
 
 
 def frame_texture(frame) -> np.ndarray | None:
@@ -387,7 +403,9 @@ def _reacquire(
             idx = np.array([j for j, _, _ in tests])
             guesses = np.array([g for _, _, g in tests], np.float32)
             positions = np.array([p for _, p, _ in tests], np.float32)
-            p1, st = lk_forward_backward(view_image, image, positions, params, guess=guesses)
+            p1, st = lk_forward_backward(
+                view_image, image, positions, params, guess=guesses, levels=params.reacquire_levels
+            )
             near = _fb_distance(p1, guesses, params) <= params.reacquire_radius_px
             found = (st == STATUS["ok"]) & near
             points[idx[found]], status[idx[found]] = p1[found], STATUS["ok"]

@@ -118,6 +118,31 @@ def test_point_driven_off_the_image_is_lost_not_made_up():
     assert np.abs(points[ok] - truth[ok]).max() < 0.3
 
 
+def test_changing_shading_does_not_drag_the_points():
+    """Weak skin texture moving 1 px a frame under a light ramp that steepens as the head
+    turns: LK on the detail image follows the skin, on the grey image it drifts or loses it."""
+    rng = np.random.default_rng(5)
+    noise = cv2.GaussianBlur(
+        rng.uniform(0, 1, (2 * SHAPE[0], SHAPE[1])).astype(np.float32), (0, 0), 2.0
+    )
+    albedo = 0.8 + 0.05 * (noise - noise.mean()) / noise.std()
+    skin = np.clip(np.repeat(albedo[:, :, None], 3, axis=2) * 200, 0, 255).astype(np.uint8)
+    columns = np.arange(SHAPE[1], dtype=np.float32)[None, :, None]
+    textures = []
+    for k in range(6):
+        shading = 1.0 + 0.0003 * k * (columns - 320)
+        moved = field_image(skin, float(k), 0.0).astype(np.float32)
+        textures.append(np.clip(moved * shading, 0, 255).astype(np.uint8))
+    start = grid_points()
+    truth = start + [5.0, 0.0]
+    detail, status = track_points(textures, start)
+    assert (status[-1] == STATUS["ok"]).all()
+    assert np.linalg.norm(detail[-1] - truth, axis=1).max() < 0.3
+    grey, status = track_points(textures, start, TrackerParams(detail_sigma_px=0))
+    error = np.linalg.norm(grey[-1] - truth, axis=1)
+    assert (status[-1] != STATUS["ok"]).sum() >= 5 and np.nanmedian(error) > 0.3
+
+
 def test_lost_point_is_reacquired():
     pattern = random_texture(3)
     shifts = [(0.0, 0.0), (1.0, 0.0), (2.0, 0.0), (3.0, 0.0), (4.0, 0.0)]
