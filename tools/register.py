@@ -108,6 +108,7 @@ class RegistrationParams:
     min_facing: float = 0.3  # cosine between a vertex normal and its ray, to be drawn along it
     dense_smoothness: float = 2.0  # weight of the Laplacian of the dense refinement
     dense_prior: float = 0.2  # pull of the dense refinement toward the upsampled coarse fit
+    refit_mm: tuple[float, float] | None = (2.0, 6.0)  # fitted again where it moved this far
     reacquire: ReacquireParams = ReacquireParams()  # lost lower-face skin looked for again
 
 
@@ -246,7 +247,30 @@ class _FrameFit:
         rim_targets: np.ndarray | None = None,
         exits: Callable[[SurfaceTargets], SurfaceTargets] | None = None,
     ) -> np.ndarray:
-        """The coarse mesh (V, 3) fitted from `prior`, as similar to it as possible."""
+        """The coarse mesh (V, 3) fitted from `prior`, as similar to it as possible; where
+        that fit moved far from `prior` (`params.refit_mm`), fitted again from it."""
+        fitted = self._coarse_once(
+            prior, feature_targets, surface, skin_targets, asap, rim_targets, exits
+        )
+        if self.params.refit_mm is None:
+            return fitted
+        rest = released_rest(prior, fitted, *self.params.refit_mm)
+        if rest is prior:
+            return fitted
+        return self._coarse_once(
+            rest, feature_targets, surface, skin_targets, asap, rim_targets, exits
+        )
+
+    def _coarse_once(
+        self,
+        prior: np.ndarray,
+        feature_targets: np.ndarray,
+        surface: Surface,
+        skin_targets: np.ndarray | None,
+        asap: AsapParams,
+        rim_targets: np.ndarray | None,
+        exits: Callable[[SurfaceTargets], SurfaceTargets] | None,
+    ) -> np.ndarray:
         p = self.params
         handles = np.full(prior.shape, np.nan) if skin_targets is None else skin_targets.copy()
         weights = np.full(len(prior), p.skin_weight)
@@ -269,6 +293,22 @@ class _FrameFit:
         n = self.Ld.shape[0]
         A = sp.identity(n) * (1.0 + p.dense_prior) + p.dense_smoothness * (self.Ld.T @ self.Ld)
         return splu(A.tocsc())
+
+
+def released_rest(prior: np.ndarray, fitted: np.ndarray, start_mm: float, full_mm: float):
+    """The shape (V, 3) a frame is fitted again to stay similar to: `prior` where the first
+    fit `fitted` stayed within `start_mm` of it, the first fit where it moved `full_mm` or
+    more, blended smoothly between; `prior` itself where nothing moved that far.
+
+    The fit is kept similar to the neutral reference, which holds a large deformation (an
+    open jaw, a wide smile) back: the stretch is what the neutral's similarity penalises.
+    Where the first fit already moved far, the data are taken to show it, and the second
+    fit keeps only the first one's shape."""
+    moved = fitted - prior
+    u = np.clip((np.linalg.norm(moved, axis=1) - start_mm) / (full_mm - start_mm), 0.0, 1.0)
+    if not u.any():
+        return prior
+    return prior + (u * u * (3.0 - 2.0 * u))[:, None] * moved
 
 
 def bridge(values: np.ndarray, good: np.ndarray) -> np.ndarray:

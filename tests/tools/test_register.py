@@ -17,6 +17,7 @@ from gem3d.tools.register import (
     fit_sequence,
     lost_lower_face,
     register_video,
+    released_rest,
     umeyama,
 )
 from gem3d.tools.register_scans import ClosestPointSurface
@@ -178,3 +179,37 @@ def test_only_lost_lower_face_skin_that_moved_is_looked_for_again():
     assert not set(chosen) & set(model.coarse_features)
     guess[mouth, 1] += 2.0  # 4 mm: too little to bother
     assert len(lost_lower_face(model, tracked, guess, facing, RegistrationParams().reacquire)) == 0
+
+
+def test_the_rest_shape_is_released_only_where_the_first_fit_moved_far():
+    prior = np.zeros((4, 3))
+    fitted = np.array([[1.0, 0, 0], [0, 4.0, 0], [0, 0, 6.0], [0, 0, 9.0]])
+    rest = released_rest(prior, fitted, 2.0, 6.0)
+    np.testing.assert_allclose(rest[[0, 2, 3]], [[0, 0, 0], [0, 0, 6.0], [0, 0, 9.0]])
+    np.testing.assert_allclose(rest[1], [0, 2.0, 0])  # half-way up the smooth step
+    assert released_rest(prior, fitted[:1], 2.0, 6.0) is prior  # nothing moved far: one pass
+
+
+@pytest.mark.parametrize("drop_mm", [1.0, 12.0])
+def test_a_frame_that_moved_far_is_fitted_again_closer(drop_mm):
+    """A jaw opened 12 mm (all 22 points and the surface given): fitted again from the first
+    fit where it moved far, the mesh lands closer to the open face; opened 1 mm, nothing
+    moved far enough and the fit is the single pass's."""
+    model = generic_model()
+    shift, upsample = np.array([0.0, 0.0, 600.0]), model.upsample_matrix()
+    triangles = np.concatenate([model.dense_faces[:, [0, 1, 2]], model.dense_faces[:, [0, 2, 3]]])
+    neutral = model.coarse_vertices.astype(np.float64)
+    lips = neutral[model.coarse_features[model.feature_names.index("upper_lip")], 1]
+    carried = np.clip((lips - neutral[:, 1]) / 20.0, 0.0, 1.0)  # fully 20 mm below the lips
+    opened = neutral - drop_mm * carried[:, None] * [0.0, 1.0, 0.3]
+    surfaces = [ClosestPointSurface(upsample @ x + shift, triangles) for x in (neutral, opened)]
+    targets = np.stack([x[model.coarse_features] + shift for x in (neutral, opened)])
+    errors = {}
+    for refit in (None, (2.0, 6.0)):
+        params = RegistrationParams(shape_modes=0, rim_weight=0.0, refit_mm=refit)
+        seq = fit_sequence(model, surfaces, targets, np.zeros(2, np.uint8), params)
+        errors[refit] = np.sqrt(((seq.coarse[1] - opened - shift) ** 2).sum(axis=1).mean())
+    if drop_mm > 6:
+        assert errors[(2.0, 6.0)] < 0.92 * errors[None]
+    else:
+        assert errors[(2.0, 6.0)] == errors[None]
