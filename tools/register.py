@@ -249,28 +249,6 @@ class _FrameFit:
     ) -> np.ndarray:
         """The coarse mesh (V, 3) fitted from `prior`, as similar to it as possible; where
         that fit moved far from `prior` (`params.refit_mm`), fitted again from it."""
-        fitted = self._coarse_once(
-            prior, feature_targets, surface, skin_targets, asap, rim_targets, exits
-        )
-        if self.params.refit_mm is None:
-            return fitted
-        rest = released_rest(prior, fitted, *self.params.refit_mm)
-        if rest is prior:
-            return fitted
-        return self._coarse_once(
-            rest, feature_targets, surface, skin_targets, asap, rim_targets, exits
-        )
-
-    def _coarse_once(
-        self,
-        prior: np.ndarray,
-        feature_targets: np.ndarray,
-        surface: Surface,
-        skin_targets: np.ndarray | None,
-        asap: AsapParams,
-        rim_targets: np.ndarray | None,
-        exits: Callable[[SurfaceTargets], SurfaceTargets] | None,
-    ) -> np.ndarray:
         p = self.params
         handles = np.full(prior.shape, np.nan) if skin_targets is None else skin_targets.copy()
         weights = np.full(len(prior), p.skin_weight)
@@ -282,7 +260,11 @@ class _FrameFit:
         planes = tangent_planes(surface, self.coarse_faces, p.min_facing)
         if exits is not None:
             planes = exits(planes)
-        return self.asap(prior, handles, weights, planes, asap)
+        fitted = self.asap(prior, handles, weights, planes, asap)
+        if p.refit_mm is None:
+            return fitted
+        rest = released_rest(prior, fitted, *p.refit_mm)
+        return fitted if rest is prior else self.asap(rest, handles, weights, planes, asap)
 
     @cached_property
     def _dense_solver(self) -> SuperLU:
