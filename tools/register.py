@@ -109,6 +109,7 @@ class RegistrationParams:
     dense_smoothness: float = 2.0  # weight of the Laplacian of the dense refinement
     dense_prior: float = 0.2  # pull of the dense refinement toward the upsampled coarse fit
     refit_mm: tuple[float, float] | None = (2.0, 6.0)  # fitted again where it moved this far
+    temporal_weight: float = 0.25  # each neighbour frame's share in a frame's local shape
     reacquire: ReacquireParams = ReacquireParams()  # lost lower-face skin looked for again
 
 
@@ -462,7 +463,31 @@ def fit_sequence(
     for t in np.flatnonzero(has_geometry):  # the reference's pose moved with the head
         rotation[t] = motion[t, :3, :3] @ rotation[ref]
         translation[t] = motion[t, :3, :3] @ translation[ref] + motion[t, :3, 3]
+    w = params.temporal_weight
+    coarse = smoothed_in_time(coarse, rotation, translation, has_geometry, w)
+    dense = smoothed_in_time(dense, rotation, translation, has_geometry, w)
     return SequenceFit(coarse, dense, rotation, translation, reason, ref)
+
+
+def smoothed_in_time(
+    meshes: np.ndarray,
+    rotation: np.ndarray,
+    translation: np.ndarray,
+    fitted: np.ndarray,
+    weight: float,
+) -> np.ndarray:
+    """Meshes (T, V, 3), camera frame, whose local shape (head pose removed) at every
+    fitted frame between two fitted neighbours is blended with theirs: (1 - 2 w) x_t +
+    w (x_t-1 + x_t+1); the head pose is kept. Each frame is fitted on its own, and at 30
+    fps its tracking and fitting errors change faster than the face does."""
+    inner = np.flatnonzero(fitted[1:-1] & fitted[:-2] & fitted[2:]) + 1
+    if weight <= 0 or not len(inner):
+        return meshes
+    local = np.einsum("tji,tvj->tvi", rotation, meshes - translation[:, None])
+    blended = (1 - 2 * weight) * local[inner] + weight * (local[inner - 1] + local[inner + 1])
+    out = meshes.copy()
+    out[inner] = np.einsum("tij,tvj->tvi", rotation[inner], blended) + translation[inner, None]
+    return out
 
 
 def lost_lower_face(

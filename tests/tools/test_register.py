@@ -18,6 +18,7 @@ from gem3d.tools.register import (
     lost_lower_face,
     register_video,
     released_rest,
+    smoothed_in_time,
     umeyama,
 )
 from gem3d.tools.register_scans import ClosestPointSurface
@@ -213,3 +214,25 @@ def test_a_frame_that_moved_far_is_fitted_again_closer(drop_mm):
         assert errors[(2.0, 6.0)] < 0.92 * errors[None]
     else:
         assert errors[(2.0, 6.0)] == errors[None]
+
+
+def test_smoothing_in_time_keeps_the_pose_and_a_steady_expression_and_damps_jitter():
+    rng = np.random.default_rng(3)
+    T, face = 7, rng.normal(0, 30, (50, 3))
+    rotation = Rotation.from_euler("y", np.linspace(0, 20, T)[:, None], degrees=True).as_matrix()
+    translation = np.column_stack([np.linspace(0, 15, T), np.zeros(T), np.full(T, 700.0)])
+    opening = np.linspace(0, 1, T)[:, None, None] * rng.normal(0, 3, (1, 50, 3))
+    jitter = np.where(np.arange(T) % 2, 0.4, -0.4)[:, None, None] * rng.normal(0, 1, (1, 50, 3))
+    fitted = np.array([True, True, True, True, False, True, True])
+
+    def camera(local):
+        return np.einsum("tij,tvj->tvi", rotation, local) + translation[:, None]
+
+    steady = camera(face + opening)  # the head turns, the expression grows steadily
+    out = smoothed_in_time(steady, rotation, translation, fitted, 0.25)
+    np.testing.assert_allclose(out, steady, atol=1e-9)
+    noisy = camera(face + opening + jitter)
+    out = smoothed_in_time(noisy, rotation, translation, fitted, 0.25)
+    inner = [1, 2]  # both neighbours fitted; 3, 5 and 6 border a gap or the end
+    np.testing.assert_allclose(out[inner], steady[inner], atol=1e-9)  # [1 2 1] / 4 cancels it
+    np.testing.assert_array_equal(out[[0, 3, 4, 5, 6]], noisy[[0, 3, 4, 5, 6]])
