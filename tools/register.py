@@ -10,9 +10,11 @@ the range surface and on that surface, and laid onto it as similarly as possible
 feature points and the skin points tracked in the texture between them (`skin_tracking`)
 pull it, the lip vertices are pulled to the edges of the range data's hole at the mouth
 (`lip_rim`; mouth skin found inside the hole is drawn out of it), and every vertex facing
-the camera is drawn onto the surface's tangent planes. The dense mesh follows through the
-fixed correspondence and is refined on the range data; the rigid head pose is separated from
-the local deformation. Frames without geometry are flagged, bridged.
+the camera is drawn onto the surface's tangent planes; where that fit moved far from the
+moved reference, the frame is fitted again, similar to its first fit there. The dense mesh
+follows through the fixed correspondence and is refined on the range data; the rigid head
+pose is separated from the local deformation, and each frame's local shape is blended with
+its neighbours' (temporally consistent). Frames without geometry are flagged, bridged.
 
 The paper warps the mesh's 2D projection by the 22 points and recovers depth; a 2D warp does
 not follow the mesh's topology (it closes the parted lips, drags the jaw), so the pull is done
@@ -278,7 +280,9 @@ class _FrameFit:
         return splu(A.tocsc())
 
 
-def released_rest(prior: np.ndarray, fitted: np.ndarray, start_mm: float, full_mm: float):
+def released_rest(
+    prior: np.ndarray, fitted: np.ndarray, start_mm: float, full_mm: float
+) -> np.ndarray:
     """The shape (V, 3) a frame is fitted again to stay similar to: `prior` where the first
     fit `fitted` stayed within `start_mm` of it, the first fit where it moved `full_mm` or
     more, blended smoothly between; `prior` itself where nothing moved that far.

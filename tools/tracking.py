@@ -58,8 +58,8 @@ class TrackerParams:
     fb_threshold_px : float
         Largest forward-backward error accepted, field-0 pixels.
     max_error : float
-        Largest LK residual accepted (mean absolute grey difference in the window, after
-        the contrast gain).
+        Largest LK residual accepted (mean absolute difference in the window of the
+        tracking image: the detail, after the contrast gain).
     upsample : bool
         Track on the texture upsampled 2x vertically (square pixels).
     detail_sigma_px : float
