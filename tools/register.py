@@ -49,7 +49,7 @@ from .rig import PinholeIntrinsics
 from .rigid_prediction import rigid_predictor
 from .shape_model import ShapeModel, population_shape_model
 from .skin_reacquire import ReacquireParams, local_affines, reacquire
-from .skin_tracking import facing_camera, track_skin
+from .skin_tracking import SkinTrackingParams, facing_camera, track_skin
 from .surface_icp import surface_icp
 from .topology import FaceModel, generic_model
 from .tracking import (
@@ -502,15 +502,16 @@ def lost_lower_face(
     params: ReacquireParams,
 ) -> np.ndarray:
     """Mouth, jaw and chin vertices (not feature points) with no skin track in `tracked`
-    (V, 3), facing the camera in `guess` (V, 3) and predicted at least
-    `params.min_deformation_mm` from the rigidly moved reference `prior`: where the skin
-    stretches, and where a face that barely moves is better left to the fit."""
+    (V, 3), facing the camera in `guess` (V, 3) as squarely as the skin tracker asks of the
+    vertices it follows, and predicted at least `params.min_deformation_mm` from the rigidly
+    moved reference `prior`: where the skin stretches, and where a face that barely moves is
+    better left to the fit."""
     lower = np.concatenate([model.coarse_regions[k] for k in ("mouth", "jaw", "chin")])
     lower = np.setdiff1d(lower, model.coarse_features)
     normals = vertex_normals(guess, model.coarse_faces)
     keep = (
         ~np.isfinite(tracked[lower]).all(axis=1)
-        & facing_camera(guess[lower], normals[lower], 0.3)
+        & facing_camera(guess[lower], normals[lower], SkinTrackingParams().min_facing)
         & (np.linalg.norm(guess[lower] - prior[lower], axis=1) >= params.min_deformation_mm)
     )
     return lower[keep]
