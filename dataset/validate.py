@@ -9,6 +9,7 @@ that a crash inside libhdf5 on a hostile file becomes an issue, not a dead proce
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import subprocess
@@ -40,6 +41,20 @@ def _err(path: str, reason: str) -> Issue:
 
 def _warn(path: str, reason: str) -> Issue:
     return Issue(path, reason, Severity.WARNING)
+
+
+def _unstored(ds: h5py.Dataset) -> str | None:
+    """Why part of a dataset's data is not in the file (None: all of it is). Writers store
+    every chunk; a chunk never stored reads as fill values, so a truncated file or a damaged
+    shape (rows by the billion) would otherwise be scanned as data."""
+    if ds.chunks is not None:
+        expected = math.prod(-(-n // c) for n, c in zip(ds.shape, ds.chunks, strict=True))
+        stored = ds.id.get_num_chunks()
+        if stored < expected:
+            return f"only {stored} of its {expected} chunks are stored (truncated or damaged)"
+    elif ds.id.get_storage_size() < ds.nbytes:
+        return f"only {ds.id.get_storage_size()} of its {ds.nbytes} bytes are stored"
+    return None
 
 
 def _join(path: str, name: str) -> str:
@@ -260,6 +275,10 @@ class _Validator:
                 ds[()]
             except (OSError, RuntimeError) as exc:
                 self.issues.append(_err(path, f"data unreadable ({exc})"))
+            return
+        missing = _unstored(ds)
+        if missing:  # reading it would scan fill values (a damaged shape: for hours)
+            self.issues.append(_err(path, missing))
             return
         row = max(1, ds.dtype.itemsize * int(np.prod(ds.shape[1:], dtype=np.int64)))
         step = max(1, SLAB_BYTES // row)

@@ -133,3 +133,21 @@ def test_random_damage_never_crashes_validate(base, fraction, count, truncate, s
     if truncate:
         assert any(i.severity is Severity.ERROR for i in issues)
     shutil.rmtree(path.parent)
+
+
+@pytest.mark.parametrize("chunked", [True, False])
+def test_a_damaged_shape_is_reported_without_reading_what_it_claims(base, chunked):
+    """A shape damaged to billions of rows (seen in a randomly damaged file) claims data
+    the file never stored: reported at once, not scanned as fill values for hours."""
+    path = copy_of(base)
+    target = "/videos/S01_anger/range/points"
+    with h5py.File(path, "r+") as f:
+        if chunked:
+            assert f[target].maxshape[0] is None
+            f[target].resize(141_733_920_796, axis=0)
+        else:  # a contiguous dataset declared but never written
+            del f[target]
+            f.create_dataset(target, shape=(10**9, 3), dtype=np.float32)
+    issues = validate(path)
+    assert any(i.path == target and "are stored" in i.reason for i in issues), issues
+    shutil.rmtree(path.parent)
