@@ -11,7 +11,10 @@ chin, the jaw's sides, beyond the outer stripes) have no data: their error is th
 model's extrapolation, not the fit's. And it is split by direction: along the true surface's
 normal (how well the mesh lies on the face) and along the skin (where on the face each vertex
 sits: correspondence, which range data cannot show); and the reference frame's error alone
-(the neutral fit every later frame inherits). The videos are registered once more with each
+(the neutral fit every later frame inherits). As in a build, each video starts from the
+neutral its subject's videos agree on (`gem3d.tools.consensus`: every video of the chosen
+videos' subjects is filmed, and their first frames fitted, for it). The videos are
+registered once more each from its own first frame alone (no consensus), once with each
 subject's true neutral mesh given as a hand-fitted annotation (`gem3d.tools.annotations`), to
 show what the paper's manual first-frame fit would give, and once with the feature points
 tracked perfectly (`perfect_tracker`), to show the tracker's share of the error.
@@ -32,8 +35,14 @@ from gem3d.tools import synth
 from gem3d.tools.annotations import Annotations, annotations_in
 from gem3d.tools.capture_file import SimulationOptions, simulate_captures
 from gem3d.tools.capture_sim import CaptureParams
+from gem3d.tools.consensus import subject_consensus
 from gem3d.tools.realism import rigid_align
-from gem3d.tools.register import FeatureTracker, register_video, vertex_normals
+from gem3d.tools.register import (
+    FeatureTracker,
+    register_reference,
+    register_video,
+    vertex_normals,
+)
 from gem3d.tools.registered import RegisteredVideo
 from gem3d.tools.synth_file import write_subjects
 from gem3d.tools.topology import generic_model
@@ -108,6 +117,7 @@ def score_video(r: RegisteredVideo) -> dict:
     return {
         "video": r.video_id,
         "expression": r.attrs.get("expression"),
+        "neutral_source": r.neutral_source,
         "frames": int(len(frames)),  # scored: flagged (bridged) frames are not
         "total_frames": int(r.n_frames),
         "coarse_rms_mm": float(np.sqrt((c**2).mean())),
@@ -148,29 +158,42 @@ def one_per_expression(ids: list[str], expressions: dict[str, str], n: int) -> l
     return chosen
 
 
-def _register_captures(
-    subjects: Path,
-    captures: Path,
+def simulate_with_subjects(
+    subjects: Path, captures: Path, chosen: list[str], noise: float, seed: int
+) -> None:
+    """Captures of the chosen videos and of every other video of their subjects (their first
+    frames agree on each subject's neutral, as in a build of the whole database). The chosen
+    come first, so their camera noise is the same whatever else is filmed."""
+    with GemFile(subjects) as f:
+        wanted = {f.video(v).attrs["subject"] for v in chosen}
+        others = [v for v in sorted(f.videos) if v not in chosen and f.video(v).subject in wanted]
+    options = SimulationOptions(params=CaptureParams().with_noise_scale(noise), seed=seed)
+    simulate_captures(subjects, captures, videos=[*chosen, *others], options=options)
+
+
+def consensus_of(f: GemFile, chosen: list[str]) -> dict[str, np.ndarray]:
+    """The chosen videos' subjects' consensus neutrals, as `gem3d build` agrees on them."""
+    subject_of = {v: str(f.video(v).attrs["subject"]) for v in f.videos}
+    wanted = {subject_of[v] for v in chosen}
+    fits = {v: register_reference(f, v) for v in f.videos if subject_of[v] in wanted}
+    return subject_consensus(fits, subject_of.__getitem__)
+
+
+def _register(
+    f: GemFile,
     chosen: list[str],
-    noise: float,
-    seed: int,
-    annotations: Annotations | None = None,
+    annotations: Annotations,
     perfect_tracking: bool = False,
 ) -> list[RegisteredVideo]:
-    options = SimulationOptions(params=CaptureParams().with_noise_scale(noise), seed=seed)
-    simulate_captures(subjects, captures, videos=chosen, options=options)
-    with GemFile(captures) as f:
-        videos = [
-            register_video(
-                f,
-                vid,
-                annotations=annotations,
-                track_features=perfect_tracker(f, vid) if perfect_tracking else None,
-            )
-            for vid in chosen
-        ]
-    captures.unlink()
-    return videos
+    return [
+        register_video(
+            f,
+            vid,
+            annotations=annotations,
+            track_features=perfect_tracker(f, vid) if perfect_tracking else None,
+        )
+        for vid in chosen
+    ]
 
 
 def perfect_tracker(f: GemFile, video_id: str) -> FeatureTracker:
@@ -221,31 +244,30 @@ def run(
             ids = sorted(f.videos)
             expressions = {v: f.video(v).attrs["expression"] for v in ids}
         chosen = one_per_expression(ids, expressions, videos)
-        registered = _register_captures(subjects, captures, chosen, 1.0, seed)
-        rows = [score_video(r) for r in registered]
-        written = _write_figures(registered, Path(figures)) if figures is not None else []
-        del registered
-        annotated_rows = [
-            score_video(r)
-            for r in _register_captures(
-                subjects, captures, chosen, 1.0, seed, hand_fitted_neutrals(subjects)
-            )
-        ]
-        perfect_rows = [
-            score_video(r)
-            for r in _register_captures(
-                subjects, captures, chosen, 1.0, seed, perfect_tracking=True
-            )
-        ]
-        sweep = {
-            noise: _mean(
-                [
-                    score_video(r)
-                    for r in _register_captures(subjects, captures, chosen, noise, seed)
-                ]
-            )
-            for noise in noise_levels
-        }
+        simulate_with_subjects(subjects, captures, chosen, 1.0, seed)
+        with GemFile(captures) as f:
+            agreed = Annotations(consensus=consensus_of(f, chosen))
+            registered = _register(f, chosen, agreed)
+            rows = [score_video(r) for r in registered]
+            written = _write_figures(registered, Path(figures)) if figures is not None else []
+            del registered
+            variants = {
+                "own_first_frame": (Annotations(), False),
+                "hand_fitted_neutrals": (hand_fitted_neutrals(subjects), False),
+                "perfect_tracking": (agreed, True),
+            }
+            variant_rows = {
+                k: [score_video(r) for r in _register(f, chosen, notes, perfect)]
+                for k, (notes, perfect) in variants.items()
+            }
+        captures.unlink()
+        sweep = {}
+        for noise in noise_levels:
+            simulate_with_subjects(subjects, captures, chosen, noise, seed)
+            with GemFile(captures) as f:
+                notes = Annotations(consensus=consensus_of(f, chosen))
+                sweep[noise] = _mean([score_video(r) for r in _register(f, chosen, notes)])
+            captures.unlink()
     mean = _mean(rows)
     checks = {k: mean[k] <= v for k, v in TARGETS.items()}
     return {
@@ -253,10 +275,9 @@ def run(
         "rows": rows,
         "mean": mean,
         "noise_sweep": {str(k): v for k, v in sweep.items()},
-        "hand_fitted_neutrals": _mean(annotated_rows),
-        "hand_fitted_rows": annotated_rows,
-        "perfect_tracking": _mean(perfect_rows),
-        "perfect_tracking_rows": perfect_rows,
+        "neutral_sources": sorted({r["neutral_source"] for r in rows}),
+        **{k: _mean(v) for k, v in variant_rows.items()},
+        **{f"{k}_rows": v for k, v in variant_rows.items()},
         "targets": TARGETS,
         "checks": checks,
         "figures": written,
@@ -345,10 +366,18 @@ def format_report(result: dict) -> str:
         f" {m['rotation_max_deg']:.2f}), translation at the head {m['translation_mm']:.2f} mm",
         f"derived intensity labels: correlation with the true intensity {m['intensity_corr']:.2f}"
         " (mean over the videos)",
+        "neutrals the videos started from: "
+        + ", ".join(f"{r['video']} {r['neutral_source']}" for r in rows),
+        _variant_line(
+            "with each video started from its own first frame (no consensus of the subject's"
+            " videos: gem3d build --no-consensus)",
+            result["own_first_frame"],
+            result["own_first_frame_rows"],
+        ),
         _variant_line(
             "with each subject's neutral mesh fitted by hand (annotated; here the true one)",
             result["hand_fitted_neutrals"],
-            result["hand_fitted_rows"],
+            result["hand_fitted_neutrals_rows"],
         ),
         _variant_line(
             "with the feature points tracked perfectly (the annotated points moved as the true"

@@ -43,7 +43,7 @@ enums:
   sex: [female, male, unknown]
   label_source: [annotated, derived, generator]
   split_type: [holdout, leave_one_subject_out, kfold]
-  neutral_source: [annotated, first_frame, generator]
+  neutral_source: [annotated, first_frame, generator, consensus]
   # Per-frame validity reason codes of /videos/{video}/flags/reason (index = code).
   frame_reason:
     - ok              # 0: frame is valid
@@ -252,7 +252,7 @@ root:
                 The subject's neutral meshes in its head frame. In a database: the registered
                 neutral frame with its pose removed; every later stage uses these same meshes.
               attributes:
-                - {name: source, dtype: str, enum: neutral_source, kinds: [database], doc: where the neutral frame comes from}
+                - {name: source, dtype: str, enum: neutral_source, kinds: [database], doc: "where the neutral frame comes from: its fit started from a neutral fitted by hand (annotated), from the neutral its subject's videos agreed on (consensus), from nothing but its own first frame (first_frame); the generator's truth (generator)"}
                 - {name: video, dtype: str, kinds: [database], doc: "video of the neutral frame (provenance: it may have been dropped since)"}
                 - {name: frame, dtype: int64, kinds: [database], doc: frame index of the neutral frame}
                 - {name: scanned, dtype: bool, required: false, kinds: [database], doc: "the neutral frame comes from a scanned video (its texture only where the scanner gave images)"}

@@ -46,12 +46,25 @@ POPULATION = "population"  # subfolder of neutral meshes the shape model is lear
 class Annotations:
     """Hand annotations: first-frame feature points (L, 2) by video, neutral coarse meshes
     (V, 3) by subject, neutral meshes of a population by name (none by default), and the
-    folder they were read from."""
+    folder they were read from; `consensus` holds no hand work but the neutrals a build
+    agreed on from each subject's videos (`gem3d.tools.consensus`), used where a subject has
+    no hand-fitted one."""
 
     feature_points: dict[str, np.ndarray] = field(default_factory=dict)
     neutrals: dict[str, np.ndarray] = field(default_factory=dict)
     population: dict[str, np.ndarray] = field(default_factory=dict)
     path: Path | None = None
+    consensus: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def neutral_of(self, subject: str) -> tuple[np.ndarray | None, str]:
+        """The neutral coarse mesh a subject's videos start from, with its `neutral_source`:
+        fitted by hand ("annotated"), else agreed by its videos ("consensus"), else none
+        (each video starts from its own first frame: "first_frame")."""
+        if subject in self.neutrals:
+            return self.neutrals[subject], "annotated"
+        if subject in self.consensus:
+            return self.consensus[subject], "consensus"
+        return None, "first_frame"
 
     def shape_model(self, n_modes: int) -> ShapeModel | None:
         """The neutral shape model learned from the population (None without one): at most

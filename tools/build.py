@@ -6,9 +6,12 @@ independent. Each is registered and written to its own shard (`<DB>.shards/<vide
 atomically) by a worker that opens the source itself, so a worker holds one registered video
 at a time and a kill never corrupts finished work. The database is then assembled from the
 shards into a temporary file renamed into place when complete; `resume=True` redoes only the
-videos whose shard is missing.
+videos whose shard is missing. Before that, with the default registration, every fitted
+video's reference frame is fitted alone and each subject's fits agree on the neutral its
+videos start from (`gem3d.tools.consensus`; kept in the shards folder for a resume).
 
 Progress goes to an optional event sink, as tuples:
+``("reference", done, n_videos)`` as each reference frame is fitted (the consensus),
 ``("video", video_id, n_frames)`` when a video starts, ``("frames", video_id, n)`` as frames
 get done, ``("done", VideoOutcome)`` when it is finished or skipped, ``("assemble", n_shards)``.
 """
@@ -33,6 +36,7 @@ from gem3d.dataset.schema import current_schema
 from gem3d.dataset.splits import leave_one_subject_out
 from gem3d.dataset.writer import create
 
+from . import consensus as agreed
 from . import workers
 from .annotations import Annotations
 from .registered import RegisteredVideo
@@ -88,6 +92,18 @@ def _default_for(kind: str) -> Register:
     return default_register() if kind == "captures" else default_scan_register()
 
 
+def default_reference(kind: str) -> agreed.Reference:
+    """The reference-frame fit paired with a source kind's default registration, for the
+    subjects' consensus neutrals."""
+    if kind == "captures":
+        from .register import register_reference
+
+        return register_reference
+    from .register_scans import register_scan_reference
+
+    return register_scan_reference
+
+
 def is_unusable(exc: BaseException) -> bool:
     """A registration failure that makes the video unusable (skipped) rather than the build."""
     return isinstance(exc, GemFileError | ValueError) and UNUSABLE in str(exc)
@@ -107,6 +123,7 @@ def build_video(
     register: Register | None = None,
     params: Any = None,
     annotations: str | None = None,
+    consensus: dict[str, np.ndarray] | None = None,
 ) -> VideoOutcome:
     """Register one video and write its shard (a worker's job: paths in, a summary out).
 
@@ -122,6 +139,8 @@ def build_video(
     params : registration parameters, passed on
     annotations : an annotations folder (`gem3d.tools.annotations`), read here and passed
         on as ``annotations=`` (the register must take that keyword)
+    consensus : the subject's agreed neutral (`gem3d.tools.consensus`), by subject, passed on
+        in those annotations
     """
     start = time.perf_counter()
     with open_source(source_path) as source:
@@ -133,8 +152,10 @@ def build_video(
             workers.report(("frames", video_id, int(n)))
 
         kwargs: dict[str, Any] = {"progress": step} if _takes(register, "progress") else {}
-        if annotations is not None:
-            kwargs["annotations"] = Annotations.read(annotations)
+        if annotations is not None or consensus:
+            notes = Annotations() if annotations is None else Annotations.read(annotations)
+            notes.consensus = consensus or {}
+            kwargs["annotations"] = notes
         try:
             reg = register(source.handle, video_id, params, **kwargs)
         except (GemFileError, ValueError) as exc:
@@ -147,18 +168,61 @@ def build_video(
     return VideoOutcome(video_id, n_frames, messages=messages, seconds=time.perf_counter() - start)
 
 
-def _plan(source_path: Path, annotations: Path | None) -> tuple[list[str], str]:
-    """The source's videos and kind (bad input, in the source or the annotations, raises
-    GemFileError here, before any work)."""
+def _plan(source_path: Path, annotations: Path | None) -> tuple[list[str], str, dict[str, str]]:
+    """The source's videos, kind and each video's subject (bad input, in the source or the
+    annotations, raises GemFileError here, before any work)."""
     with open_source(source_path) as source:
         source.check()
         if annotations is not None:
             Annotations.read(annotations).check(source.videos, source.subjects, source.kind)
-        return source.videos, source.kind
+        return source.videos, source.kind, {v: source.subject_of(v) for v in source.videos}
 
 
 def _partials(folder: Path, name: str = "*") -> list[Path]:
     return sorted(folder.glob(f".{name}.*.partial"))
+
+
+def _runner(scheduler: str | None, workers_count: int, emit: Events) -> Callable[..., Any]:
+    """``run(fn, jobs)``: the jobs' results as they finish, on Dask, inline or in processes."""
+
+    def run(fn: Callable[..., Any], jobs: list[tuple]) -> Any:
+        if scheduler is not None:
+            return workers.run_dask(fn, jobs, scheduler, emit)
+        if workers_count == 1:
+            return workers.run_inline(fn, jobs, emit)
+        return workers.run_local(fn, jobs, workers_count, emit)
+
+    return run
+
+
+def _agreed_neutrals(
+    source: Path,
+    folder: Path,
+    subject_of: dict[str, str],
+    reference: agreed.Reference,
+    params: Any,
+    annotations: Path | None,
+    run: Callable[..., Any],
+    emit: Events,
+) -> dict[str, np.ndarray]:
+    """The subjects' consensus neutrals: read from the shards folder (a resumed build), else
+    fitted from the reference frames of every subject with two or more videos and no
+    hand-fitted neutral, then kept there."""
+    path = folder / agreed.FILE
+    if path.exists():
+        return agreed.read_consensus(path)
+    hand = set() if annotations is None else set(Annotations.read(annotations).neutrals)
+    count = Counter(subject_of.values())
+    voters = [v for v, s in subject_of.items() if count[s] >= agreed.MIN_VIDEOS and s not in hand]
+    notes = None if annotations is None else str(annotations)
+    jobs = [(str(source), v, reference, params, notes) for v in voters]
+    fits: dict[str, np.ndarray | None] = {}
+    for video_id, mesh in run(agreed.reference_job, jobs) if jobs else ():
+        fits[video_id] = mesh
+        emit(("reference", len(fits), len(jobs)))
+    neutrals = agreed.subject_consensus(fits, subject_of.__getitem__, hand)
+    agreed.write_consensus(path, neutrals)
+    return neutrals
 
 
 def _prepare_shards(folder: Path, videos: list[str], resume: bool) -> set[str]:
@@ -238,6 +302,7 @@ def build(
     scheduler: str | None = None,
     resume: bool = False,
     keep_shards: bool = False,
+    consensus: bool = True,
     events: Events | None = None,
 ) -> BuildReport:
     """Register every video of a captures file or scans folder and write the database `output`.
@@ -257,6 +322,10 @@ def build(
     scheduler : address of a Dask distributed scheduler to run the videos on instead
     resume : finish an earlier build: keep its shards, redo only the videos without one
     keep_shards : keep `<output>.shards` after a successful assembly
+    consensus : start the videos of a subject with two or more from the neutral their
+        reference frames agree on (`gem3d.tools.consensus`), with the default registration
+        (scans already in the model's topology are not fitted); a resumed build keeps what
+        its first run did
     events : sink for progress events (see the module docstring)
     """
     start = time.perf_counter()
@@ -267,7 +336,8 @@ def build(
     if workers_count < 1:
         raise ValueError(f"workers must be at least 1, not {workers_count}")
     annotations = None if annotations is None else Path(annotations)
-    videos, kind = _plan(source, annotations)
+    videos, kind, subject_of = _plan(source, annotations)
+    reference = default_reference(kind) if consensus and register is None else None
     register = register or _default_for(kind)
     if annotations is not None and not _takes(register, "annotations"):
         raise ValueError("this registration takes no annotations")
@@ -276,20 +346,22 @@ def build(
     if resume:
         for stale in _partials(output.parent, output.name):  # a killed assembly's temp file
             stale.unlink()
+    run = _runner(scheduler, workers_count, emit)
+    neutrals: dict[str, np.ndarray] = {}
+    started_alone = done and not (folder / agreed.FILE).exists()  # resumed: keep that
+    if reference is not None and len(done) < len(videos) and not started_alone:
+        neutrals = _agreed_neutrals(
+            source, folder, subject_of, reference, params, annotations, run, emit
+        )
     notes = None if annotations is None else str(annotations)
     jobs = [
-        (str(source), v, str(shard_path(folder, v)), register, params, notes)
+        (str(source), v, str(shard_path(folder, v)), register, params, notes,
+         {s: neutrals[s]} if (s := subject_of[v]) in neutrals else None)
         for v in videos
         if v not in done
-    ]
+    ]  # fmt: skip
     report = BuildReport(output, "", reused=[v for v in videos if v in done])
-    if scheduler is not None:
-        results = workers.run_dask(build_video, jobs, scheduler, emit)
-    elif workers_count == 1:
-        results = workers.run_inline(build_video, jobs, emit)
-    else:
-        results = workers.run_local(build_video, jobs, workers_count, emit)
-    for outcome in results:
+    for outcome in run(build_video, jobs):
         if outcome.skipped:
             report.skipped[outcome.video_id] = outcome.skipped
         else:

@@ -27,6 +27,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property, partial
+from itertools import islice
 from typing import Any, Protocol
 
 import numpy as np
@@ -40,6 +41,7 @@ from gem3d.dataset.schema import current_schema
 from .annotations import Annotations, first_frame_annotation
 from .asap import AsapFit, AsapParams, SurfaceTargets
 from .capture_file import decode_video, session_rig
+from .decode import DecodedFrame
 from .lip_rim import HoleExits, LipRim
 from .pose import robust_rigid_fit
 from .range_surface import fit_range_surface
@@ -64,6 +66,7 @@ from .tracking import (
 
 REASON = {name: code for code, name in enumerate(current_schema().enums["frame_reason"])}
 MIN_TRACKED = 10  # feature points a frame needs to be fitted; with fewer it is bridged
+REFERENCE_SEARCH = 10  # first frames `register_reference` looks for the reference in
 
 
 class SkinReacquirer(Protocol):
@@ -101,6 +104,7 @@ class RegistrationParams:
     the surface weigh 1)."""
 
     feature_weight: float = 20.0  # tracked feature points
+    reference_feature_weight: float = 1.0  # the first frame's (annotated) points, on a face
     skin_weight: float = 2.0  # skin points tracked in the texture
     rim_weight: float = 10.0  # lips pulled to the mouth hole's edges (0: off, no exits either)
     frame: AsapParams = AsapParams(iterations=3)  # each frame, from the moved reference
@@ -228,14 +232,17 @@ class _FrameFit:
         skin_targets: np.ndarray | None = None,
         rim_targets: np.ndarray | None = None,
         exits: Callable[[SurfaceTargets], SurfaceTargets] | None = None,
+        feature_weight: float | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """The coarse and dense fit of one frame; `skin_targets` (n, 3), NaN rows where
         none, are vertices' skin points tracked in the texture, `rim_targets` likewise the
         lip vertices' points on the edges of the mouth's hole, and `exits` adds to the
-        surface's tangent planes those drawing mouth skin out of that hole (`lip_rim`)."""
+        surface's tangent planes those drawing mouth skin out of that hole (`lip_rim`);
+        `feature_weight` None: `params.feature_weight`."""
         coarse = self.coarse(
-            prior, feature_targets, surface, skin_targets, self.params.frame, rim_targets, exits
-        )
+            prior, feature_targets, surface, skin_targets, self.params.frame, rim_targets, exits,
+            feature_weight,
+        )  # fmt: skip
         D0 = self.upsample @ coarse
         onto = normal_foot(surface, D0, vertex_normals(D0, self.dense_faces))
         return coarse, D0 + self._dense_solver.solve(np.nan_to_num(onto - D0))
@@ -249,6 +256,7 @@ class _FrameFit:
         asap: AsapParams,
         rim_targets: np.ndarray | None = None,
         exits: Callable[[SurfaceTargets], SurfaceTargets] | None = None,
+        feature_weight: float | None = None,
     ) -> np.ndarray:
         """The coarse mesh (V, 3) fitted from `prior`, as similar to it as possible; where
         that fit moved far from `prior` (`params.refit_mm`), fitted again from it."""
@@ -259,7 +267,7 @@ class _FrameFit:
             on_rim = np.isfinite(rim_targets).all(axis=1)
             handles[on_rim], weights[on_rim] = rim_targets[on_rim], p.rim_weight
         handles[self.features] = feature_targets
-        weights[self.features] = p.feature_weight
+        weights[self.features] = p.feature_weight if feature_weight is None else feature_weight
         planes = tangent_planes(surface, self.coarse_faces, p.min_facing)
         if exits is not None:
             planes = exits(planes)
@@ -352,6 +360,45 @@ class SequenceFit:
 FeatureTracker = Callable[[list[np.ndarray | None], np.ndarray], np.ndarray]
 
 
+def frame_fit(model: FaceModel, params: RegistrationParams | None = None) -> _FrameFit:
+    """One frame's fit of the generic model's coarse and dense meshes, with `params`."""
+    return _FrameFit(
+        AsapFit(model.coarse_faces, len(model.coarse_vertices)),
+        mesh_laplacian(len(model.dense_vertices), model.dense_faces),
+        model.upsample_matrix(),
+        params or RegistrationParams(),
+        np.asarray(model.coarse_features),
+        model.coarse_faces,
+        model.dense_faces,
+    )
+
+
+def fit_reference(
+    model: FaceModel,
+    fit: _FrameFit,
+    surface: Surface,
+    feature_targets: np.ndarray,
+    neutral: np.ndarray | None = None,
+    shape: ShapeModel | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The coarse and dense fit of a video's reference frame (its first with geometry): the
+    subject's neutral (else the shape model's most probable face, else the generic model)
+    placed on the frame's 3D feature points (L, 3), laid onto its surface (each vertex's
+    neighbourhood kept similar), then fitted as every frame. `shape` None: the synthetic
+    population's (`params.shape_modes` modes, none if 0)."""
+    params = fit.params
+    if shape is None and params.shape_modes > 0:
+        shape = population_shape_model(params.shape_modes)
+    planes = tangent_planes(surface, model.coarse_faces, params.min_facing)
+    placed = place_model(model, feature_targets, neutral, shape, planes, params.shape_noise_mm)
+    generic = neutral is None and shape is None
+    # a face's own shape: laid as a frame, its points followed loosely (a hand annotation)
+    lay_on = params.reference if generic else params.frame
+    weight = params.feature_weight if generic else params.reference_feature_weight
+    laid = fit.coarse(placed, feature_targets, surface, None, lay_on, feature_weight=weight)
+    return fit(laid, feature_targets, surface, feature_weight=weight)
+
+
 def fit_sequence(
     model: FaceModel,
     surfaces: list[Surface | None],
@@ -399,31 +446,18 @@ def fit_sequence(
 
     ref = int(np.flatnonzero(has_geometry)[0])
     features = np.asarray(model.coarse_features)
-    fit = _FrameFit(
-        AsapFit(model.coarse_faces, len(model.coarse_vertices)),
-        mesh_laplacian(len(model.dense_vertices), model.dense_faces),
-        model.upsample_matrix(),
-        params,
-        features,
-        model.coarse_faces,
-        model.dense_faces,
-    )
+    fit = frame_fit(model, params)
     coarse = np.zeros((n, len(model.coarse_vertices), 3))
     dense = np.zeros((n, len(model.dense_vertices), 3))
-    # the reference frame: the subject's neutral (else the shape model's most probable face,
-    # else the generic model) placed on it, laid onto its surface (each vertex's
-    # neighbourhood kept similar), then fitted as every frame
-    if shape is None and params.shape_modes > 0:
-        shape = population_shape_model(params.shape_modes)
-    planes = tangent_planes(surfaces[ref], model.coarse_faces, params.min_facing)
-    placed = place_model(model, feature_targets[ref], neutral, shape, planes, params.shape_noise_mm)
-    generic = neutral is None and shape is None
-    lay_on = params.reference if generic else params.frame  # a face's own shape: as a frame
-    laid = fit.coarse(placed, feature_targets[ref], surfaces[ref], None, lay_on)
-    coarse[ref], dense[ref] = fit(laid, feature_targets[ref], surfaces[ref])
+    coarse[ref], dense[ref] = fit_reference(
+        model, fit, surfaces[ref], feature_targets[ref], neutral, shape
+    )
     step = progress or (lambda n: None)
     step(1)
     reference = coarse[ref]
+    # where the reference's feature vertices sit from the points it followed loosely: the
+    # tracked points mark those skin points, the vertices the model's landmarks, in every frame
+    offsets = np.nan_to_num(reference[features] - feature_targets[ref])
     still = _least_deforming(model)
     still_points = dense[ref][still]
     still_normals = vertex_normals(dense[ref], model.dense_faces)[still]
@@ -455,9 +489,8 @@ def fit_sequence(
             if rim is not None:
                 lips = rim.targets(surfaces[t], prior, R @ up)
                 exits = partial(hole.planes, surface=surfaces[t], up=R @ up, right=R @ right)
-            coarse[t], dense[t] = fit(
-                prior, feature_targets[t], surfaces[t], tracked[t], lips, exits
-            )
+            targets = feature_targets[t] + offsets @ R.T  # each point's offset moved along
+            coarse[t], dense[t] = fit(prior, targets, surfaces[t], tracked[t], lips, exits)
             last = t
             step(1)
     coarse, dense = bridge(coarse, has_geometry), bridge(dense, has_geometry)
@@ -618,6 +651,66 @@ def frame_messages(reason: np.ndarray) -> list[str]:
     return [f"frame {t}: {names[c]}" for t, c in enumerate(reason) if c]
 
 
+def range_surface(frame: DecodedFrame, intrinsics: PinholeIntrinsics) -> Surface | None:
+    """A decoded frame's range points smoothed into a surface (None: no geometry)."""
+    if not frame.ok:
+        return None
+    try:
+        return fit_range_surface(frame.points, frame.pixels, intrinsics, boundary=frame.boundary)
+    except ValueError:
+        return None
+
+
+def _starting_points(
+    f: GemFile,
+    video_id: str,
+    params: RegistrationParams | None,
+    annotations: Annotations | None,
+    model: FaceModel,
+) -> tuple[np.ndarray, tuple[np.ndarray | None, str], ShapeModel | None]:
+    """What a video's fit starts from: its first frame's feature points (L, 2), the subject's
+    neutral with its `neutral_source`, and the neutral shape model (None: the default)."""
+    annotations = annotations or Annotations()
+    annotation = annotations.feature_points.get(video_id)
+    if annotation is None:
+        annotation = first_frame_annotation(f, video_id, model)
+    neutral = annotations.neutral_of(str(f.video(video_id).attrs.get("subject", "")))
+    shape = annotations.shape_model((params or RegistrationParams()).shape_modes)
+    return annotation, neutral, shape
+
+
+def register_reference(
+    f: GemFile,
+    video_id: str,
+    params: RegistrationParams | None = None,
+    annotations: Annotations | None = None,
+) -> np.ndarray | None:
+    """The coarse fit (V, 3), camera frame, of a captured video's reference frame alone, as
+    `register_video` fits it (the same inputs give the same mesh); None when the video has
+    no usable first frame or no reference among its first `REFERENCE_SEARCH` frames. Only
+    those frames are decoded: a subject's videos agree on its neutral from these fits
+    (`consensus`) before any is registered."""
+    model = generic_model()
+    video = f.video(video_id)
+    intrinsics = session_rig(f, video.attrs.get("session", "")).camera_field(0)
+    annotation, (neutral, _), shape = _starting_points(f, video_id, params, annotations, model)
+    textures: list[np.ndarray | None] = []
+    surfaces: list[Surface | None] = []
+    for x in islice(decode_video(f, video_id), REFERENCE_SEARCH):
+        textures.append(frame_texture(x))
+        surfaces.append(range_surface(x, intrinsics))
+        if textures[0] is None:
+            return None
+        if surfaces[-1] is None:
+            continue
+        tracked = track_points(textures, annotation, predict=rigid_predictor(surfaces, intrinsics))
+        lifted = surfaces[-1].point_at(tracked[0][-1])
+        if np.isfinite(lifted).all(axis=1).sum() >= MIN_TRACKED:
+            fit = frame_fit(model, params)
+            return fit_reference(model, fit, surfaces[-1], lifted, neutral, shape)[0]
+    return None
+
+
 def register_video(
     f: GemFile,
     video_id: str,
@@ -635,29 +728,15 @@ def register_video(
     is the tracker's."""
     model = generic_model()
     video = f.video(video_id)
-    rig = session_rig(f, video.attrs.get("session", ""))
-    intrinsics = rig.camera_field(0)
-    annotations = annotations or Annotations()
-    annotation = annotations.feature_points.get(video_id)
-    if annotation is None:
-        annotation = first_frame_annotation(f, video_id, model)
-    neutral = annotations.neutrals.get(str(video.attrs.get("subject", "")))
-    shape = annotations.shape_model((params or RegistrationParams()).shape_modes)
-
+    intrinsics = session_rig(f, video.attrs.get("session", "")).camera_field(0)
+    annotation, (neutral, neutral_source), shape = _starting_points(
+        f, video_id, params, annotations, model
+    )
     frames = list(decode_video(f, video_id))
     textures = [frame_texture(x) for x in frames]
     if textures[0] is None:
         raise GemFileError(f.path, "unusable video: no valid first frame", f"/videos/{video_id}")
-    surfaces = []
-    for x in frames:
-        try:
-            surfaces.append(
-                fit_range_surface(x.points, x.pixels, intrinsics, boundary=x.boundary)
-                if x.ok
-                else None
-            )
-        except ValueError:
-            surfaces.append(None)
+    surfaces = [range_surface(x, intrinsics) for x in frames]
     if track_features is None:
         predict = rigid_predictor(surfaces, intrinsics)
         tracked = track_points(textures, annotation, predict=predict)[0]
@@ -690,7 +769,7 @@ def register_video(
         video.attrs,
         seq,
         video_labels(video, seq.local, seq.reference),
-        neutral_source="first_frame" if neutral is None else "annotated",
+        neutral_source=neutral_source,
         ground_truth=truth,
         messages=frame_messages(seq.reason),
         texture=np.stack([x.texture for x in frames]),

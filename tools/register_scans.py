@@ -31,6 +31,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from itertools import islice
 from typing import Any
 
 import numpy as np
@@ -40,11 +41,14 @@ from gem3d.dataset.errors import GemFileError
 
 from .annotations import Annotations
 from .register import (
+    MIN_TRACKED,
     REASON,
     RegistrationParams,
     SequenceFit,
     bridge,
+    fit_reference,
     fit_sequence,
+    frame_fit,
     frame_messages,
     head_pose,
     registered_from_fit,
@@ -286,13 +290,22 @@ class _Job:
     video: ScanVideo
     params: RegistrationParams | None
     progress: Progress | None
-    neutral: np.ndarray | None = None  # the subject's neutral coarse mesh fitted by hand
+    neutral: np.ndarray | None = None  # the subject's neutral coarse mesh to start from
+    neutral_source: str = "first_frame"  # where that neutral comes from (none: first_frame)
     shape: ShapeModel | None = None  # the neutral shape model, when not the default one
     model: FaceModel = field(default_factory=generic_model)
 
-    def read_frames(self, faces: bool = True) -> list[ScanFrame]:
-        names = self.model.feature_names
-        return list(self.video.read_frames(names, faces=faces, progress=self.progress))
+    def read_frames(self, faces: bool = True, first_only: bool = False) -> list[ScanFrame]:
+        frames = self.video.read_frames(self.model.feature_names, faces=faces,
+                                        progress=self.progress)  # fmt: skip
+        return list(islice(frames, 1 if first_only else None))
+
+    def fit_first(self, surface: Any, targets: np.ndarray) -> np.ndarray | None:
+        """The reference frame's coarse fit, when the first frame can be the reference."""
+        if surface is None or np.isfinite(targets).all(axis=1).sum() < MIN_TRACKED:
+            return None
+        fit = frame_fit(self.model, self.params)
+        return fit_reference(self.model, fit, surface, targets, self.neutral, self.shape)[0]
 
     def fit(self, surfaces: list, targets: np.ndarray, frames: list[ScanFrame]) -> SequenceFit:
         try:
@@ -323,7 +336,7 @@ class _Job:
             _attrs(self.scans, self.video, scan_camera.fps if scan_camera else None),
             seq,
             video_labels(None, seq.local, seq.reference),
-            neutral_source="first_frame" if self.neutral is None else "annotated",
+            neutral_source=self.neutral_source,
             ground_truth=_truth(self.video, len(frames), scan_camera),
             messages=_messages(frames, seq.reason),
             **({"texture": None, "range_points": None, "range_pixels": None,
@@ -331,7 +344,9 @@ class _Job:
         )  # fmt: skip
 
 
-def register_textured(job: _Job) -> RegisteredVideo:
+def _textured_frames(job: _Job, first_only: bool = False) -> tuple[ScanCamera, list, np.ndarray]:
+    """The camera, the frames (an image not of the camera's size unreadable) and the first
+    frame's annotated points (L, 2)."""
     video, model = job.video, job.model
     camera = read_camera(video.camera)
     k = camera.intrinsics
@@ -342,7 +357,7 @@ def register_textured(job: _Job) -> RegisteredVideo:
         raise GemFileError(
             video.annotation, f"annotates frame {number}, not the first ({video.numbers[0]})"
         )
-    frames = job.read_frames()
+    frames = job.read_frames(first_only=first_only)
     shape = (k.height, k.width, 3)
     for t, f in enumerate(frames):
         if f.texture is not None and f.texture.shape != shape:
@@ -356,6 +371,15 @@ def register_textured(job: _Job) -> RegisteredVideo:
     if frames[0].texture is None:
         why = frames[0].why or "no readable image"
         raise _unusable(video, f"the annotated frame {video.numbers[0]}: {why}")
+    return camera, frames, annotation
+
+
+def _textured_targets(
+    camera: ScanCamera, frames: list[ScanFrame], annotation: np.ndarray
+) -> tuple[list, list, list, np.ndarray, np.ndarray]:
+    """Per frame the scan as a surface along the camera's rays, its points and pixels in
+    front of the camera, the tracked feature points (T, L, 2) and them lifted (T, L, 3)."""
+    k = camera.intrinsics
     surfaces, points, pixels = [], [], []
     for f in frames:
         if f.has_mesh:
@@ -376,6 +400,14 @@ def register_textured(job: _Job) -> RegisteredVideo:
             for s, p in zip(surfaces, tracked, strict=True)
         ]
     )
+    return surfaces, points, pixels, tracked, lifted
+
+
+def register_textured(job: _Job) -> RegisteredVideo:
+    camera, frames, annotation = _textured_frames(job)
+    k = camera.intrinsics
+    shape = (k.height, k.width, 3)
+    surfaces, points, pixels, tracked, lifted = _textured_targets(camera, frames, annotation)
     seq = job.fit(surfaces, lifted, frames)
     texture = np.stack([f.texture if f.texture is not None else np.zeros(shape, np.uint8)
                         for f in frames])  # fmt: skip
@@ -389,9 +421,9 @@ def register_textured(job: _Job) -> RegisteredVideo:
     )  # fmt: skip
 
 
-def register_landmarks(job: _Job) -> RegisteredVideo:
-    frames = job.read_frames()
-    n_points = len(job.model.feature_names)
+def _landmark_targets(frames: list[ScanFrame], n_points: int) -> tuple[list, np.ndarray]:
+    """Per frame the scan as a closest-point surface and its landmarks (T, L, 3), NaN where
+    none (a frame not read whole has neither)."""
     surfaces = [
         ClosestPointSurface(f.vertices, f.triangles) if f.has_mesh and f.reason == "ok" else None
         for f in frames
@@ -403,6 +435,12 @@ def register_landmarks(job: _Job) -> RegisteredVideo:
             for f in frames
         ]
     )  # fmt: skip
+    return surfaces, landmarks
+
+
+def register_landmarks(job: _Job) -> RegisteredVideo:
+    frames = job.read_frames()
+    surfaces, landmarks = _landmark_targets(frames, len(job.model.feature_names))
     seq = job.fit(surfaces, landmarks, frames)
     points = [
         f.vertices.astype(np.float32) if f.has_mesh else np.zeros((0, 3), np.float32)
@@ -487,9 +525,43 @@ def register_scan_video(
     video = scans.video(video_id)
     if not any(m is not None for m in video.meshes):
         raise _unusable(video, "no scan files NNNN.ply|.obj|.wrl in its folder")
+    return REGISTER[video.layout](_job(scans, video, params, progress, annotations))
+
+
+def _job(
+    scans: ScanFolder,
+    video: ScanVideo,
+    params: RegistrationParams | None,
+    progress: Progress | None,
+    annotations: Annotations | None,
+) -> _Job:
     annotations = annotations or Annotations()
-    neutral = annotations.neutrals.get(video.subject)
+    neutral, source = annotations.neutral_of(video.subject)
     shape = annotations.shape_model((params or RegistrationParams()).shape_modes)
-    if video.layout == "registered":
-        neutral = shape = None  # already in the model's topology: nothing is fitted
-    return REGISTER[video.layout](_Job(scans, video, params, progress, neutral, shape))
+    if video.layout == "registered":  # already in the model's topology: nothing is fitted
+        neutral, source, shape = None, "first_frame", None
+    return _Job(scans, video, params, progress, neutral, source, shape)
+
+
+def register_scan_reference(
+    scans: ScanFolder,
+    video_id: str,
+    params: RegistrationParams | None = None,
+    annotations: Annotations | None = None,
+) -> np.ndarray | None:
+    """The coarse fit (V, 3) of a scanned video's first frame alone, as `register_scan_video`
+    fits it when that frame is the reference (only it is read); None for registered scans
+    (nothing is fitted) and when the first frame has no usable scan or too few points, for
+    the subjects' consensus neutrals (`consensus`)."""
+    video = scans.video(video_id)
+    if video.layout == "registered" or video.meshes[0] is None:
+        return None
+    job = _job(scans, video, params, None, annotations)
+    if video.layout == "textured":
+        camera, frames, annotation = _textured_frames(job, first_only=True)
+        surfaces, *_, lifted = _textured_targets(camera, frames, annotation)
+    else:
+        surfaces, lifted = _landmark_targets(
+            job.read_frames(first_only=True), len(job.model.feature_names)
+        )
+    return job.fit_first(surfaces[0], lifted[0])

@@ -151,6 +151,14 @@ def test_build_refuses_annotations_of_another_source(stripped, tmp_path):
     assert not (tmp_path / "db.h5").exists()
 
 
+def test_a_subjects_neutral_is_the_hand_fit_else_the_consensus_else_none():
+    hand, agreed = np.zeros((4, 3)), np.ones((4, 3))
+    notes = Annotations(neutrals={"S01": hand}, consensus={"S01": agreed, "S02": agreed})
+    assert notes.neutral_of("S01") == (hand, "annotated")
+    assert notes.neutral_of("S02") == (agreed, "consensus")
+    assert notes.neutral_of("S03") == (None, "first_frame")
+
+
 def test_a_population_is_read_and_must_be_two_or_more(tmp_path):
     rng = np.random.default_rng(1)
     faces = {f"P{k}": MODEL.coarse_vertices + rng.normal(0, 1, MODEL.coarse_vertices.shape)

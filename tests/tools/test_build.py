@@ -16,8 +16,10 @@ from click.testing import CliRunner
 
 from gem3d.dataset import GemFileError, open_file, validate
 from gem3d.tools import build as build_module
+from gem3d.tools.annotations import Annotations
 from gem3d.tools.build import assemble, build
 from gem3d.tools.cli import main
+from gem3d.tools.consensus import agreed_neutral
 from gem3d.tools.registered import RegisteredVideo
 from gem3d.tools.shards import shard_folder
 from gem3d.tools.workers import DASK_MISSING
@@ -233,6 +235,7 @@ def progress_by_video(events: list[tuple]) -> dict[str, tuple[int, int]]:
 
 def test_command_line(clean, captures, tmp_path, monkeypatch):
     monkeypatch.setattr(build_module, "default_register", lambda: truth_register)
+    monkeypatch.setattr(build_module, "default_reference", lambda kind: None)
     monkeypatch.setitem(main.COMMANDS, "build", "gem3d.tools.cli.build:build_command")
     local = tmp_path / "captures.h5"
     local.symlink_to(captures)
@@ -255,6 +258,77 @@ def test_command_line(clean, captures, tmp_path, monkeypatch):
     both = runner.invoke(main.cli, ["build", str(local), "-o", "x.h5", "--workers", "2",
                                           "--scheduler", "tcp://x:1"])  # fmt: skip
     assert both.exit_code == 2
+
+
+class Agreeing:
+    """A default registration and reference fit for the consensus: each reference is the
+    true first frame in the camera frame plus noise of its own; each registration records
+    the neutral it was given (scaffolding, not registration)."""
+
+    def __init__(self) -> None:
+        self.references: list[str] = []
+        self.given: dict[str, tuple[np.ndarray | None, str]] = {}
+
+    def reference(self, captures, video_id, params=None, annotations=None):
+        self.references.append(video_id)
+        video = captures.video(video_id)
+        gt = {k: video[f"ground_truth/{k}"][()].astype(np.float64) for k in ("coarse",
+              "rotation", "translation")}  # fmt: skip
+        first = gt["coarse"][0] @ gt["rotation"][0].T + gt["translation"][0]
+        return first + np.random.default_rng(len(video_id)).normal(0, 1, first.shape)
+
+    def register(self, captures, video_id, params=None, annotations=None):
+        notes = annotations or Annotations()
+        neutral, source = notes.neutral_of(captures.video(video_id).attrs["subject"])
+        self.given[video_id] = neutral, source
+        reg = truth_register(captures, video_id, params)
+        reg.neutral_source = source
+        return reg
+
+
+def agreeing(monkeypatch) -> Agreeing:
+    fake = Agreeing()
+    monkeypatch.setattr(build_module, "default_register", lambda: fake.register)
+    monkeypatch.setattr(build_module, "default_reference", lambda kind: fake.reference)
+    return fake
+
+
+def test_a_subjects_videos_start_from_the_neutral_they_agree_on(captures, tmp_path, monkeypatch):
+    fake = agreeing(monkeypatch)
+    out = tmp_path / "db.h5"
+    events = []
+    report = build(captures, out, keep_shards=True, events=events.append)
+    assert sorted(fake.references) == sorted(VIDEOS)  # first, before any registration
+    assert [e for e in events if e[0] == "reference"][-1] == ("reference", 4, 4)
+    with open_file(captures) as cap:
+        fits = {v: fake.reference(cap, v) for v in VIDEOS}
+    for video_id, (neutral, source) in fake.given.items():
+        subject = video_id[:3]
+        expected = agreed_neutral([fits[v] for v in VIDEOS if v.startswith(subject)])
+        assert source == "consensus"
+        np.testing.assert_allclose(neutral, expected, atol=1e-9)
+    assert validate(out) == [] and (report.shards / "consensus.npz").exists()
+    with open_file(out) as db:
+        assert db["subjects/S02/neutral"].attrs["source"] == "consensus"
+    # a resumed build starts its remaining videos from the same neutrals, fitting none again
+    (report.shards / f"{VIDEOS[3]}.h5").unlink()
+    out.unlink()
+    fake.references.clear()
+    build(captures, out, resume=True)
+    assert fake.references == [] and fake.given[VIDEOS[3]][1] == "consensus"
+    np.testing.assert_allclose(fake.given[VIDEOS[3]][0], fake.given[VIDEOS[2]][0])
+
+
+def test_without_consensus_each_video_starts_alone(captures, tmp_path, monkeypatch):
+    fake = agreeing(monkeypatch)
+    monkeypatch.setitem(main.COMMANDS, "build", "gem3d.tools.cli.build:build_command")
+    out = tmp_path / "db.h5"
+    result = CliRunner().invoke(main.cli, ["build", str(captures), "-o", str(out),
+                                           "--no-consensus"])  # fmt: skip
+    assert result.exit_code == 0, result.output
+    assert fake.references == [] and {s for _, s in fake.given.values()} == {"first_frame"}
+    with open_file(out) as db:
+        assert db["subjects/S01/neutral"].attrs["source"] == "first_frame"
 
 
 def test_scheduler_without_dask_is_one_line(captures, tmp_path, monkeypatch):

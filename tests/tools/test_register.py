@@ -1,6 +1,7 @@
 """Registration of one captured video: shapes, flags, pose, labels, no use of ground truth."""
 
 import shutil
+from dataclasses import replace
 
 import h5py
 import numpy as np
@@ -8,7 +9,10 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from gem3d.dataset import open_file
+from gem3d.eval.accuracy_registration import score_video
+from gem3d.tools.annotations import Annotations
 from gem3d.tools.pose import robust_rigid_fit
+from gem3d.tools.realism import rigid_align
 from gem3d.tools.register import (
     MIN_TRACKED,
     REASON,
@@ -16,6 +20,7 @@ from gem3d.tools.register import (
     derived_intensity,
     fit_sequence,
     lost_lower_face,
+    register_reference,
     register_video,
     released_rest,
     smoothed_in_time,
@@ -48,6 +53,27 @@ def test_registered_video_is_complete(registered):
         r.reason[0] == 5 and not r.valid[0] and r.valid[1:].mean() > 0.8
     )  # first frame: no geometry
     assert r.intensity_source == "derived" and 0 <= r.intensity.min() and r.intensity.max() == 1
+
+
+def test_the_reference_frame_alone_is_fitted_as_in_the_whole_video(captures, registered):
+    with open_file(captures) as f:
+        alone = register_reference(f, VIDEO)
+    assert registered.neutral_source == "first_frame"
+    ref = int(np.flatnonzero(registered.valid)[0])
+    np.testing.assert_allclose(alone, registered.coarse[ref], atol=1e-3)
+
+
+def test_a_consensus_neutral_is_where_every_frame_starts(captures, registered):
+    """Given the true neutral, moved anywhere, as the subject's consensus: the video starts
+    from it (its reference frame much closer) and says so."""
+    with open_file(captures) as f:
+        truth = f.video(VIDEO)["ground_truth/coarse"][0].astype(np.float64)
+        turn = Rotation.from_rotvec([0.1, -0.2, 0.05]).as_matrix()
+        notes = Annotations(consensus={"S01": truth @ turn.T + [5.0, -3.0, 40.0]})
+        agreed = register_video(f, VIDEO, annotations=notes)
+    assert agreed.neutral_source == "consensus"
+    before, after = score_video(registered), score_video(agreed)
+    assert after["reference_rms_mm"] < 0.75 * before["reference_rms_mm"], (before, after)
 
 
 def test_pose_follows_the_head(registered):
@@ -214,6 +240,34 @@ def test_a_frame_that_moved_far_is_fitted_again_closer(drop_mm):
         assert errors[(2.0, 6.0)] < 0.92 * errors[None]
     else:
         assert errors[(2.0, 6.0)] == errors[None]
+
+
+def test_annotation_errors_bend_neither_the_reference_nor_the_frames_after_it():
+    """A face given as the subject's neutral, its first-frame points annotated 2 mm off: the
+    reference follows them loosely, staying near the face, and the later frames (the head
+    turned) keep each point's offset, so their shape is the reference's: no deformation."""
+    model = generic_model()
+    quads, shift = model.dense_faces, np.array([0.0, 0.0, 600.0])
+    triangles = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
+    face, upsample = model.coarse_vertices.astype(np.float64), model.upsample_matrix()
+    error = np.random.default_rng(3).normal(0, 1, (len(model.feature_names), 3))
+    error *= 2.0 / np.linalg.norm(error, axis=1, keepdims=True)
+    surfaces, targets = [], []
+    for angle in (0.0, 0.05, 0.1):
+        turn = Rotation.from_rotvec([0.0, angle, 0.0]).as_matrix()
+        surfaces.append(ClosestPointSurface((upsample @ face) @ turn.T + shift, triangles))
+        targets.append((face[model.coarse_features] + error) @ turn.T + shift)
+    params = RegistrationParams(rim_weight=0.0, temporal_weight=0.0)
+    seq = fit_sequence(model, surfaces, np.stack(targets), np.zeros(3, np.uint8), params,
+                       neutral=face)  # fmt: skip
+    rms = lambda a, b: np.sqrt(((rigid_align(a, b) - b) ** 2).sum(axis=1).mean())  # noqa: E731
+    assert rms(seq.coarse[0], face + shift) < 0.5  # measured 0.40
+    local = seq.local
+    for t in (1, 2):
+        assert rms(local[t], local[0]) < 0.05  # measured 0.02
+    strict = fit_sequence(model, surfaces, np.stack(targets), np.zeros(3, np.uint8),
+                          replace(params, reference_feature_weight=20.0), neutral=face)  # fmt: skip
+    assert rms(strict.coarse[0], face + shift) > 1.6 * rms(seq.coarse[0], face + shift)  # 0.79
 
 
 def test_smoothing_in_time_keeps_the_pose_and_a_steady_expression_and_damps_jitter():

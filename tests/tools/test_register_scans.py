@@ -24,9 +24,10 @@ from gem3d.tools.register_scans import (
     ClosestPointSurface,
     RaySurface,
     border_vertices,
+    register_scan_reference,
 )
 from gem3d.tools.rig import PinholeIntrinsics
-from gem3d.tools.scans import read_mesh, write_scan_mesh
+from gem3d.tools.scans import ScanFolder, read_mesh, write_scan_mesh
 from gem3d.tools.shards import shard_folder
 
 VIDEO = "F001_happiness"  # S01_happiness in the scans folders
@@ -322,3 +323,24 @@ def test_a_neutral_fitted_by_hand_starts_the_fit(scans, scan_builds, scan_subjec
         return np.sqrt(np.mean(np.sum((rigid_align(fitted, neutral) - neutral) ** 2, axis=1)))
 
     assert neutral_error(report.output) < 0.8 * neutral_error(plain)
+
+
+@pytest.mark.parametrize("layout, fmt", [("textured", "ply"), ("landmarks", "obj")])
+def test_the_first_scan_alone_is_fitted_as_in_the_whole_video(scans, scan_builds, layout, fmt):
+    with ScanFolder(scans(layout, fmt)) as folder:
+        alone = register_scan_reference(folder, VIDEO)
+    with open_file(scan_builds(layout, fmt).output) as db:
+        whole = db.video(VIDEO)["coarse"][0]
+        assert db["subjects/F001/neutral"].attrs["source"] == "first_frame"  # its only video
+    np.testing.assert_allclose(alone, whole, atol=1e-3)
+
+
+def test_a_subjects_scanned_videos_start_from_their_consensus(scans, tmp_path):
+    both = ("S01_happiness", "S01_anger")
+    folder = scans("landmarks", "obj", videos=both)
+    with ScanFolder(scans("registered", "wrl")) as registered:
+        assert register_scan_reference(registered, VIDEO) is None  # registered: not fitted
+    report = build(folder, tmp_path / "db.h5")
+    assert validate(report.output) == [] and sorted(report.built) == ["F001_anger", VIDEO]
+    with open_file(report.output) as db:
+        assert db["subjects/F001/neutral"].attrs["source"] == "consensus"

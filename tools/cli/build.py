@@ -50,6 +50,9 @@ class Bars:
                     if not line.endswith(": first_frame"):  # every video has one; summary counts it
                         self.overall.write(f"{outcome.video_id}: {line}")
             self.overall.update(1)
+        elif kind == "reference":
+            _, done, n = event
+            self.overall.set_postfix_str(f"neutrals: first frames {done}/{n}")
         elif kind == "assemble":
             self.overall.set_postfix_str(f"assembling {event[1]} shards")
 
@@ -98,6 +101,11 @@ def summary(report: BuildReport) -> list[str]:
     help="Hand annotations: VIDEO.json first-frame points, SUBJECT.obj|.ply neutral meshes,"
     " population/ meshes for the shape model.",
 )  # fmt: skip
+@click.option(
+    "--consensus/--no-consensus", default=True, show_default=True,
+    help="Start a subject's videos (two or more) from the neutral their first frames agree"
+    " on, or each from its own first frame.",
+)  # fmt: skip
 def build_command(
     source: str,
     output: str,
@@ -106,6 +114,7 @@ def build_command(
     resume: bool,
     keep_shards: bool,
     annotations: str | None,
+    consensus: bool,
 ) -> None:
     """Register every video of SOURCE (fit, pose, label) into a database.
 
@@ -120,6 +129,10 @@ def build_command(
     neutral coarse mesh fitted by hand, which every video of the subject starts from;
     population/*.obj|.ply, neutral meshes of other faces to learn the neutral shape model
     from (instead of the synthetic population's).
+
+    Without a hand-fitted neutral, the videos of a subject filmed more than once start from
+    the neutral their reference frames agree on: each is fitted alone first, and the fits
+    are aligned and averaged (--no-consensus: each video from its own).
     """
     from ..sources import open_source
 
@@ -145,7 +158,8 @@ def build_command(
     try:
         report = build(
             source, output, workers_count=workers, scheduler=scheduler, resume=resume,
-            keep_shards=keep_shards, annotations=annotations, events=bars,
+            keep_shards=keep_shards, annotations=annotations, consensus=consensus,
+            events=bars,
         )  # fmt: skip
     except ClusterError as exc:
         raise click.ClickException(str(exc)) from None
