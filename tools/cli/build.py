@@ -28,6 +28,8 @@ class Bars:
             if vid in self.videos:  # started again (a Dask worker lost mid-video): a new bar
                 self.videos.pop(vid).close()
                 self.slots.pop(vid)
+            if not self.videos:
+                self.overall.set_postfix_str("")  # the first-frame fits are done
             taken = set(self.slots.values())
             slot = self.slots[vid] = next(i for i in range(1, len(taken) + 2) if i not in taken)
             self.videos[vid] = progress(
