@@ -275,7 +275,6 @@ def run(
         "rows": rows,
         "mean": mean,
         "noise_sweep": {str(k): v for k, v in sweep.items()},
-        "neutral_sources": sorted({r["neutral_source"] for r in rows}),
         **{k: _mean(v) for k, v in variant_rows.items()},
         **{f"{k}_rows": v for k, v in variant_rows.items()},
         "targets": TARGETS,

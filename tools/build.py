@@ -205,12 +205,8 @@ def _agreed_neutrals(
     run: Callable[..., Any],
     emit: Events,
 ) -> dict[str, np.ndarray]:
-    """The subjects' consensus neutrals: read from the shards folder (a resumed build), else
-    fitted from the reference frames of every subject with two or more videos and no
-    hand-fitted neutral, then kept there."""
-    path = folder / agreed.FILE
-    if path.exists():
-        return agreed.read_consensus(path)
+    """The subjects' consensus neutrals, fitted from the reference frames of every subject
+    with two or more videos and no hand-fitted neutral, and kept in the shards folder."""
     hand = set() if annotations is None else set(Annotations.read(annotations).neutrals)
     count = Counter(subject_of.values())
     voters = [v for v, s in subject_of.items() if count[s] >= agreed.MIN_VIDEOS and s not in hand]
@@ -221,7 +217,7 @@ def _agreed_neutrals(
         fits[video_id] = mesh
         emit(("reference", len(fits), len(jobs)))
     neutrals = agreed.subject_consensus(fits, subject_of.__getitem__, hand)
-    agreed.write_consensus(path, neutrals)
+    agreed.write_consensus(folder / agreed.FILE, neutrals)
     return neutrals
 
 
@@ -324,8 +320,8 @@ def build(
     keep_shards : keep `<output>.shards` after a successful assembly
     consensus : start the videos of a subject with two or more from the neutral their
         reference frames agree on (`gem3d.tools.consensus`), with the default registration
-        (scans already in the model's topology are not fitted); a resumed build keeps what
-        its first run did
+        (scans already in the model's topology are not fitted); a resumed build does what
+        its first run did, whatever this says
     events : sink for progress events (see the module docstring)
     """
     start = time.perf_counter()
@@ -348,8 +344,9 @@ def build(
             stale.unlink()
     run = _runner(scheduler, workers_count, emit)
     neutrals: dict[str, np.ndarray] = {}
-    started_alone = done and not (folder / agreed.FILE).exists()  # resumed: keep that
-    if reference is not None and len(done) < len(videos) and not started_alone:
+    if (folder / agreed.FILE).exists():  # resumed: what the first run agreed on, whatever now
+        neutrals = agreed.read_consensus(folder / agreed.FILE)
+    elif reference is not None and not done:  # (done without it: the first run had none)
         neutrals = _agreed_neutrals(
             source, folder, subject_of, reference, params, annotations, run, emit
         )

@@ -3,14 +3,16 @@
 Per frame: decode the fields (texture, range points), smooth the range points into a surface
 (RBF), track the 22 feature points in the texture from the first frame's annotation (a lost
 point is looked for again where the head's rigid motion in 3D puts it). On the first frame
-with geometry the subject's neutral fitted by hand (`annotations`), else the most probable
-face of a neutral shape model (`shape_model`), is placed on the tracked points lifted onto
-the range surface and on that surface, and laid onto it as similarly as possible to itself
-(`asap`); every later frame fits that reference mesh, moved with the head, the same way: the
-feature points and the skin points tracked in the texture between them (`skin_tracking`)
-pull it, the lip vertices are pulled to the edges of the range data's hole at the mouth
-(`lip_rim`; mouth skin found inside the hole is drawn out of it), and every vertex facing
-the camera is drawn onto the surface's tangent planes; where that fit moved far from the
+with geometry the subject's neutral fitted by hand (`annotations`) or agreed by its videos
+(`consensus`), else the most probable face of a neutral shape model (`shape_model`), is
+placed on the tracked points lifted onto the range surface and on that surface, and laid
+onto it as similarly as possible to itself (`asap`), following the annotated points only
+loosely; every later frame fits that reference mesh, moved with the head, the same way: the
+feature points (each kept at its offset from the reference's vertex) and the skin points
+tracked in the texture between them (`skin_tracking`) pull it, the lip vertices are pulled
+to the edges of the range data's hole at the mouth (`lip_rim`; mouth skin found inside the
+hole is drawn out of it), and every vertex facing the camera is drawn onto the surface's
+tangent planes; where that fit moved far from the
 moved reference, the frame is fitted again, similar to its first fit there. The dense mesh
 follows through the fixed correspondence and is refined on the range data; the rigid head
 pose is separated from the local deformation, and each frame's local shape is blended with
@@ -104,7 +106,7 @@ class RegistrationParams:
     the surface weigh 1)."""
 
     feature_weight: float = 20.0  # tracked feature points
-    reference_feature_weight: float = 1.0  # the first frame's (annotated) points, on a face
+    reference_feature_weight: float = 1.0  # the annotated first-frame points on a face's shape
     skin_weight: float = 2.0  # skin points tracked in the texture
     rim_weight: float = 10.0  # lips pulled to the mouth hole's edges (0: off, no exits either)
     frame: AsapParams = AsapParams(iterations=3)  # each frame, from the moved reference

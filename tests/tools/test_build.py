@@ -311,10 +311,11 @@ def test_a_subjects_videos_start_from_the_neutral_they_agree_on(captures, tmp_pa
     with open_file(out) as db:
         assert db["subjects/S02/neutral"].attrs["source"] == "consensus"
     # a resumed build starts its remaining videos from the same neutrals, fitting none again
+    # (what the first run did, whatever it is told now)
     (report.shards / f"{VIDEOS[3]}.h5").unlink()
     out.unlink()
     fake.references.clear()
-    build(captures, out, resume=True)
+    build(captures, out, resume=True, consensus=False)
     assert fake.references == [] and fake.given[VIDEOS[3]][1] == "consensus"
     np.testing.assert_allclose(fake.given[VIDEOS[3]][0], fake.given[VIDEOS[2]][0])
 
