@@ -5,6 +5,7 @@ the captures' ground-truth copy (test scaffolding only: real registration never 
 """
 
 import functools
+import shutil
 import sys
 import tracemalloc
 from pathlib import Path
@@ -342,3 +343,19 @@ def test_scheduler_without_dask_is_one_line(captures, tmp_path, monkeypatch):
     lines = result.stderr.strip().splitlines()
     assert result.exit_code == 1 and lines == [f"Error: {DASK_MISSING}"]
     assert not out.exists()
+
+
+def test_the_default_build_reads_no_ground_truth(tiny_captures, tiny_database, tmp_path):
+    """The guard of the whole build (first-frame fits for the consensus, registration):
+    the captures without their ground truth give the same database (content ids leave the
+    copied truth out)."""
+    stripped = tmp_path / "captures" / "captures.h5"  # not beside the database, as there
+    stripped.parent.mkdir()
+    shutil.copy(tiny_captures(3, ["S01_anger", "S01_happiness"]) / "captures.h5", stripped)
+    with h5py.File(stripped, "r+") as f:
+        for video in f["videos"].values():
+            del video["ground_truth"]
+    report = build(stripped, tmp_path / "db.h5")
+    with open_file(tiny_database) as db:
+        assert db["subjects/S01/neutral"].attrs["source"] == "consensus"
+        assert report.content_id == db.content_id
