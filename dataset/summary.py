@@ -74,7 +74,18 @@ def summary(f: GemFile) -> dict[str, Any]:
         "file_bytes": f.path.stat().st_size,
         "group_bytes": groups,
         "raw_companion": f.attrs.get("raw_companion"),
+        "neutrals": neutral_sources(f),
     }
+
+
+def neutral_sources(f: GemFile) -> dict[str, int]:
+    """How many subjects' neutrals come from each source (a database's: annotated by hand,
+    agreed by the subject's videos, or its first frame's fit); empty for other kinds."""
+    counts: Counter = Counter()
+    for node in f.subjects.values():
+        if "neutral" in node and "source" in node["neutral"].attrs:
+            counts[str(node["neutral"].attrs["source"])] += 1
+    return dict(sorted(counts.items()))
 
 
 def human_bytes(n: float) -> str:

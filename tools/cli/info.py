@@ -42,6 +42,8 @@ def render_summary(s: dict, table) -> str:
             f", {k} {human_bytes(v)}" for k, v in s["group_bytes"].items() if k != "specifications"
         ),
     ]
+    if s.get("neutrals"):
+        lines.append("neutrals        " + ", ".join(f"{k} {n}" for k, n in s["neutrals"].items()))
     if s.get("raw_companion"):
         lines.append(f"raw companion   {s['raw_companion']}")
     if not table.empty:

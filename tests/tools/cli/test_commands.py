@@ -55,8 +55,9 @@ def test_info(example):
     out = run("info", example()).stdout
     assert "kind            database" in out and "content id      sha256:" in out
     assert "S01" in out and "anger" in out
+    assert "neutrals        first_frame 2" in out  # where each subject's neutral comes from
     data = json.loads(run("info", "--json", example("captures")).stdout)
-    assert data["kind"] == "captures" and data["videos"] == 4
+    assert data["kind"] == "captures" and data["videos"] == 4 and data["neutrals"] == {}
 
 
 @pytest.mark.parametrize(
