@@ -47,6 +47,8 @@ def _unstored(ds: h5py.Dataset) -> str | None:
     """Why part of a dataset's data is not in the file (None: all of it is). Writers store
     every chunk; a chunk never stored reads as fill values, so a truncated file or a damaged
     shape (rows by the billion) would otherwise be scanned as data."""
+    if ds.is_virtual:  # its data are in other files (checked as links)
+        return None
     if ds.chunks is not None:
         expected = math.prod(-(-n // c) for n, c in zip(ds.shape, ds.chunks, strict=True))
         stored = ds.id.get_num_chunks()

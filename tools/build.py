@@ -350,6 +350,8 @@ def build(
         neutrals = _agreed_neutrals(
             source, folder, subject_of, reference, params, annotations, run, emit
         )
+    if not _takes(register, "annotations"):  # a registration of its own, resumed
+        neutrals = {}
     notes = None if annotations is None else str(annotations)
     jobs = [
         (str(source), v, str(shard_path(folder, v)), register, params, notes,

@@ -84,15 +84,17 @@ def subject_consensus(
 
 
 def write_consensus(path: str | os.PathLike, neutrals: dict[str, np.ndarray]) -> None:
-    """Write the agreed neutrals by subject, atomically (an empty file when there are none)."""
+    """Write the agreed neutrals by subject, atomically (none: an empty file of them)."""
+    subjects = sorted(neutrals)
+    meshes = np.stack([neutrals[s] for s in subjects]) if subjects else np.zeros((0, 0, 3))
     with atomic_path(path, overwrite=True) as tmp, open(tmp, "wb") as out:
-        np.savez(out, **neutrals)
+        np.savez(out, subjects=np.array(subjects, dtype=str), meshes=meshes)
 
 
 def read_consensus(path: str | os.PathLike) -> dict[str, np.ndarray]:
     """The agreed neutrals a build wrote (`write_consensus`)."""
     try:
         with np.load(Path(path)) as data:
-            return {s: data[s] for s in data.files}
-    except (OSError, ValueError) as exc:
+            return dict(zip(data["subjects"].tolist(), data["meshes"], strict=True))
+    except (OSError, ValueError, KeyError) as exc:
         raise GemFileError(path, f"unreadable consensus neutrals ({exc})") from None

@@ -459,6 +459,7 @@ def fit_sequence(
     reference = coarse[ref]
     # where the reference's feature vertices sit from the points it followed loosely: the
     # tracked points mark those skin points, the vertices the model's landmarks, in every frame
+    # (a point not found at the reference has no offset; dropping it later measured the same)
     offsets = np.nan_to_num(reference[features] - feature_targets[ref])
     still = _least_deforming(model)
     still_points = dense[ref][still]

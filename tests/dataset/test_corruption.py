@@ -151,3 +151,21 @@ def test_a_damaged_shape_is_reported_without_reading_what_it_claims(base, chunke
     issues = validate(path)
     assert any(i.path == target and "are stored" in i.reason for i in issues), issues
     shutil.rmtree(path.parent)
+
+
+def test_a_virtual_dataset_is_not_taken_for_unstored_data(base):
+    """A virtual dataset stores nothing itself (its data are in the files it maps)."""
+    path = copy_of(base)
+    target = "/videos/S01_anger/pose/rotation"
+    with h5py.File(path, "r+") as f:
+        values = f[target][()]
+        with h5py.File(path.parent / "side.h5", "w") as side:
+            side["rotation"] = values
+        del f[target]
+        layout = h5py.VirtualLayout(shape=values.shape, dtype=values.dtype)
+        layout[...] = h5py.VirtualSource("side.h5", "rotation", shape=values.shape)
+        f.create_virtual_dataset(target, layout)
+    issues = validate(path)
+    assert not any("are stored" in i.reason for i in issues), issues
+    assert not any(i.severity is Severity.ERROR and i.path == target for i in issues), issues
+    shutil.rmtree(path.parent)

@@ -316,9 +316,13 @@ def test_a_subjects_videos_start_from_the_neutral_they_agree_on(captures, tmp_pa
     (report.shards / f"{VIDEOS[3]}.h5").unlink()
     out.unlink()
     fake.references.clear()
-    build(captures, out, resume=True, consensus=False)
+    build(captures, out, resume=True, consensus=False, keep_shards=True)
     assert fake.references == [] and fake.given[VIDEOS[3]][1] == "consensus"
     np.testing.assert_allclose(fake.given[VIDEOS[3]][0], fake.given[VIDEOS[2]][0])
+    # resumed with a registration that takes no neutral: it is not given one
+    (report.shards / f"{VIDEOS[3]}.h5").unlink()
+    out.unlink()
+    assert validate(build(captures, out, register=truth_register, resume=True).output) == []
 
 
 def test_without_consensus_each_video_starts_alone(captures, tmp_path, monkeypatch):

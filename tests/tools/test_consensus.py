@@ -49,7 +49,7 @@ def test_only_subjects_filmed_more_than_once_without_a_hand_fit_agree():
 
 def test_consensus_file_round_trips_and_a_bad_one_is_one_error(tmp_path):
     rng = np.random.default_rng(2)
-    neutrals = {"S01": rng.normal(size=(5, 3)), "S-02.b": rng.normal(size=(5, 3))}
+    neutrals = {s: rng.normal(size=(5, 3)) for s in ("S01", "S-02.b", "file", "allow_pickle")}
     path = tmp_path / "consensus.npz"
     write_consensus(path, neutrals)
     back = read_consensus(path)
