@@ -401,6 +401,23 @@ def fit_reference(
     return fit(laid, feature_targets, surface, feature_weight=weight)
 
 
+def reference_alone(
+    model: FaceModel,
+    params: RegistrationParams | None,
+    surface: Surface | None,
+    feature_targets: np.ndarray,
+    neutral: np.ndarray | None = None,
+    shape: ShapeModel | None = None,
+) -> np.ndarray | None:
+    """A frame's coarse fit (V, 3) as `fit_sequence` fits its reference, when it can be one
+    (a surface and `MIN_TRACKED` feature points on it; else None): the subjects' consensus
+    neutrals are agreed from these before any video is registered."""
+    if surface is None or np.isfinite(feature_targets).all(axis=1).sum() < MIN_TRACKED:
+        return None
+    fit = frame_fit(model, params)
+    return fit_reference(model, fit, surface, feature_targets, neutral, shape)[0]
+
+
 def fit_sequence(
     model: FaceModel,
     surfaces: list[Surface | None],
@@ -708,9 +725,9 @@ def register_reference(
             continue
         tracked = track_points(textures, annotation, predict=rigid_predictor(surfaces, intrinsics))
         lifted = surfaces[-1].point_at(tracked[0][-1])
-        if np.isfinite(lifted).all(axis=1).sum() >= MIN_TRACKED:
-            fit = frame_fit(model, params)
-            return fit_reference(model, fit, surfaces[-1], lifted, neutral, shape)[0]
+        mesh = reference_alone(model, params, surfaces[-1], lifted, neutral, shape)
+        if mesh is not None:
+            return mesh
     return None
 
 

@@ -41,16 +41,14 @@ from gem3d.dataset.errors import GemFileError
 
 from .annotations import Annotations
 from .register import (
-    MIN_TRACKED,
     REASON,
     RegistrationParams,
     SequenceFit,
     bridge,
-    fit_reference,
     fit_sequence,
-    frame_fit,
     frame_messages,
     head_pose,
+    reference_alone,
     registered_from_fit,
     video_labels,
 )
@@ -299,13 +297,6 @@ class _Job:
         frames = self.video.read_frames(self.model.feature_names, faces=faces,
                                         progress=self.progress)  # fmt: skip
         return list(islice(frames, 1 if first_only else None))
-
-    def fit_first(self, surface: Any, targets: np.ndarray) -> np.ndarray | None:
-        """The reference frame's coarse fit, when the first frame can be the reference."""
-        if surface is None or np.isfinite(targets).all(axis=1).sum() < MIN_TRACKED:
-            return None
-        fit = frame_fit(self.model, self.params)
-        return fit_reference(self.model, fit, surface, targets, self.neutral, self.shape)[0]
 
     def fit(self, surfaces: list, targets: np.ndarray, frames: list[ScanFrame]) -> SequenceFit:
         try:
@@ -564,4 +555,4 @@ def register_scan_reference(
         surfaces, lifted = _landmark_targets(
             job.read_frames(first_only=True), len(job.model.feature_names)
         )
-    return job.fit_first(surfaces[0], lifted[0])
+    return reference_alone(job.model, job.params, surfaces[0], lifted[0], job.neutral, job.shape)
