@@ -52,6 +52,7 @@ from .registered import RegisteredVideo
 from .rig import PinholeIntrinsics
 from .rigid_prediction import rigid_predictor
 from .shape_model import ShapeModel, population_shape_model
+from .skin_flow import FlowParams, flow_tracks
 from .skin_reacquire import ReacquireParams, local_affines, reacquire
 from .skin_tracking import SkinTrackingParams, facing_camera, track_skin
 from .surface_icp import surface_icp
@@ -119,6 +120,7 @@ class RegistrationParams:
     refit_mm: tuple[float, float] | None = (2.0, 6.0)  # fitted again where it moved this far
     temporal_weight: float = 0.25  # each neighbour frame's share in a frame's local shape
     reacquire: ReacquireParams = ReacquireParams()  # lost lower-face skin looked for again
+    flow: FlowParams | None = FlowParams()  # mouth skin LK lost, followed by optical flow
 
 
 def umeyama(source: np.ndarray, target: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
@@ -624,17 +626,36 @@ def texture_skin_tracker(
     surfaces: list[Surface | None],
     intrinsics: PinholeIntrinsics,
     track: Callable[[int, np.ndarray], np.ndarray],
+    flow: Callable[[int, np.ndarray], np.ndarray] | None = None,
 ) -> SkinTracker:
     """The skin tracker of a video with texture images seen by `intrinsics`: `track(ref, p)`
-    follows pixels (m, 2) of frame `ref` through the later images (T - ref, m, 2)."""
-    laplacian = mesh_laplacian(len(model.coarse_vertices), model.coarse_faces)
-    is_feature = np.isin(np.arange(len(model.coarse_vertices)), model.coarse_features)
+    follows pixels (m, 2) of frame `ref` through the later images (T - ref, m, 2), NaN where
+    lost; where it lost mouth skin, `flow(ref, p)` (the same, by dense optical flow) fills in.
+
+    The flow's tracks skip the check against their neighbours' motion: a flow field is smooth
+    by construction, and where a laugh stretches the lips neighbours rightly differ by more
+    than that check allows (it dropped 18 of the 28 flowed mouth tracks at the apex)."""
+    n = len(model.coarse_vertices)
+    laplacian = mesh_laplacian(n, model.coarse_faces)
+    is_feature = np.isin(np.arange(n), model.coarse_features)
+    not_mouth = is_feature | ~np.isin(np.arange(n), model.coarse_regions["mouth"])
+    smooth = SkinTrackingParams(neighbour_px=np.inf)
 
     def skin(reference: np.ndarray, ref: int) -> np.ndarray:
-        return track_skin(
-            lambda p: track(ref, p), surfaces, intrinsics, reference,
-            vertex_normals(reference, model.coarse_faces), ref, laplacian, is_feature,
+        normals = vertex_normals(reference, model.coarse_faces)
+        tracked = track_skin(
+            lambda p: track(ref, p), surfaces, intrinsics, reference, normals, ref, laplacian,
+            is_feature,
         )  # fmt: skip
+        if flow is None:
+            return tracked
+        flowed = track_skin(
+            lambda p: flow(ref, p), surfaces, intrinsics, reference, normals, ref, laplacian,
+            not_mouth, smooth,
+        )  # fmt: skip
+        lost = ~np.isfinite(tracked).all(axis=2)
+        tracked[lost] = flowed[lost]
+        return tracked
 
     return skin
 
@@ -669,6 +690,13 @@ def frame_messages(reason: np.ndarray) -> list[str]:
     """One line per flagged frame, for the build's summary."""
     names = current_schema().enums["frame_reason"]
     return [f"frame {t}: {names[c]}" for t, c in enumerate(reason) if c]
+
+
+def _flowed(
+    textures: list[np.ndarray | None], params: FlowParams, ref: int, pixels: np.ndarray
+) -> np.ndarray:
+    """Pixels (m, 2) of frame `ref` carried by optical flow through frames ref.."""
+    return flow_tracks(textures[ref:], pixels, params)
 
 
 def range_surface(frame: DecodedFrame, intrinsics: PinholeIntrinsics) -> Surface | None:
@@ -769,12 +797,14 @@ def register_video(
         ]
     )
     reason = np.array([x.reason_code for x in frames], np.uint8)
+    params = params or RegistrationParams()
+    flow = None
+    if params.flow is not None:
+        flow = partial(_flowed, textures, params.flow)
     skin = texture_skin_tracker(
-        model, surfaces, intrinsics, lambda ref, p: track_points(textures[ref:], p)[0]
+        model, surfaces, intrinsics, lambda ref, p: track_points(textures[ref:], p)[0], flow
     )
-    again = texture_skin_reacquirer(
-        model, surfaces, intrinsics, textures, (params or RegistrationParams()).reacquire
-    )
+    again = texture_skin_reacquirer(model, surfaces, intrinsics, textures, params.reacquire)
     try:
         seq = fit_sequence(
             model, surfaces, lifted, reason, params, progress, skin, neutral, shape, again

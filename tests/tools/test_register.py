@@ -24,9 +24,11 @@ from gem3d.tools.register import (
     register_video,
     released_rest,
     smoothed_in_time,
+    texture_skin_tracker,
     umeyama,
 )
 from gem3d.tools.register_scans import ClosestPointSurface
+from gem3d.tools.rig import PinholeIntrinsics
 from gem3d.tools.topology import generic_model
 
 VIDEO = "S01_happiness"
@@ -206,6 +208,44 @@ def test_only_lost_lower_face_skin_that_moved_is_looked_for_again():
     assert not set(chosen) & set(model.coarse_features)
     guess[mouth, 1] += 2.0  # 4 mm: too little to bother
     assert len(lost_lower_face(model, tracked, guess, facing, RegistrationParams().reacquire)) == 0
+
+
+class RaysAt600:
+    """A surface at depth 600 mm seen by K: every pixel lifts onto it."""
+
+    K = PinholeIntrinsics(600.0, 300.0, 319.5, 119.5, 640, 240)
+
+    def point_at(self, pixels: np.ndarray) -> np.ndarray:
+        rays = self.K.pixel_rays(np.asarray(pixels, np.float64))
+        return rays * (600.0 / rays[:, 2:3])
+
+
+def test_optical_flow_fills_in_only_the_mouth_skin_lk_lost():
+    model = generic_model()
+    facing = model.coarse_vertices.astype(np.float64) * [-1, 1, -1] + [0, 0, 600]
+    mouth = np.setdiff1d(model.coarse_regions["mouth"], model.coarse_features)
+    kept = mouth[:4]  # LK keeps these mouth points, and every point outside the mouth
+
+    surface = RaysAt600()
+    start = surface.K.project(facing)
+
+    def lk(ref, pixels):  # loses the mouth's skin but for `kept`
+        vertex = np.argmin(np.linalg.norm(pixels[:, None] - start[None], axis=2), axis=1)
+        out = np.repeat(pixels[None], 3, axis=0)
+        out[1:, np.isin(vertex, mouth) & ~np.isin(vertex, kept)] = np.nan
+        return out
+
+    def flow(ref, pixels):
+        return np.repeat(pixels[None], 3, axis=0) + [[[0.0, 0.0]], [[3.0, 0.0]], [[6.0, 0.0]]]
+
+    without = texture_skin_tracker(model, [surface] * 3, surface.K, lk)(facing, 0)
+    chosen = np.flatnonzero(np.isfinite(without[0]).all(axis=1))  # seen squarely at frame 0
+    skin = texture_skin_tracker(model, [surface] * 3, surface.K, lk, flow)(facing, 0)
+    filled = np.isfinite(skin[2]).all(axis=1) & ~np.isfinite(without[2]).all(axis=1)
+    assert set(np.flatnonzero(filled)) == set(chosen) & (set(mouth) - set(kept))
+    np.testing.assert_allclose(skin[2][kept], without[2][kept])  # LK's own tracks are kept
+    moved = skin[2][filled] - surface.point_at(start[filled])
+    np.testing.assert_allclose(moved[:, 0], 6.0, atol=1e-6)  # 6 px at 600 mm, f = 600 px
 
 
 def test_the_rest_shape_is_released_only_where_the_first_fit_moved_far():

@@ -1,0 +1,66 @@
+import cv2
+import numpy as np
+
+from gem3d.tools.skin_flow import FlowParams, flow_tracks
+
+CENTRE = np.array([320.0, 120.0])
+
+
+def stretched(t: int) -> tuple[float, np.ndarray]:
+    """Frame t's motion of a field: a stretch about CENTRE (a mouth opening) and a shift."""
+    return 1.0 + 0.04 * t, np.array([1.5 * t, -0.5 * t])
+
+
+def textures(n: int, seed: int = 0) -> list[np.ndarray]:
+    """A smooth random pattern stretched and moved by `stretched`, RGB uint8 fields."""
+    rng = np.random.default_rng(seed)
+    base = cv2.GaussianBlur(rng.uniform(0, 255, (240, 640)).astype(np.float32), (0, 0), 2.0)
+    base = cv2.normalize(base, None, 20, 235, cv2.NORM_MINMAX)
+    out = []
+    for t in range(n):
+        scale, shift = stretched(t)
+        offset = CENTRE + shift - scale * CENTRE
+        warp = np.float32([[scale, 0, offset[0]], [0, scale, offset[1]]])
+        moved = cv2.warpAffine(base, warp, (640, 240), flags=cv2.INTER_CUBIC)
+        out.append(np.repeat(moved.astype(np.uint8)[..., None], 3, axis=2))
+    return out
+
+
+def truth(points: np.ndarray, n: int) -> np.ndarray:
+    """Where `stretched` takes `points` (m, 2) in frames 0..n-1: (n, m, 2)."""
+    return np.stack([CENTRE + s * (points - CENTRE) + d for s, d in map(stretched, range(n))])
+
+
+def start_points() -> np.ndarray:
+    x, y = np.meshgrid(np.linspace(280, 360, 5), np.linspace(100, 140, 3))
+    return np.column_stack([x.ravel(), y.ravel()])
+
+
+def test_flow_follows_skin_that_stretches():
+    images, start = textures(8), start_points()
+    flowed = flow_tracks(images, start)
+    error = np.linalg.norm(flowed - truth(start, 8), axis=2)
+    assert np.isfinite(flowed).all()
+    assert error[-1].mean() < 0.35 and error.max() < 0.6  # stretched 28% in all, 4% a frame
+
+
+def test_a_frame_without_texture_is_skipped_and_tracking_goes_on():
+    images, start = textures(5), start_points()
+    images[2] = None
+    flowed = flow_tracks(images, start)
+    assert np.isnan(flowed[2]).all()
+    assert np.linalg.norm(flowed[[0, 1, 3, 4]] - truth(start, 5)[[0, 1, 3, 4]], axis=2).max() < 0.6
+
+
+def test_the_flow_is_computed_only_around_the_points():
+    images, start = textures(4), start_points()
+    for image in images[1:]:
+        image[:, :150] = 0  # far outside the points' box: changes nothing
+    far = flow_tracks(images, start, FlowParams(margin_px=32.0))
+    np.testing.assert_array_equal(far, flow_tracks(textures(4), start, FlowParams(margin_px=32.0)))
+
+
+def test_no_first_texture_or_no_points_gives_nothing_tracked():
+    images = textures(3)
+    assert np.isnan(flow_tracks([None, *images[1:]], start_points())).all()
+    assert flow_tracks(images, np.zeros((0, 2))).shape == (3, 0, 2)
