@@ -108,7 +108,7 @@ class RegistrationParams:
 
     feature_weight: float = 20.0  # tracked feature points
     reference_feature_weight: float = 1.0  # the annotated first-frame points on a face's shape
-    skin_weight: float = 2.0  # skin points tracked in the texture
+    skin_weight: float = 4.0  # skin points tracked in the texture (or by flow, at the mouth)
     rim_weight: float = 10.0  # lips pulled to the mouth hole's edges (0: off, no exits either)
     frame: AsapParams = AsapParams(iterations=3)  # each frame, from the moved reference
     reference: AsapParams = AsapParams(iterations=15)  # laying the generic model on the first
