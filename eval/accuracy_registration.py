@@ -16,8 +16,10 @@ neutral its subject's videos agree on (`gem3d.tools.consensus`: every video of t
 videos' subjects is filmed, and their first frames fitted, for it). The videos are
 registered once more each from its own first frame alone (no consensus), once with each
 subject's true neutral mesh given as a hand-fitted annotation (`gem3d.tools.annotations`), to
-show what the paper's manual first-frame fit would give, and once with the feature points
-tracked perfectly (`perfect_tracker`), to show the tracker's share of the error.
+show what the paper's manual first-frame fit would give, once with the feature points
+tracked perfectly (`perfect_tracker`), to show the tracker's share of the error, and once
+with the mouth's skin tracked by Lucas-Kanade alone (`RegistrationParams(flow=None)`), to show
+what the optical flow (`gem3d.tools.skin_flow`) adds.
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ from gem3d.tools.consensus import subject_consensus
 from gem3d.tools.realism import rigid_align
 from gem3d.tools.register import (
     FeatureTracker,
+    RegistrationParams,
     register_reference,
     register_video,
     vertex_normals,
@@ -184,11 +187,13 @@ def _register(
     chosen: list[str],
     annotations: Annotations,
     perfect_tracking: bool = False,
+    params: RegistrationParams | None = None,
 ) -> list[RegisteredVideo]:
     return [
         register_video(
             f,
             vid,
+            params,
             annotations=annotations,
             track_features=perfect_tracker(f, vid) if perfect_tracking else None,
         )
@@ -252,13 +257,14 @@ def run(
             written = _write_figures(registered, Path(figures)) if figures is not None else []
             del registered
             variants = {
-                "own_first_frame": (Annotations(), False),
-                "hand_fitted_neutrals": (hand_fitted_neutrals(subjects), False),
-                "perfect_tracking": (agreed, True),
+                "own_first_frame": (Annotations(), False, None),
+                "hand_fitted_neutrals": (hand_fitted_neutrals(subjects), False, None),
+                "perfect_tracking": (agreed, True, None),
+                "no_flow": (agreed, False, RegistrationParams(flow=None)),
             }
             variant_rows = {
-                k: [score_video(r) for r in _register(f, chosen, notes, perfect)]
-                for k, (notes, perfect) in variants.items()
+                k: [score_video(r) for r in _register(f, chosen, *how)]
+                for k, how in variants.items()
             }
         captures.unlink()
         sweep = {}
@@ -383,6 +389,12 @@ def format_report(result: dict) -> str:
             " ones; the tracker's share of the error)",
             result["perfect_tracking"],
             result["perfect_tracking_rows"],
+        ),
+        _variant_line(
+            "with the mouth's skin tracked by Lucas-Kanade alone (no optical flow where it is"
+            " lost)",
+            result["no_flow"],
+            result["no_flow_rows"],
         ),
         *(f"figure: {path}" for path in result.get("figures", [])),
         f"targets: coarse RMS <= {t['coarse_rms_mm']} mm, mouth p95 <= {t['mouth_p95_mm']} mm,"

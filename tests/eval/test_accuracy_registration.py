@@ -102,6 +102,7 @@ def test_the_command_writes_its_figures(monkeypatch, tmp_path):
     assert f"figure: {figure}" in result.output and figure.stat().st_size > 10_000
     assert "with the feature points tracked perfectly" in result.output
     assert "from its own first frame" in result.output
+    assert "tracked by Lucas-Kanade alone" in result.output
     assert "neutrals the videos started from: S01_anger consensus" in result.output
     refused = CliRunner().invoke(cli, ["eval", "accuracy", "capture", "--figures", "x"])
     assert refused.exit_code == 2 and "draws no figures" in refused.output
