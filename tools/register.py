@@ -9,7 +9,8 @@ placed on the tracked points lifted onto the range surface and on that surface, 
 onto it as similarly as possible to itself (`asap`), following the annotated points only
 loosely; every later frame fits that reference mesh, moved with the head, the same way: the
 feature points (each kept at its offset from the reference's vertex) and the skin points
-tracked in the texture between them (`skin_tracking`) pull it, the lip vertices are pulled
+tracked in the texture between them (`skin_tracking`; mouth skin the tracker lost, followed
+by optical flow, `skin_flow`) pull it, the lip vertices are pulled
 to the edges of the range data's hole at the mouth (`lip_rim`; mouth skin found inside the
 hole is drawn out of it), and every vertex facing the camera is drawn onto the surface's
 tangent planes; where that fit moved far from the
