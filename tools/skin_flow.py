@@ -49,6 +49,11 @@ def _sampled(flow: np.ndarray, points: np.ndarray, box: tuple) -> np.ndarray:
     return cv2.remap(flow, local, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)[:, 0]
 
 
+def _inside(points: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """Which `points` (n, 2) lie on an image of `shape` (rows, columns)."""
+    return ((points >= 0) & (points <= [shape[1] - 1, shape[0] - 1])).all(axis=1)
+
+
 def flow_tracks(
     textures: Sequence[np.ndarray | None],
     start: np.ndarray,
@@ -57,7 +62,7 @@ def flow_tracks(
 ) -> np.ndarray:
     """Points `start` (m, 2), field-0 pixels of the first texture, carried through the later
     ones by the flow between consecutive images: (T, m, 2), NaN where the frame has no
-    texture (None).
+    texture (None) or the point has left the image.
 
     The images are the tracker's (`tracking_image`, in the first frame's gain), so LK and the
     flow see the same detail."""
@@ -71,13 +76,17 @@ def flow_tracks(
     points = to_tracking(start, tracker).astype(np.float64)
     out[0] = start
     before = tracking_image(textures[0], gain, tracker)
+    on = _inside(points, before.shape)  # a point that leaves the image is lost for good
     for t in range(1, len(textures)):
         if textures[t] is None:
             continue
         now = tracking_image(textures[t], gain, tracker)
-        box = _box(points, now.shape, margin)
+        if not on.any():
+            break
+        box = _box(points[on], now.shape, margin)
         a, b = np.ascontiguousarray(before[box]), np.ascontiguousarray(now[box])
         points += _sampled(flow.calc(a, b, None), points, box)
-        out[t] = from_tracking(points, tracker)
+        on &= _inside(points, now.shape)
+        out[t, on] = from_tracking(points[on], tracker)
         before = now
     return out

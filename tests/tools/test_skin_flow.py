@@ -60,6 +60,16 @@ def test_the_flow_is_computed_only_around_the_points():
     np.testing.assert_array_equal(far, flow_tracks(textures(4), start, FlowParams(margin_px=32.0)))
 
 
+def test_points_that_leave_the_image_are_off_it_and_the_others_go_on():
+    images, start = textures(6), np.array([[634.0, 120.0], [320.0, 120.0]])
+    flowed = flow_tracks(images, start)  # the first moves out at 1.5 px a frame, and more
+    true = truth(start, 6)
+    off = true[:, 0, 0] > 639
+    assert off.any() and np.isnan(flowed[off, 0]).all()
+    assert np.linalg.norm(flowed[:, 1] - true[:, 1], axis=1).max() < 0.5
+    assert np.isnan(flow_tracks(images, np.array([[700.0, 120.0]]))[1:]).all()
+
+
 def test_no_first_texture_or_no_points_gives_nothing_tracked():
     images = textures(3)
     assert np.isnan(flow_tracks([None, *images[1:]], start_points())).all()
