@@ -775,6 +775,7 @@ def register_video(
     `track_features` replaces the feature tracker (default: Lucas-Kanade through the texture
     images, predicted from the range surfaces), e.g. to measure how much of the fit's error
     is the tracker's."""
+    params = params or RegistrationParams()
     model = generic_model()
     video = f.video(video_id)
     intrinsics = session_rig(f, video.attrs.get("session", "")).camera_field(0)
@@ -798,10 +799,7 @@ def register_video(
         ]
     )
     reason = np.array([x.reason_code for x in frames], np.uint8)
-    params = params or RegistrationParams()
-    flow = None
-    if params.flow is not None:
-        flow = partial(_flowed, textures, params.flow)
+    flow = None if params.flow is None else partial(_flowed, textures, params.flow)
     skin = texture_skin_tracker(
         model, surfaces, intrinsics, lambda ref, p: track_points(textures[ref:], p)[0], flow
     )
