@@ -17,9 +17,11 @@ videos' subjects is filmed, and their first frames fitted, for it). The videos a
 registered once more each from its own first frame alone (no consensus), once with each
 subject's true neutral mesh given as a hand-fitted annotation (`gem3d.tools.annotations`), to
 show what the paper's manual first-frame fit would give, once with the feature points
-tracked perfectly (`perfect_tracker`), to show the tracker's share of the error, and once
-with the mouth's skin tracked by Lucas-Kanade alone (`RegistrationParams(flow=None)`), to show
-what the optical flow (`gem3d.tools.skin_flow`) adds.
+tracked perfectly (`perfect_tracker`), to show the tracker's share of the error, once with
+the mouth's skin tracked by Lucas-Kanade alone (`RegistrationParams(flow=None)`), to show
+what the optical flow (`gem3d.tools.skin_flow`) adds, and once without the mouth's opening in
+the texture (`RegistrationParams(opening_weight=0)`), to show what `gem3d.tools.mouth_opening`
+adds.
 """
 
 from __future__ import annotations
@@ -261,6 +263,7 @@ def run(
                 "hand_fitted_neutrals": (hand_fitted_neutrals(subjects), False, None),
                 "perfect_tracking": (agreed, True, None),
                 "no_flow": (agreed, False, RegistrationParams(flow=None)),
+                "no_opening": (agreed, False, RegistrationParams(opening_weight=0.0)),
             }
             variant_rows = {
                 k: [score_video(r) for r in _register(f, chosen, *how)]
@@ -395,6 +398,12 @@ def format_report(result: dict) -> str:
             " lost)",
             result["no_flow"],
             result["no_flow_rows"],
+        ),
+        _variant_line(
+            "with the lips pulled to the range data's hole alone (not to the mouth's opening in"
+            " the texture)",
+            result["no_opening"],
+            result["no_opening_rows"],
         ),
         *(f"figure: {path}" for path in result.get("figures", [])),
         f"targets: coarse RMS <= {t['coarse_rms_mm']} mm, mouth p95 <= {t['mouth_p95_mm']} mm,"

@@ -77,15 +77,21 @@ class AsapFit:
         params: AsapParams | None = None,
     ) -> np.ndarray:
         """The fitted vertices (n, 3), starting from `rest` (n, 3); `handles` (n, 3) are
-        points vertices are pulled to with `handle_weights` (n,), NaN rows where none."""
+        points vertices are pulled to with `handle_weights`, NaN rows where none: a weight
+        per vertex (n,), or a symmetric matrix per vertex (n, 3, 3) for a pull along some
+        directions only (w (x - h)^T W (x - h))."""
         p = params or AsapParams()
         n = self.n
         has = np.isfinite(handles).all(axis=1)
-        w = np.where(has, handle_weights, 0.0)
-        A = (self.laplacian + sp.diags(w)).tocsc()
-        base = sp.kron(A, sp.identity(3), format="csr")
-        pulled = w[:, None] * np.where(has[:, None], handles, 0.0)
-        # preconditioner: the system without the tangent planes, each coordinate apart
+        W = np.asarray(handle_weights, np.float64)
+        if W.ndim == 1:
+            W = W[:, None, None] * np.eye(3)
+        W = np.where(has[:, None, None], W, 0.0)
+        base = sp.kron(self.laplacian, sp.identity(3), format="csr") + _block_diagonal(W)
+        pulled = np.einsum("vab,vb->va", W, np.where(has[:, None], handles, 0.0))
+        # preconditioner: the system without the tangent planes, each coordinate apart, each
+        # handle's pull taken as its mean over the three directions
+        A = self.laplacian + sp.diags(np.trace(W, axis1=1, axis2=2) / 3)
         solve = factorized((A + (p.surface_weight / 3) * sp.identity(n)).tocsc())
         precondition = LinearOperator(
             (3 * n, 3 * n),
@@ -97,14 +103,21 @@ class AsapFit:
             half = 0.5 * np.einsum("eab,eb->ea", R[self.i] + R[self.j], rest[self.i] - rest[self.j])
             points, normals = surface(x)
             drawn = np.flatnonzero(np.isfinite(points).all(axis=1))
-            nn = p.surface_weight * normals[drawn, :, None] * normals[drawn, None, :]
-            rows = (3 * drawn[:, None, None] + np.arange(3)[None, :, None]).repeat(3, axis=2)
-            cols = np.transpose(rows, (0, 2, 1))
-            planes = sp.coo_matrix((nn.ravel(), (rows.ravel(), cols.ravel())), shape=(3 * n,) * 2)
+            nn = np.zeros((n, 3, 3))
+            nn[drawn] = p.surface_weight * normals[drawn, :, None] * normals[drawn, None, :]
+            planes = _block_diagonal(nn)
             rhs = self.outgoing @ half + pulled
-            rhs[drawn] += (nn @ points[drawn, :, None])[:, :, 0]  # n n^T (x_v - p_v) = 0
+            rhs[drawn] += (nn[drawn] @ points[drawn, :, None])[:, :, 0]  # n n^T (x_v - p_v) = 0
             x, _ = cg(
                 base + planes, rhs.ravel(), x0=x.ravel(), rtol=1e-7, maxiter=200, M=precondition
             )
             x = x.reshape(n, 3)
         return x
+
+
+def _block_diagonal(blocks: np.ndarray) -> sp.csr_matrix:
+    """The (3n, 3n) matrix with the (n, 3, 3) blocks on its diagonal."""
+    n = len(blocks)
+    rows = (3 * np.arange(n)[:, None, None] + np.arange(3)[None, :, None]).repeat(3, axis=2)
+    cols = np.transpose(rows, (0, 2, 1))
+    return sp.csr_matrix((blocks.ravel(), (rows.ravel(), cols.ravel())), shape=(3 * n,) * 2)

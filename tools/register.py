@@ -9,11 +9,12 @@ placed on the tracked points lifted onto the range surface and on that surface, 
 onto it as similarly as possible to itself (`asap`), following the annotated points only
 loosely; every later frame fits that reference mesh, moved with the head, the same way: the
 feature points (each kept at its offset from the reference's vertex) and the skin points
-tracked in the texture between them (`skin_tracking`; mouth skin the tracker lost, followed
-by optical flow, `skin_flow`) pull it, the lip vertices are pulled
-to the edges of the range data's hole at the mouth (`lip_rim`; mouth skin found inside the
-hole is drawn out of it), and every vertex facing the camera is drawn onto the surface's
-tangent planes; where that fit moved far from the
+tracked in the texture between them (`skin_tracking`; mouth skin the tracker lost or let
+slide, followed by optical flow, `skin_flow`) pull it, the lip vertices are pulled to the
+edges of the range data's hole at the mouth (`lip_rim`; mouth skin found inside the hole is
+drawn out of it) and drawn onto the edges of the mouth's dark opening in the texture
+(`mouth_opening`), both free along the lip line, and every vertex facing the camera is drawn
+onto the surface's tangent planes; where that fit moved far from the
 moved reference, the frame is fitted again, similar to its first fit there. The dense mesh
 follows through the fixed correspondence and is refined on the range data; the rigid head
 pose is separated from the local deformation, and each frame's local shape is blended with
@@ -28,7 +29,7 @@ puts the vertices between the points where the model's proportions along the ski
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property, partial
 from itertools import islice
 from typing import Any, Protocol
@@ -46,6 +47,7 @@ from .asap import AsapFit, AsapParams, SurfaceTargets
 from .capture_file import decode_video, session_rig
 from .decode import DecodedFrame
 from .lip_rim import HoleExits, LipRim
+from .mouth_opening import LipEdges, opening_edges
 from .pose import robust_rigid_fit
 from .range_surface import fit_range_surface
 from .realism import rigid_align
@@ -90,6 +92,16 @@ class SkinTracker(Protocol):
     def __call__(self, reference: np.ndarray, ref: int) -> np.ndarray: ...
 
 
+class OpeningFinder(Protocol):
+    """The mouth's opening in frame `t`'s texture, looked for on the lines along `up` through
+    the lip pairs of the mesh placed there, `vertices` (V, 3); `along` is the lip line's
+    direction. None where the frame has no texture."""
+
+    def __call__(
+        self, t: int, vertices: np.ndarray, up: np.ndarray, along: np.ndarray
+    ) -> LipEdges | None: ...
+
+
 class Surface(Protocol):
     """A frame's measured surface, as the fit queries it."""
 
@@ -111,6 +123,9 @@ class RegistrationParams:
     reference_feature_weight: float = 1.0  # the annotated first-frame points on a face's shape
     skin_weight: float = 4.0  # skin points tracked in the texture (or by flow, at the mouth)
     rim_weight: float = 10.0  # lips pulled to the mouth hole's edges (0: off, no exits either)
+    opening_weight: float = 10.0  # lips drawn onto the texture's mouth opening (0: off)
+    opening_agreement_mm: float = 4.0  # other lip pulls farther across the opening: dropped
+    lk_slip_mm: float = 8.0  # an LK mouth track this far from the flow's slid: the flow's kept
     frame: AsapParams = AsapParams(iterations=3)  # each frame, from the moved reference
     reference: AsapParams = AsapParams(iterations=15)  # laying the generic model on the first
     shape_modes: int = 30  # modes of the neutral shape model placed first (0: generic model)
@@ -214,6 +229,50 @@ def place_model(
     return s * generic @ R.T + t
 
 
+@dataclass(frozen=True)
+class LipPulls:
+    """A frame's pulls on the lip vertices, each free along the lip line (`along`, (3,)): an
+    edge shows where a lip is up and down, not where along the lip line a vertex sits (a
+    smile widens the mouth; pinned along it, the lips would hold the neutral's width).
+    `rim` (V, 3): points on the edges of the range data's hole (`lip_rim`); `opening`: points
+    (V, 3) and normals (V, 3) of the planes through the mouth opening's edges in the texture
+    (`mouth_opening`); NaN rows where none. `exits` adds to the surface's tangent planes
+    those drawing mouth skin out of the hole."""
+
+    along: np.ndarray
+    rim: np.ndarray | None = None
+    opening: tuple[np.ndarray, np.ndarray] | None = None
+    exits: Callable[[SurfaceTargets], SurfaceTargets] | None = None
+
+
+def pull_lips(
+    handles: np.ndarray, weights: np.ndarray, lips: LipPulls, params: RegistrationParams
+) -> None:
+    """Add the lips' pulls to the fit's `handles` (V, 3) and their weight matrices (V, 3, 3),
+    in place. Where the opening is seen, a vertex's other pull (a hole's edge, a skin track)
+    farther than `opening_agreement_mm` across it is dropped (skin above the lip turned from
+    the projector merges with the lip's hole, whose edge is then far above the lip's); where
+    both agree the two pulls are summed."""
+    u = lips.along / np.linalg.norm(lips.along)
+    if lips.rim is not None:
+        on_rim = np.isfinite(lips.rim).all(axis=1)
+        handles[on_rim] = lips.rim[on_rim]
+        weights[on_rim] = params.rim_weight * (np.eye(3) - np.outer(u, u))
+    if lips.opening is None:
+        return
+    points, normals = lips.opening
+    seen = np.isfinite(points).all(axis=1)
+    W = params.opening_weight * normals[seen, :, None] * normals[seen, None, :]
+    across = np.abs(((handles[seen] - points[seen]) * normals[seen]).sum(axis=1))
+    both = across <= params.opening_agreement_mm  # False where the vertex has no pull (NaN)
+    total = W + np.where(both[:, None, None], weights[seen], 0.0)
+    pulled = W @ points[seen, :, None] + np.where(
+        both[:, None, None], weights[seen] @ np.nan_to_num(handles[seen])[:, :, None], 0.0
+    )
+    handles[seen] = (np.linalg.pinv(total) @ pulled)[:, :, 0]  # the summed pulls' minimum
+    weights[seen] = total
+
+
 @dataclass
 class _FrameFit:
     """One frame's fit: a prior mesh (the reference moved with the head) is fitted as
@@ -235,19 +294,15 @@ class _FrameFit:
         feature_targets: np.ndarray,
         surface: Surface,
         skin_targets: np.ndarray | None = None,
-        rim_targets: np.ndarray | None = None,
-        exits: Callable[[SurfaceTargets], SurfaceTargets] | None = None,
+        lips: LipPulls | None = None,
         feature_weight: float | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """The coarse and dense fit of one frame; `skin_targets` (n, 3), NaN rows where
-        none, are vertices' skin points tracked in the texture, `rim_targets` likewise the
-        lip vertices' points on the edges of the mouth's hole, and `exits` adds to the
-        surface's tangent planes those drawing mouth skin out of that hole (`lip_rim`);
-        `feature_weight` None: `params.feature_weight`."""
+        none, are vertices' skin points tracked in the texture, `lips` the pulls on the lip
+        vertices; `feature_weight` None: `params.feature_weight`."""
         coarse = self.coarse(
-            prior, feature_targets, surface, skin_targets, self.params.frame, rim_targets, exits,
-            feature_weight,
-        )  # fmt: skip
+            prior, feature_targets, surface, skin_targets, self.params.frame, lips, feature_weight
+        )
         D0 = self.upsample @ coarse
         onto = normal_foot(surface, D0, vertex_normals(D0, self.dense_faces))
         return coarse, D0 + self._dense_solver.solve(np.nan_to_num(onto - D0))
@@ -259,23 +314,23 @@ class _FrameFit:
         surface: Surface,
         skin_targets: np.ndarray | None,
         asap: AsapParams,
-        rim_targets: np.ndarray | None = None,
-        exits: Callable[[SurfaceTargets], SurfaceTargets] | None = None,
+        lips: LipPulls | None = None,
         feature_weight: float | None = None,
     ) -> np.ndarray:
         """The coarse mesh (V, 3) fitted from `prior`, as similar to it as possible; where
         that fit moved far from `prior` (`params.refit_mm`), fitted again from it."""
         p = self.params
         handles = np.full(prior.shape, np.nan) if skin_targets is None else skin_targets.copy()
-        weights = np.full(len(prior), p.skin_weight)
-        if rim_targets is not None:
-            on_rim = np.isfinite(rim_targets).all(axis=1)
-            handles[on_rim], weights[on_rim] = rim_targets[on_rim], p.rim_weight
+        weights = np.tile(p.skin_weight * np.eye(3), (len(prior), 1, 1))
+        if lips is not None:
+            pull_lips(handles, weights, lips, p)
         handles[self.features] = feature_targets
-        weights[self.features] = p.feature_weight if feature_weight is None else feature_weight
+        weights[self.features] = (
+            p.feature_weight if feature_weight is None else feature_weight
+        ) * np.eye(3)
         planes = tangent_planes(surface, self.coarse_faces, p.min_facing)
-        if exits is not None:
-            planes = exits(planes)
+        if lips is not None and lips.exits is not None:
+            planes = lips.exits(planes)
         fitted = self.asap(prior, handles, weights, planes, asap)
         if p.refit_mm is None:
             return fitted
@@ -432,6 +487,7 @@ def fit_sequence(
     neutral: np.ndarray | None = None,
     shape: ShapeModel | None = None,
     reacquire_skin: SkinReacquirer | None = None,
+    find_opening: OpeningFinder | None = None,
 ) -> SequenceFit:
     """Fit the generic model to every frame of a video and separate the head pose.
 
@@ -452,6 +508,8 @@ def fit_sequence(
     reacquire_skin : where the input has texture, finds lower-face skin again whose track
         was lost, around the previous frame's deformation carried to this frame (see
         `skin_reacquire`)
+    find_opening : where the input has texture, finds the mouth's opening (see
+        `mouth_opening`), looked for around that same carried deformation
 
     Frames with too few feature points get `tracking_lost`, frames with no surface
     `fit_failed`; both are bridged. Raises ValueError (unusable) if no frame has geometry.
@@ -494,6 +552,7 @@ def fit_sequence(
         hole = HoleExits.at_reference(
             surfaces[ref], reference, mouth, model.coarse_lip_pairs, up, right
         )
+    n_v = len(reference)
     motion = np.tile(np.eye(4), (n, 1, 1))  # rigid motion of each frame since the reference
     last = ref
     for t in np.flatnonzero(has_geometry):
@@ -502,18 +561,25 @@ def fit_sequence(
             R, tr = surface_icp(still_points, still_normals, surfaces[t], R, tr)
             motion[t, :3, :3], motion[t, :3, 3] = R, tr
             prior = reference @ R.T + tr
+            moved = motion[t] @ np.linalg.inv(motion[last])  # since the last fitted frame
+            guess = coarse[last] @ moved[:3, :3].T + moved[:3, 3]
             if reacquire_skin is not None:
-                moved = motion[t] @ np.linalg.inv(motion[last])  # since the last fitted frame
-                guess = coarse[last] @ moved[:3, :3].T + moved[:3, 3]
                 lower = lost_lower_face(model, tracked[t], guess, prior, params.reacquire)
                 found = reacquire_skin(t, reference, ref, guess, lower)
                 tracked[t][lower] = found[lower]
-            lips = exits = None
+            lips = LipPulls(R @ right)
             if rim is not None:
-                lips = rim.targets(surfaces[t], prior, R @ up)
-                exits = partial(hole.planes, surface=surfaces[t], up=R @ up, right=R @ right)
+                lips = replace(
+                    lips,
+                    rim=rim.targets(surfaces[t], prior, R @ up),
+                    exits=partial(hole.planes, surface=surfaces[t], up=R @ up, right=R @ right),
+                )
+            if find_opening is not None and params.opening_weight > 0:
+                edges = find_opening(t, guess, R @ up, R @ right)
+                if edges is not None:
+                    lips = replace(lips, opening=on_vertices(edges, model.coarse_lip_pairs, n_v))
             targets = feature_targets[t] + offsets @ R.T  # each point's offset moved along
-            coarse[t], dense[t] = fit(prior, targets, surfaces[t], tracked[t], lips, exits)
+            coarse[t], dense[t] = fit(prior, targets, surfaces[t], tracked[t], lips)
             last = t
             step(1)
     coarse, dense = bridge(coarse, has_geometry), bridge(dense, has_geometry)
@@ -548,6 +614,15 @@ def smoothed_in_time(
     out = meshes.copy()
     out[inner] = np.einsum("tij,tvj->tvi", rotation[inner], blended) + translation[inner, None]
     return out
+
+
+def on_vertices(edges: LipEdges, pairs: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The opening's edges per lip pair as points and normals (n, 3) on the pairs' vertices
+    (upper, lower), NaN rows elsewhere."""
+    points, normals = np.full((n, 3), np.nan), np.full((n, 3), np.nan)
+    index = np.asarray(pairs).ravel()
+    points[index], normals[index] = edges.points.reshape(-1, 3), edges.normals.reshape(-1, 3)
+    return points, normals
 
 
 def lost_lower_face(
@@ -615,6 +690,20 @@ def texture_skin_reacquirer(
     return again
 
 
+def texture_opening_finder(
+    model: FaceModel, intrinsics: PinholeIntrinsics, textures: list[np.ndarray | None]
+) -> OpeningFinder:
+    """The mouth-opening finder of a video with texture images seen by `intrinsics`."""
+    pairs = np.asarray(model.coarse_lip_pairs)
+
+    def find(t: int, vertices: np.ndarray, up: np.ndarray, along: np.ndarray) -> LipEdges | None:
+        if textures[t] is None:
+            return None
+        return opening_edges(textures[t], intrinsics, vertices, pairs, up, along)
+
+    return find
+
+
 def _least_deforming(model: FaceModel, step: int = 3) -> np.ndarray:
     """Dense vertices of the forehead and nose (every `step`-th): the skin expressions move
     least, matched to the measured surface for the head's rigid motion."""
@@ -628,10 +717,13 @@ def texture_skin_tracker(
     intrinsics: PinholeIntrinsics,
     track: Callable[[int, np.ndarray], np.ndarray],
     flow: Callable[[int, np.ndarray], np.ndarray] | None = None,
+    slip_mm: float = np.inf,
 ) -> SkinTracker:
     """The skin tracker of a video with texture images seen by `intrinsics`: `track(ref, p)`
     follows pixels (m, 2) of frame `ref` through the later images (T - ref, m, 2), NaN where
-    lost; where it lost mouth skin, `flow(ref, p)` (the same, by dense optical flow) fills in.
+    lost; where it lost mouth skin, or its track lies more than `slip_mm` from the flow's
+    (LK's window slid on stretching skin: 12 mm at a laugh's apex where the flow's was within
+    1), `flow(ref, p)` (the same, by dense optical flow) takes its place.
 
     The flow's tracks skip the check against their neighbours' motion: a flow field is smooth
     by construction, and where a laugh stretches the lips neighbours rightly differ by more
@@ -654,7 +746,9 @@ def texture_skin_tracker(
             lambda p: flow(ref, p), surfaces, intrinsics, reference, normals, ref, laplacian,
             not_mouth, smooth,
         )  # fmt: skip
-        lost = ~np.isfinite(tracked).all(axis=2)
+        with np.errstate(invalid="ignore"):
+            slid = np.linalg.norm(tracked - flowed, axis=2) > slip_mm
+        lost = ~np.isfinite(tracked).all(axis=2) | slid
         tracked[lost] = flowed[lost]
         return tracked
 
@@ -801,13 +895,16 @@ def register_video(
     reason = np.array([x.reason_code for x in frames], np.uint8)
     flow = None if params.flow is None else partial(_flowed, textures, params.flow)
     skin = texture_skin_tracker(
-        model, surfaces, intrinsics, lambda ref, p: track_points(textures[ref:], p)[0], flow
-    )
+        model, surfaces, intrinsics, lambda ref, p: track_points(textures[ref:], p)[0], flow,
+        params.lk_slip_mm,
+    )  # fmt: skip
     again = texture_skin_reacquirer(model, surfaces, intrinsics, textures, params.reacquire)
+    opening = texture_opening_finder(model, intrinsics, textures)
     try:
         seq = fit_sequence(
-            model, surfaces, lifted, reason, params, progress, skin, neutral, shape, again
-        )
+            model, surfaces, lifted, reason, params, progress, skin, neutral, shape, again,
+            opening,
+        )  # fmt: skip
     except ValueError as exc:
         raise GemFileError(f.path, str(exc), f"/videos/{video_id}") from None
     truth = None

@@ -71,3 +71,30 @@ def test_a_strip_laid_on_a_cylinder_keeps_its_proportions_along_it():
     steps, dropped = arc_steps(out), arc_steps(cylinder(rest)[0])
     assert steps.std() / steps.mean() < 0.04
     assert dropped.std() / dropped.mean() > 0.1
+
+
+def test_a_handle_with_a_weight_matrix_pulls_only_along_its_directions():
+    """A flat grid, two corners held, a third corner's handle 6 mm away along x and y but
+    weighted along y only (w e_y e_y^T): it moves toward y alone, as far as a scalar handle
+    pulled along y alone moves it; along x it keeps the rest position."""
+    rest, quads = grid(4, 4, 10.0)
+    fit = AsapFit(quads, len(rest))
+    held, pulled = [0, 3], 15
+    handles = np.full(rest.shape, np.nan)
+    handles[held] = rest[held]
+    scalar = np.full(len(rest), 10.0)
+    matrices = scalar[:, None, None] * np.eye(3)
+    matrices[pulled] = 10.0 * np.diag([0.0, 1.0, 0.0])
+    params = AsapParams(iterations=30)
+    diagonal = handles.copy()
+    diagonal[pulled] = rest[pulled] + [6.0, 6.0, 0.0]
+    along_y = handles.copy()
+    along_y[pulled] = rest[pulled] + [0.0, 6.0, 0.0]
+    out = fit(rest, diagonal, matrices, no_surface, params)
+    reference = fit(rest, along_y, scalar, no_surface, params)
+    np.testing.assert_allclose(out, reference, atol=1e-4)  # the solver's tolerance
+    assert out[pulled, 1] - rest[pulled, 1] > 1.0
+    np.testing.assert_allclose(
+        fit(rest, handles, np.tile(10.0 * np.eye(3), (len(rest), 1, 1)), no_surface, params),
+        fit(rest, handles, scalar, no_surface, params),
+    )  # a weight matrix w I is the scalar weight w

@@ -16,10 +16,12 @@ from gem3d.tools.realism import rigid_align
 from gem3d.tools.register import (
     MIN_TRACKED,
     REASON,
+    LipPulls,
     RegistrationParams,
     derived_intensity,
     fit_sequence,
     lost_lower_face,
+    pull_lips,
     register_reference,
     register_video,
     released_rest,
@@ -246,6 +248,63 @@ def test_optical_flow_fills_in_only_the_mouth_skin_lk_lost():
     np.testing.assert_allclose(skin[2][kept], without[2][kept])  # LK's own tracks are kept
     moved = skin[2][filled] - surface.point_at(start[filled])
     np.testing.assert_allclose(moved[:, 0], 6.0, atol=1e-6)  # 6 px at 600 mm, f = 600 px
+
+
+@pytest.mark.parametrize("slid_px", [4.0, 30.0])  # px = mm at 600 mm
+def test_an_lk_track_far_from_the_flows_has_slid_and_the_flows_replaces_it(slid_px):
+    """LK moves every point `slid_px` right (so no neighbour check rejects them), the flow
+    keeps them still: 30 mm apart the mouth's tracks are the flow's, 4 mm apart LK's; outside
+    the mouth LK's are kept either way (the flow does not cover it)."""
+    model = generic_model()
+    facing = model.coarse_vertices.astype(np.float64) * [-1, 1, -1] + [0, 0, 600]
+    mouth = np.isin(np.arange(len(facing)), model.coarse_regions["mouth"])
+    mouth &= ~np.isin(np.arange(len(facing)), model.coarse_features)
+    surface = RaysAt600()
+
+    def lk(ref, pixels):
+        return np.stack([pixels, pixels + [slid_px, 0.0]])
+
+    def flow(ref, pixels):
+        return np.stack([pixels, pixels])
+
+    skin = texture_skin_tracker(model, [surface] * 2, surface.K, lk, flow, slip_mm=8.0)(facing, 0)
+    tracked = np.isfinite(skin[1]).all(axis=1)
+    moved = skin[1] - skin[0]
+    assert tracked[mouth].sum() > 10 and tracked[~mouth].sum() > 50
+    np.testing.assert_allclose(moved[tracked & ~mouth, 0], slid_px, atol=1e-9)
+    np.testing.assert_allclose(
+        moved[tracked & mouth, 0], slid_px if slid_px < 8 else 0.0, atol=1e-9
+    )
+
+
+def test_lips_are_pulled_across_their_edges_and_free_along_the_lip_line():
+    """Vertex 0 has a hole's edge agreeing with the opening's, 1 one 10 mm across it (merged
+    with a hole above the lip), 2 the opening alone, 3 the hole's edge alone."""
+    params = RegistrationParams()
+    along, up = np.array([1.0, 0.0, 0.0]), np.array([0.0, -1.0, 0.0])
+    rim = np.full((5, 3), np.nan)
+    rim[[0, 1, 3]] = [[0.0, -3.0, 600.0], [5.0, -12.0, 600.0], [0.0, 0.0, 600.0]]
+    points = np.full((5, 3), np.nan)
+    points[:3] = [[0.0, -2.0, 600.0], [0.0, -2.0, 600.0], [0.0, -2.0, 600.0]]
+    normals = np.full((5, 3), np.nan)
+    normals[:3] = np.cross(points[:3], along)
+    normals[:3] /= np.linalg.norm(normals[:3], axis=1, keepdims=True)
+    handles = np.full((5, 3), np.nan)
+    weights = np.tile(np.eye(3), (5, 1, 1))
+    pull_lips(handles, weights, LipPulls(along, rim, (points, normals)), params)
+    np.testing.assert_allclose(weights[:4] @ along, 0.0, atol=1e-12)  # free along the lips
+    rim_w = params.rim_weight * (np.eye(3) - np.outer(along, along))
+    opening_w = params.opening_weight * normals[:3, :, None] * normals[:3, None, :]
+    np.testing.assert_allclose(weights[0], rim_w + opening_w[0])  # both: summed
+    np.testing.assert_allclose(  # at the summed pulls' minimum
+        weights[0] @ handles[0], rim_w @ rim[0] + opening_w[0] @ points[0], atol=1e-9
+    )
+    assert abs(handles[0] @ up - 2.5) < 0.01  # between the two, 3 and 2 mm up
+    np.testing.assert_allclose(weights[[1, 2]], opening_w[[1, 2]])  # the far edge dropped
+    np.testing.assert_allclose(((handles[[1, 2]] - points[[1, 2]]) * normals[[1, 2]]).sum(1), 0)
+    np.testing.assert_allclose(weights[3], rim_w)
+    np.testing.assert_allclose(handles[3], rim[3])
+    assert np.isnan(handles[4]).all() and np.allclose(weights[4], np.eye(3))  # untouched
 
 
 def test_the_rest_shape_is_released_only_where_the_first_fit_moved_far():
