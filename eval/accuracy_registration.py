@@ -19,9 +19,9 @@ subject's true neutral mesh given as a hand-fitted annotation (`gem3d.tools.anno
 show what the paper's manual first-frame fit would give, once with the feature points
 tracked perfectly (`perfect_tracker`), to show the tracker's share of the error, once with
 the mouth's skin tracked by Lucas-Kanade alone (`RegistrationParams(flow=None)`), to show
-what the optical flow (`gem3d.tools.skin_flow`) adds, and once without the mouth's opening in
-the texture (`RegistrationParams(opening_weight=0)`), to show what `gem3d.tools.mouth_opening`
-adds.
+what the optical flow (`gem3d.tools.skin_flow`) adds, and once without the lips' edges and the
+mouth's corners seen in the texture (`RegistrationParams(opening_weight=0)`), to show what
+`gem3d.tools.mouth_opening` adds.
 """
 
 from __future__ import annotations
@@ -400,8 +400,8 @@ def format_report(result: dict) -> str:
             result["no_flow_rows"],
         ),
         _variant_line(
-            "with the lips pulled to the range data's hole alone (not to the mouth's opening in"
-            " the texture)",
+            "with the lips pulled to the range data's hole alone (not to their edges and the"
+            " mouth's corners in the texture)",
             result["no_opening"],
             result["no_opening_rows"],
         ),

@@ -231,17 +231,19 @@ def place_model(
 
 @dataclass(frozen=True)
 class LipPulls:
-    """A frame's pulls on the lip vertices, each free along the lip line (`along`, (3,)): an
-    edge shows where a lip is up and down, not where along the lip line a vertex sits (a
-    smile widens the mouth; pinned along it, the lips would hold the neutral's width).
+    """A frame's pulls on the lips, each free along the lip line (`along`, (3,)): an edge
+    shows where a lip is up and down, not where along the lip line a vertex sits (a smile
+    widens the mouth; pinned along it, the lips would hold the neutral's width).
     `rim` (V, 3): points on the edges of the range data's hole (`lip_rim`); `opening`: points
-    (V, 3) and normals (V, 3) of the planes through the mouth opening's edges in the texture
-    (`mouth_opening`); NaN rows where none. `exits` adds to the surface's tangent planes
-    those drawing mouth skin out of the hole."""
+    (V, 3) and normals (V, 3) of the planes through the lips' edges in the texture, inner
+    and outer (`mouth_opening`); `ends`: points (V, 3) and unit directions (V, 3) of the
+    lines of sight through the opening's ends, for the mouth's corners; NaN rows where none.
+    `exits` adds to the surface's tangent planes those drawing mouth skin out of the hole."""
 
     along: np.ndarray
     rim: np.ndarray | None = None
     opening: tuple[np.ndarray, np.ndarray] | None = None
+    ends: tuple[np.ndarray, np.ndarray] | None = None
     exits: Callable[[SurfaceTargets], SurfaceTargets] | None = None
 
 
@@ -252,12 +254,18 @@ def pull_lips(
     in place. Where the opening is seen, a vertex's other pull (a hole's edge, a skin track)
     farther than `opening_agreement_mm` across it is dropped (skin above the lip turned from
     the projector merges with the lip's hole, whose edge is then far above the lip's); where
-    both agree the two pulls are summed."""
+    both agree the two pulls are summed. A mouth corner is drawn onto the line of sight
+    through its end of the opening (where its feature point is tracked, that point wins)."""
     u = lips.along / np.linalg.norm(lips.along)
     if lips.rim is not None:
         on_rim = np.isfinite(lips.rim).all(axis=1)
         handles[on_rim] = lips.rim[on_rim]
         weights[on_rim] = params.rim_weight * (np.eye(3) - np.outer(u, u))
+    if lips.ends is not None:
+        points, directions = lips.ends
+        seen = np.isfinite(points).all(axis=1)
+        across = np.eye(3) - directions[seen, :, None] * directions[seen, None, :]
+        handles[seen], weights[seen] = points[seen], params.opening_weight * across
     if lips.opening is None:
         return
     points, normals = lips.opening
@@ -324,8 +332,9 @@ class _FrameFit:
         weights = np.tile(p.skin_weight * np.eye(3), (len(prior), 1, 1))
         if lips is not None:
             pull_lips(handles, weights, lips, p)
-        handles[self.features] = feature_targets
-        weights[self.features] = (
+        found = np.isfinite(feature_targets).all(axis=1)  # a lost one keeps the lips' pull
+        handles[self.features[found]] = feature_targets[found]
+        weights[self.features[found]] = (
             p.feature_weight if feature_weight is None else feature_weight
         ) * np.eye(3)
         planes = tangent_planes(surface, self.coarse_faces, p.min_facing)
@@ -553,6 +562,11 @@ def fit_sequence(
             surfaces[ref], reference, mouth, model.coarse_lip_pairs, up, right
         )
     n_v = len(reference)
+    borders = None
+    if find_opening is not None and params.opening_weight > 0:
+        edges = find_opening(ref, reference, up, right)
+        if edges is not None:
+            borders = LipBorders.at_reference(edges, reference, model)
     motion = np.tile(np.eye(4), (n, 1, 1))  # rigid motion of each frame since the reference
     last = ref
     for t in np.flatnonzero(has_geometry):
@@ -577,7 +591,14 @@ def fit_sequence(
             if find_opening is not None and params.opening_weight > 0:
                 edges = find_opening(t, guess, R @ up, R @ right)
                 if edges is not None:
-                    lips = replace(lips, opening=on_vertices(edges, model.coarse_lip_pairs, n_v))
+                    points, normals = on_vertices(edges, model.coarse_lip_pairs, n_v)
+                    if borders is not None:
+                        borders.place(edges, R, points, normals)
+                    lips = replace(
+                        lips,
+                        opening=(points, normals),
+                        ends=on_corners(edges, model, guess, R @ right),
+                    )
             targets = feature_targets[t] + offsets @ R.T  # each point's offset moved along
             coarse[t], dense[t] = fit(prior, targets, surfaces[t], tracked[t], lips)
             last = t
@@ -616,6 +637,42 @@ def smoothed_in_time(
     return out
 
 
+@dataclass(frozen=True)
+class LipBorders:
+    """Where the lips' outer edges in the texture (the vermilion's borders) sit on the mesh:
+    the mouth vertex nearest to each at the reference frame, (P, 2) indices (-1: none), and
+    its offset from it there (P, 2, 3), camera frame. The lip line's vertices follow the
+    inner rims; the borders hold the lips' other side, whose skin the trackers lose as a lip
+    curls or rises (the upper lip's feature point, for one, is one of these vertices)."""
+
+    vertices: np.ndarray
+    offsets: np.ndarray
+
+    @classmethod
+    def at_reference(cls, edges: LipEdges, reference: np.ndarray, model: FaceModel) -> LipBorders:
+        """The borders found in the reference frame's texture, `edges`, on its fit."""
+        lips = np.asarray(model.coarse_lip_pairs).ravel()
+        candidates = np.setdiff1d(model.coarse_regions["mouth"], lips)
+        vertices = np.full(edges.outer_points.shape[:2], -1)
+        offsets = np.zeros(edges.outer_points.shape)
+        for k, j in np.ndindex(*vertices.shape):
+            x = edges.outer_points[k, j]
+            if np.isfinite(x).all():
+                v = candidates[np.argmin(np.linalg.norm(reference[candidates] - x, axis=1))]
+                vertices[k, j], offsets[k, j] = v, reference[v] - x
+        return cls(vertices, offsets)
+
+    def place(
+        self, edges: LipEdges, R: np.ndarray, points: np.ndarray, normals: np.ndarray
+    ) -> None:
+        """Set the border vertices' planes (`points`, `normals`, (V, 3)) in a frame from its
+        `edges`, each offset moved by the head's rotation `R` since the reference."""
+        for k, j in np.ndindex(*self.vertices.shape):
+            v, x = self.vertices[k, j], edges.outer_points[k, j]
+            if v >= 0 and np.isfinite(x).all():
+                points[v], normals[v] = x + R @ self.offsets[k, j], edges.outer_normals[k, j]
+
+
 def on_vertices(edges: LipEdges, pairs: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     """The opening's edges per lip pair as points and normals (n, 3) on the pairs' vertices
     (upper, lower), NaN rows elsewhere."""
@@ -623,6 +680,22 @@ def on_vertices(edges: LipEdges, pairs: np.ndarray, n: int) -> tuple[np.ndarray,
     index = np.asarray(pairs).ravel()
     points[index], normals[index] = edges.points.reshape(-1, 3), edges.normals.reshape(-1, 3)
     return points, normals
+
+
+def on_corners(
+    edges: LipEdges, model: FaceModel, guess: np.ndarray, along: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The opening's ends as points and unit directions (V, 3) of lines of sight on the mouth
+    corners' vertices (the one further along `along` in the mesh `guess` (V, 3) gets the
+    +along end), NaN rows elsewhere; the points are the lines' nearest to `guess`."""
+    points, directions = np.full(guess.shape, np.nan), np.full(guess.shape, np.nan)
+    names = ("right_mouth_corner", "left_mouth_corner")
+    corners = np.array([model.coarse_features[model.feature_names.index(k)] for k in names])
+    corners = corners[np.argsort(guess[corners] @ along)]
+    for v, d in zip(corners, edges.ends, strict=True):
+        if np.isfinite(d).all():
+            points[v], directions[v] = d * (d @ guess[v]), d
+    return points, directions
 
 
 def lost_lower_face(

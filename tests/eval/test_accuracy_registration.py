@@ -103,7 +103,7 @@ def test_the_command_writes_its_figures(monkeypatch, tmp_path):
     assert "with the feature points tracked perfectly" in result.output
     assert "from its own first frame" in result.output
     assert "tracked by Lucas-Kanade alone" in result.output
-    assert "not to the mouth's opening in the texture" in result.output
+    assert "not to their edges and the mouth's corners in the texture" in result.output
     assert "neutrals the videos started from: S01_anger consensus" in result.output
     refused = CliRunner().invoke(cli, ["eval", "accuracy", "capture", "--figures", "x"])
     assert refused.exit_code == 2 and "draws no figures" in refused.output

@@ -11,13 +11,17 @@ RIGHT = np.array([1.0, 0.0, 0.0])
 DEPTH = 600.0
 
 
-def face_image(bands: list[tuple[float, float, float]], noise: float = 0.0) -> np.ndarray:
+def face_image(
+    bands: list[tuple[float, float, float]], noise: float = 0.0, smile: float = 0.0
+) -> np.ndarray:
     """The plane Z = DEPTH seen by K as skin (200), with (low, high, brightness) bands of
-    head heights (mm along UP) drawn over it in turn, 26 mm wide like a mouth."""
+    head heights (mm along UP) drawn over it in turn, 52 mm wide like a mouth (x in -26,
+    26), raised by `smile` x^2 toward the corners."""
     v, u = np.mgrid[0 : K.height, 0 : K.width].astype(np.float64)
     rays = K.pixel_rays(np.column_stack([u.ravel(), v.ravel()]))
     points = (rays * (DEPTH / rays[:, 2:])).reshape(K.height, K.width, 3)
-    height, lateral = points @ UP, points[..., 0]
+    lateral = points[..., 0]
+    height = points @ UP - smile * lateral**2
     image = np.full(height.shape, 200.0)
     for low, high, brightness in bands:
         image[(height > low) & (height < high) & (np.abs(lateral) < 26.0)] = brightness
@@ -51,6 +55,25 @@ def test_the_opening_edges_are_the_lips_inner_rims_wherever_the_mouth_parted():
     np.testing.assert_allclose((edges.normals * edges.points).sum(axis=2), 0.0, atol=1e-9)
     np.testing.assert_allclose(edges.normals @ RIGHT, 0.0, atol=1e-12)
     np.testing.assert_allclose(np.linalg.norm(edges.normals, axis=2), 1.0)
+    # the outer edges: the lips' borders with the skin
+    np.testing.assert_allclose(heights(edges.outer_points[:, 0]), 12.0, atol=0.3)
+    np.testing.assert_allclose(heights(edges.outer_points[:, 1]), -10.0, atol=0.3)
+    np.testing.assert_allclose(
+        (edges.outer_normals * edges.outer_points).sum(axis=2), 0.0, atol=1e-9
+    )
+
+
+def test_the_opening_ends_are_the_mouth_corners_though_a_smile_curves_it_up():
+    """An opening 52 mm wide whose middle rises 0.02 x^2 toward the corners (13.5 mm at
+    them): a straight line along the lips leaves it at 16 mm from the middle, its ends lie
+    at the corners, x = -26 and +26 (-along first)."""
+    vertices, pairs = closed_lips()
+    image = face_image([(-10.0, 12.0, 110.0), (-3.0, 3.0, 20.0)], noise=3.0, smile=0.02)
+    edges = opening_edges(image, K, vertices, pairs, UP, RIGHT)
+    at_depth = edges.ends * (DEPTH / edges.ends[:, 2:])
+    np.testing.assert_allclose(at_depth[:, 0], [-26.0, 26.0], atol=1.0)
+    np.testing.assert_allclose(heights(at_depth), 0.02 * 26.0**2, atol=3.0)  # up at them
+    np.testing.assert_allclose(np.linalg.norm(edges.ends, axis=1), 1.0)
 
 
 def test_closed_lips_and_a_dark_spot_far_from_them_give_nothing():
@@ -61,3 +84,5 @@ def test_closed_lips_and_a_dark_spot_far_from_them_give_nothing():
     ):
         edges = opening_edges(face_image(bands), K, vertices, pairs, UP, RIGHT)
         assert np.isnan(edges.points).all() and np.isnan(edges.normals).all()
+        assert np.isnan(edges.ends).all()
+        np.testing.assert_allclose(heights(edges.outer_points[:, 0]), 12.0, atol=0.3)  # lips

@@ -11,16 +11,19 @@ from scipy.spatial.transform import Rotation
 from gem3d.dataset import open_file
 from gem3d.eval.accuracy_registration import score_video
 from gem3d.tools.annotations import Annotations
+from gem3d.tools.mouth_opening import LipEdges
 from gem3d.tools.pose import robust_rigid_fit
 from gem3d.tools.realism import rigid_align
 from gem3d.tools.register import (
     MIN_TRACKED,
     REASON,
+    LipBorders,
     LipPulls,
     RegistrationParams,
     derived_intensity,
     fit_sequence,
     lost_lower_face,
+    on_corners,
     pull_lips,
     register_reference,
     register_video,
@@ -305,6 +308,64 @@ def test_lips_are_pulled_across_their_edges_and_free_along_the_lip_line():
     np.testing.assert_allclose(weights[3], rim_w)
     np.testing.assert_allclose(handles[3], rim[3])
     assert np.isnan(handles[4]).all() and np.allclose(weights[4], np.eye(3))  # untouched
+
+
+def edges_with(outer: np.ndarray, ends: np.ndarray) -> LipEdges:
+    """Lip edges with the given outer points (P, 2, 3) and ends (2, 3); nothing else seen."""
+    closed = np.full(outer.shape, np.nan)
+    normals = np.cross(outer, [1.0, 0.0, 0.0])
+    return LipEdges(closed, closed, outer, normals, ends)
+
+
+def test_the_mouth_corners_are_drawn_onto_the_lines_through_the_openings_ends():
+    model = generic_model()
+    guess = model.coarse_vertices.astype(np.float64) * [-1, 1, -1] + [0, 0, 600]  # facing
+    along = np.array([-1.0, 0.0, 0.0])  # the head's right, in the camera frame
+    ends = np.array([[-0.04, 0.1, 1.0], [0.05, 0.1, 1.0]])
+    ends /= np.linalg.norm(ends, axis=1, keepdims=True)
+    points, directions = on_corners(
+        edges_with(np.full((3, 2, 3), np.nan), ends), model, guess, along
+    )
+    corner = {k: model.coarse_features[model.feature_names.index(k)] for k in
+              ("right_mouth_corner", "left_mouth_corner")}  # fmt: skip
+    lower, upper = sorted(corner.values(), key=lambda v: guess[v] @ along)
+    np.testing.assert_allclose(directions[[lower, upper]], ends)  # the -along end first
+    assert np.isfinite(points).all(axis=1).sum() == 2
+    for v in (lower, upper):  # on its line, the point nearest to the mesh's corner
+        d = directions[v]
+        np.testing.assert_allclose(np.cross(points[v], d), 0.0, atol=1e-9)
+        np.testing.assert_allclose((guess[v] - points[v]) @ d, 0.0, atol=1e-9)
+    handles = np.full(guess.shape, np.nan)
+    weights = np.tile(np.eye(3), (len(guess), 1, 1))
+    pull_lips(handles, weights, LipPulls(along, ends=(points, directions)), RegistrationParams())
+    np.testing.assert_allclose(weights[lower] @ directions[lower], 0.0, atol=1e-12)  # free along
+    assert np.linalg.matrix_rank(weights[lower]) == 2
+
+
+def test_lip_borders_keep_their_vertex_and_offset_from_the_reference_on():
+    """The lips' outer edges at the reference pick the nearest mouth vertex (not a lip line
+    one); a later frame's edges place it at the same offset, turned with the head."""
+    model = generic_model()
+    reference = model.coarse_vertices.astype(np.float64) * [-1, 1, -1] + [0, 0, 600]
+    pairs = np.asarray(model.coarse_lip_pairs)
+    up = np.array([0.0, -1.0, 0.0])
+    centres = 0.5 * (reference[pairs[:, 0]] + reference[pairs[:, 1]])
+    outer = np.stack([centres + 6.0 * up, centres - 9.0 * up], axis=1)
+    borders = LipBorders.at_reference(edges_with(outer, np.full((2, 3), np.nan)), reference, model)
+    mouth = np.setdiff1d(model.coarse_regions["mouth"], pairs.ravel())
+    for k, j in np.ndindex(*borders.vertices.shape):
+        v = borders.vertices[k, j]
+        assert v in mouth
+        distances = np.linalg.norm(reference[mouth] - outer[k, j], axis=1)
+        assert np.isclose(np.linalg.norm(reference[v] - outer[k, j]), distances.min())
+        np.testing.assert_allclose(borders.offsets[k, j], reference[v] - outer[k, j])
+    R = Rotation.from_rotvec([0.0, 0.2, 0.0]).as_matrix()
+    later = outer + [0.0, -5.0, 0.0]  # raised 5 mm
+    points, normals = np.full(reference.shape, np.nan), np.full(reference.shape, np.nan)
+    borders.place(edges_with(later, np.full((2, 3), np.nan)), R, points, normals)
+    v = borders.vertices[1, 0]
+    np.testing.assert_allclose(points[v], later[1, 0] + R @ borders.offsets[1, 0])
+    assert np.isfinite(points).all(axis=1).sum() == len(np.unique(borders.vertices))
 
 
 def test_the_rest_shape_is_released_only_where_the_first_fit_moved_far():
