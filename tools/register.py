@@ -93,9 +93,10 @@ class SkinTracker(Protocol):
 
 
 class OpeningFinder(Protocol):
-    """The mouth's opening in frame `t`'s texture, looked for on the lines along `up` through
-    the lip pairs of the mesh placed there, `vertices` (V, 3); `along` is the lip line's
-    direction. None where the frame has no texture."""
+    """The lips' edges and the mouth's corners in frame `t`'s texture (`mouth_opening`),
+    looked for on the lines along `up` through the lip pairs of the mesh placed there,
+    `vertices` (V, 3); `along` is the lip line's direction. None where the frame has no
+    texture."""
 
     def __call__(
         self, t: int, vertices: np.ndarray, up: np.ndarray, along: np.ndarray
@@ -123,7 +124,7 @@ class RegistrationParams:
     reference_feature_weight: float = 1.0  # the annotated first-frame points on a face's shape
     skin_weight: float = 4.0  # skin points tracked in the texture (or by flow, at the mouth)
     rim_weight: float = 10.0  # lips pulled to the mouth hole's edges (0: off, no exits either)
-    opening_weight: float = 10.0  # lips drawn onto the texture's mouth opening (0: off)
+    opening_weight: float = 10.0  # lips' edges and corners seen in the texture (0: off)
     opening_agreement_mm: float = 4.0  # other lip pulls farther across the opening: dropped
     lk_slip_mm: float = 8.0  # an LK mouth track this far from the flow's slid: the flow's kept
     frame: AsapParams = AsapParams(iterations=3)  # each frame, from the moved reference
@@ -517,8 +518,8 @@ def fit_sequence(
     reacquire_skin : where the input has texture, finds lower-face skin again whose track
         was lost, around the previous frame's deformation carried to this frame (see
         `skin_reacquire`)
-    find_opening : where the input has texture, finds the mouth's opening (see
-        `mouth_opening`), looked for around that same carried deformation
+    find_opening : where the input has texture, finds the lips' edges and the mouth's
+        corners (see `mouth_opening`), looked for around that same carried deformation
 
     Frames with too few feature points get `tracking_lost`, frames with no surface
     `fit_failed`; both are bridged. Raises ValueError (unusable) if no frame has geometry.
