@@ -23,7 +23,8 @@ import os
 import shutil
 import time
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -168,31 +169,41 @@ def build_video(
     return VideoOutcome(video_id, n_frames, messages=messages, seconds=time.perf_counter() - start)
 
 
-def _plan(source_path: Path, annotations: Path | None) -> tuple[list[str], str, dict[str, str]]:
-    """The source's videos, kind and each video's subject (bad input, in the source or the
-    annotations, raises GemFileError here, before any work)."""
+def _plan(
+    source_path: Path, annotations: Path | None
+) -> tuple[list[str], str, dict[str, str], dict[str, int]]:
+    """The source's videos, kind, and each video's subject and frames (bad input, in the
+    source or the annotations, raises GemFileError here, before any work)."""
     with open_source(source_path) as source:
         source.check()
         if annotations is not None:
             Annotations.read(annotations).check(source.videos, source.subjects, source.kind)
-        return source.videos, source.kind, {v: source.subject_of(v) for v in source.videos}
+        subject_of = {v: source.subject_of(v) for v in source.videos}
+        return (
+            source.videos,
+            source.kind,
+            subject_of,
+            {v: source.n_frames(v) for v in source.videos},
+        )
 
 
 def _partials(folder: Path, name: str = "*") -> list[Path]:
     return sorted(folder.glob(f".{name}.*.partial"))
 
 
-def _runner(scheduler: str | None, workers_count: int, emit: Events) -> Callable[..., Any]:
-    """``run(fn, jobs)``: the jobs' results as they finish, on Dask, inline or in processes."""
-
-    def run(fn: Callable[..., Any], jobs: list[tuple]) -> Any:
-        if scheduler is not None:
-            return workers.run_dask(fn, jobs, scheduler, emit)
-        if workers_count == 1:
-            return workers.run_inline(fn, jobs, emit)
-        return workers.run_local(fn, jobs, workers_count, emit)
-
-    return run
+@contextmanager
+def _runner(
+    scheduler: str | None, workers_count: int, emit: Events
+) -> Iterator[Callable[..., Any]]:
+    """``run(fn, jobs)``: the jobs' results as they finish, on Dask, inline or in processes
+    (the same ones for every batch of the build)."""
+    if scheduler is not None:
+        yield lambda fn, jobs: workers.run_dask(fn, jobs, scheduler, emit)
+    elif workers_count == 1:
+        yield lambda fn, jobs: workers.run_inline(fn, jobs, emit)
+    else:
+        with workers.LocalPool(workers_count, emit) as pool:
+            yield pool.run
 
 
 def _agreed_neutrals(
@@ -332,7 +343,7 @@ def build(
     if workers_count < 1:
         raise ValueError(f"workers must be at least 1, not {workers_count}")
     annotations = None if annotations is None else Path(annotations)
-    videos, kind, subject_of = _plan(source, annotations)
+    videos, kind, subject_of, frames = _plan(source, annotations)
     reference = default_reference(kind) if consensus and register is None else None
     register = register or _default_for(kind)
     if annotations is not None and not _takes(register, "annotations"):
@@ -342,30 +353,30 @@ def build(
     if resume:
         for stale in _partials(output.parent, output.name):  # a killed assembly's temp file
             stale.unlink()
-    run = _runner(scheduler, workers_count, emit)
-    neutrals: dict[str, np.ndarray] = {}
-    if (folder / agreed.FILE).exists():  # resumed: what the first run agreed on, whatever now
-        neutrals = agreed.read_consensus(folder / agreed.FILE)
-    elif reference is not None and not done:  # (done without it: the first run had none)
-        neutrals = _agreed_neutrals(
-            source, folder, subject_of, reference, params, annotations, run, emit
-        )
-    if not _takes(register, "annotations"):  # a registration of its own, resumed
-        neutrals = {}
-    notes = None if annotations is None else str(annotations)
-    jobs = [
-        (str(source), v, str(shard_path(folder, v)), register, params, notes,
-         {s: neutrals[s]} if (s := subject_of[v]) in neutrals else None)
-        for v in videos
-        if v not in done
-    ]  # fmt: skip
     report = BuildReport(output, "", reused=[v for v in videos if v in done])
-    for outcome in run(build_video, jobs):
-        if outcome.skipped:
-            report.skipped[outcome.video_id] = outcome.skipped
-        else:
-            report.built.append(outcome.video_id)
-        emit(("done", outcome))
+    with _runner(scheduler, workers_count, emit) as run:
+        neutrals: dict[str, np.ndarray] = {}
+        if (folder / agreed.FILE).exists():  # resumed: what the first run agreed on
+            neutrals = agreed.read_consensus(folder / agreed.FILE)
+        elif reference is not None and not done:  # (done without it: the first run had none)
+            neutrals = _agreed_neutrals(
+                source, folder, subject_of, reference, params, annotations, run, emit
+            )
+        if not _takes(register, "annotations"):  # a registration of its own, resumed
+            neutrals = {}
+        notes = None if annotations is None else str(annotations)
+        longest_first = sorted((v for v in videos if v not in done), key=lambda v: -frames[v])
+        jobs = [
+            (str(source), v, str(shard_path(folder, v)), register, params, notes,
+             {s: neutrals[s]} if (s := subject_of[v]) in neutrals else None)
+            for v in longest_first
+        ]  # fmt: skip
+        for outcome in run(build_video, jobs):  # the longest first: no long one left alone
+            if outcome.skipped:
+                report.skipped[outcome.video_id] = outcome.skipped
+            else:
+                report.built.append(outcome.video_id)
+            emit(("done", outcome))
     emit(("assemble", len(report.built) + len(report.reused)))
     report.content_id, report.flagged, report.subjects = assemble(source, folder, videos, output)
     if keep_shards:

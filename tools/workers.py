@@ -81,50 +81,56 @@ def report(event: tuple) -> None:
         channel.put(event)
 
 
-def run_local(
-    fn: Callable[..., Any],
-    jobs: Sequence[tuple],
-    workers: int,
-    on_event: Callable[[tuple], None],
-) -> Iterator[Any]:
-    """Run `fn(*job)` for each job in `workers` spawned processes; yield results as they finish.
+class LocalPool:
+    """`workers` spawned processes that run every batch of jobs given them (`run`), so that a
+    worker pays its imports and first calls once per build, not once per batch; a context
+    manager (the processes end with it)."""
 
-    Parameters
-    ----------
-    fn : picklable callable, run in the workers
-    jobs : sequence of argument tuples (paths and small values, never open files)
-    workers : number of processes (>= 1)
-    on_event : called in this process with each event a worker sends through `report`
-    """
-    import multiprocessing as mp
-    import queue as queue_module
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    def __init__(self, workers: int, on_event: Callable[[tuple], None]) -> None:
+        self.workers, self.on_event = workers, on_event
+        self._pool: Any = None
 
-    ctx = mp.get_context("spawn")
-    events = ctx.Queue()
-    saved = {name: os.environ.get(name) for name in THREAD_VARIABLES}
-    os.environ.update({name: "1" for name in THREAD_VARIABLES})  # inherited by spawned workers
-    try:
-        with ProcessPoolExecutor(
-            workers, mp_context=ctx, initializer=pin_threads, initargs=(events,)
-        ) as pool:
-            pending = {pool.submit(fn, *job) for job in jobs}
-            try:
-                while pending:
-                    done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
-                    _drain(events, on_event, queue_module.Empty)
-                    for future in done:
-                        yield future.result()
-            finally:
-                for future in pending:
-                    future.cancel()
-            _drain(events, on_event, queue_module.Empty)
-    finally:
-        for name, value in saved.items():
-            if value is None:
-                os.environ.pop(name, None)
-            else:
-                os.environ[name] = value
+    def __enter__(self) -> LocalPool:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        ctx = mp.get_context("spawn")
+        self._events = ctx.Queue()
+        self._saved = {name: os.environ.get(name) for name in THREAD_VARIABLES}
+        os.environ.update({name: "1" for name in THREAD_VARIABLES})  # inherited by workers
+        self._pool = ProcessPoolExecutor(
+            self.workers, mp_context=ctx, initializer=pin_threads, initargs=(self._events,)
+        )
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        try:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+        finally:
+            for name, value in self._saved.items():
+                if value is None:
+                    os.environ.pop(name, None)
+                else:
+                    os.environ[name] = value
+
+    def run(self, fn: Callable[..., Any], jobs: Sequence[tuple]) -> Iterator[Any]:
+        """Run `fn(*job)` for each job (picklable: paths and small values, never open
+        files); yield the results as they finish, and pass on the workers' events (`report`)
+        to `on_event` in this process as they come."""
+        import queue as queue_module
+        from concurrent.futures import FIRST_COMPLETED, wait
+
+        pending = {self._pool.submit(fn, *job) for job in jobs}
+        try:
+            while pending:
+                done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+                _drain(self._events, self.on_event, queue_module.Empty)
+                for future in done:
+                    yield future.result()
+        finally:
+            for future in pending:
+                future.cancel()
+        _drain(self._events, self.on_event, queue_module.Empty)
 
 
 def _drain(events: Any, on_event: Callable[[tuple], None], empty: type) -> None:

@@ -121,11 +121,13 @@ def test_two_workers_give_the_same_database(clean, captures, tmp_path, monkeypat
 
 def test_killed_build_resumes_to_the_same_database(clean, captures, tmp_path):
     out = tmp_path / "db.h5"
-    crash = functools.partial(truth_register, fail=VIDEOS[2])
+    frames = frames_by_video(captures)
+    order = sorted(VIDEOS, key=lambda v: -frames[v][0])  # the build starts the longest first
+    crash = functools.partial(truth_register, fail=order[2])
     with pytest.raises(RuntimeError, match="simulated crash"):
         build(captures, out, register=crash)
     shards = shard_folder(out)
-    assert sorted(p.name for p in shards.iterdir()) == [f"{v}.h5" for v in VIDEOS[:2]]
+    assert sorted(p.name for p in shards.iterdir()) == sorted(f"{v}.h5" for v in order[:2])
     assert all(validate(p) == [] for p in shards.iterdir())  # each shard is a database
     assert not out.exists() and leftovers(tmp_path) == []
     with pytest.raises(GemFileError, match="--resume"):
@@ -137,7 +139,7 @@ def test_killed_build_resumes_to_the_same_database(clean, captures, tmp_path):
         return truth_register(captures, video_id, params)
 
     report = build(captures, out, register=counting, resume=True, keep_shards=True)
-    assert done == VIDEOS[2:] and report.reused == VIDEOS[:2]
+    assert done == order[2:] and report.reused == [v for v in VIDEOS if v in order[:2]]
     assert report.content_id == clean.content_id and validate(out) == []
     assert report.shards == shards and len(list(shards.iterdir())) == len(VIDEOS)
     with pytest.raises(GemFileError, match="already exists"):
