@@ -9,6 +9,8 @@ shards into a temporary file renamed into place when complete; `resume=True` red
 videos whose shard is missing. Before that, with the default registration, every fitted
 video's reference frame is fitted alone and each subject's fits agree on the neutral its
 videos start from (`gem3d.tools.consensus`; kept in the shards folder for a resume).
+The same workers (one pool of local processes, or the Dask cluster) fit the reference frames
+and then register the videos, the longest first.
 
 Progress goes to an optional event sink, as tuples:
 ``("reference", done, n_videos)`` as each reference frame is fitted (the consensus),
