@@ -12,6 +12,7 @@ from gem3d.tools.build import build
 from gem3d.tools.cli.main import cli
 from gem3d.tools.register_scans import register_scan_video
 from gem3d.tools.shards import shard_folder
+from gem3d.tools.sources import open_source
 
 VIDEOS = ["F001_anger", "M002_fear"]
 
@@ -93,9 +94,11 @@ def crash_on(scans, video_id, params=None, *, fail=None, progress=None):
 
 def test_killed_build_resumes(folder, clean, tmp_path):
     out = tmp_path / "db.h5"
+    with open_source(folder) as source:
+        first, second = sorted(VIDEOS, key=lambda v: -source.n_frames(v))  # the longest first
     with pytest.raises(RuntimeError, match="simulated crash"):
-        build(folder, out, register=functools.partial(crash_on, fail=VIDEOS[1]))
-    assert [p.name for p in shard_folder(out).iterdir()] == [f"{VIDEOS[0]}.h5"]
+        build(folder, out, register=functools.partial(crash_on, fail=second))
+    assert [p.name for p in shard_folder(out).iterdir()] == [f"{first}.h5"]
     result = run("build", folder, "-o", out, "--resume")
     assert "resumed: 1 videos from earlier shards" in result.stderr
     with open_file(out) as a, open_file(clean) as b:
