@@ -180,13 +180,9 @@ def _plan(
         source.check()
         if annotations is not None:
             Annotations.read(annotations).check(source.videos, source.subjects, source.kind)
-        subject_of = {v: source.subject_of(v) for v in source.videos}
-        return (
-            source.videos,
-            source.kind,
-            subject_of,
-            {v: source.n_frames(v) for v in source.videos},
-        )
+        videos = source.videos
+        subject_of = {v: source.subject_of(v) for v in videos}
+        return videos, source.kind, subject_of, {v: source.n_frames(v) for v in videos}
 
 
 def _partials(folder: Path, name: str = "*") -> list[Path]:
