@@ -2,17 +2,34 @@
 
 A laugh stretches the lips and the skin around them within a few frames: LK's window no longer
 looks like the skin it came from, and most mouth tracks are lost by the apex (a third survive
-in the quick preset's laugh, and the survivors had slid 12 mm). A dense variational flow
-(DeepFlow, from OpenCV's contrib modules) follows the whole image's motion at once, smooth
-where the skin is, and carries each point from frame to frame. Chained so, it drifts slowly
-(a median 1.8 px, 1 mm, at a laugh's apex), which is why it only fills in where LK has
-nothing.
+in the quick preset's laugh, and the survivors had slid 12 mm). A dense optical flow follows
+the whole image's motion at once, smooth where the skin is, and carries each point from frame
+to frame. Chained so, it drifts, and a frame smeared by fast motion (a disgust's upper lip
+moves 8 px a frame) puts the chain off by several pixels for good; so it only fills in where LK
+has nothing, and the chain is pulled back onto the first image every frame: the chained
+displacement field from the first image is refined against the first image itself by a
+variational flow started from it (OpenCV's `VariationalRefinement`), at half the image's scale
+and then at its own. The chain keeps the large motion, the refinement keeps it on the skin it
+started on, so the frame-to-frame step need only be roughly right: OpenCV's DIS flow (medium
+preset), 6 times faster than the DeepFlow it replaces.
+
+Measured against the simulator's truth on the quick preset's mouth skin (px, mean / 95th
+percentile over frames and the six eval videos): DeepFlow chained 1.78 / 6.09; refined at one
+scale 1.33 / 4.85, at two 1.00 / 3.53 (seed 1's 12 videos: 1.22 / 3.77 chained, 0.78 / 2.66
+refined); DIS refined at two 1.04 / 3.84, at three 1.15 / 4.45; LK's surviving tracks 1.18 /
+3.65 (a third lost). Smoothness 5 or 60 instead of OpenCV's 20 tracked worse. The fit's mouth
+95th percentile (mm, the six / 12 other videos of seed 0 / seed 1's 12) went from 3.04 / 4.30 /
+3.06 with DeepFlow chained to 2.94 / 4.17 / 2.97 refined, and 2.77 / 4.13 / 2.95 with DIS
+refined; the flow's share of a frame's registration from 140 to 25 ms. A smear of 25 px in one
+frame is beyond the refinement's reach with DIS (DeepFlow's step recovered it, at 6 times the
+time). A flow from the first image to the current one at once, with no chain, lost the large
+motion (12.3 mm).
 
 There is no forward-backward check: a smooth flow is as smooth backwards, and a patch of the
-image replaced outright passed it; with a 1 px check the fit measured the same or slightly
-worse (coarse RMS 1.540 and 1.647 mm against 1.540 and 1.638 without, on two sets of videos)
-at twice the time. A point carried into the mouth's hole finds no range data there and is
-dropped when lifted.
+image replaced outright passed it; with a 1 px check DeepFlow's chain measured the same or
+slightly worse (coarse RMS 1.540 and 1.647 mm against 1.540 and 1.638 without, on two sets of
+videos) at twice the time. A point carried into the mouth's hole finds no range data there and
+is dropped when lifted.
 """
 
 from __future__ import annotations
@@ -28,9 +45,11 @@ from .tracking import TrackerParams, contrast_gain, from_tracking, to_tracking, 
 
 @dataclass(frozen=True)
 class FlowParams:
-    """Where the flow is computed."""
+    """Where the flow is computed, and how it is refined."""
 
     margin_px: float = 32.0  # the flow's box: the points' bounding box grown by this, field-0 px
+    refine_alpha: float | None = 20.0  # smoothness, refined against the first image (None: off)
+    refine_levels: int = 2  # scales of that refinement: halved, then the image's own
 
 
 def _box(points: np.ndarray, shape: tuple[int, int], margin: tuple[float, float]) -> tuple:
@@ -61,8 +80,8 @@ def flow_tracks(
     tracker: TrackerParams | None = None,
 ) -> np.ndarray:
     """Points `start` (m, 2), field-0 pixels of the first texture, carried through the later
-    ones by the flow between consecutive images: (T, m, 2), NaN where the frame has no
-    texture (None) or the point has left the image.
+    ones by the flow between consecutive images, refined against the first image: (T, m, 2),
+    NaN where the frame has no texture (None) or the point has left the image.
 
     The images are the tracker's (`tracking_image`, in the first frame's gain), so LK and the
     flow see the same detail."""
@@ -71,11 +90,13 @@ def flow_tracks(
     if textures[0] is None or not len(start):
         return out
     gain = contrast_gain(textures[0])
-    flow = cv2.optflow.createOptFlow_DeepFlow()
+    flow = cv2.DISOpticalFlow_create(cv2.DISOPTICAL_FLOW_PRESET_MEDIUM)
     margin = (params.margin_px, params.margin_px * tracker.y_scale)
     points = to_tracking(start, tracker).astype(np.float64)
     out[0] = start
     before = tracking_image(textures[0], gain, tracker)
+    refine = params.refine_alpha is not None
+    field = _FirstImageField(before, points, margin, params) if refine else None
     on = _inside(points, before.shape)  # a point that leaves the image is lost for good
     for t in range(1, len(textures)):
         if textures[t] is None:
@@ -84,9 +105,62 @@ def flow_tracks(
         if not on.any():
             break
         box = _box(points[on], now.shape, margin)
-        a, b = np.ascontiguousarray(before[box]), np.ascontiguousarray(now[box])
-        points += _sampled(flow.calc(a, b, None), points, box)
+        step = flow.calc(np.ascontiguousarray(before[box]), np.ascontiguousarray(now[box]), None)
+        if field is None:
+            points += _sampled(step, points, box)
+        else:
+            points = field.moved(step, box, now)
         on &= _inside(points, now.shape)
         out[t, on] = from_tracking(points[on], tracker)
         before = now
     return out
+
+
+class _FirstImageField:
+    """The displacement field (h, w, 2) from the first image to the current one over a fixed
+    box around the starting points (grown by twice the flow's margin, so the points stay on
+    it): each frame's flow is composed onto it, then it is refined against the first image,
+    coarse to fine (a wrong chain, smeared by fast motion, is several pixels off)."""
+
+    def __init__(
+        self, first: np.ndarray, start: np.ndarray, margin: tuple[float, float], params: FlowParams
+    ):
+        self.start = start
+        self.box = _box(start, first.shape, (2 * margin[0], 2 * margin[1]))
+        self.first = np.ascontiguousarray(first[self.box], np.float32)
+        h, w = self.first.shape
+        self.grid = np.stack(np.meshgrid(np.arange(w), np.arange(h)), axis=2).astype(np.float32)
+        self.field = np.zeros((h, w, 2), np.float32)
+        self.scales = [2**k for k in reversed(range(params.refine_levels))]
+        self.variational = cv2.VariationalRefinement_create()
+        self.variational.setAlpha(params.refine_alpha)
+
+    def moved(self, step: np.ndarray, box: tuple, now: np.ndarray) -> np.ndarray:
+        """The starting points (m, 2) in the current image `now`, after the flow `step` from
+        the last image, computed over `box`."""
+        offset = np.float32([self.box[1].start - box[1].start, self.box[0].start - box[0].start])
+        at = self.grid + self.field + offset  # the field's pixels in the last image, box coords
+        self.field += cv2.remap(step, at, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        current = np.ascontiguousarray(now[self.box], np.float32)
+        for scale in self.scales:
+            self.field = self._refined(current, scale)
+        return self.start + _sampled(self.field, self.start, self.box)
+
+    def _refined(self, current: np.ndarray, scale: int) -> np.ndarray:
+        """The field refined on the first and `current` images shrunk by `scale`."""
+        h, w = self.first.shape
+        if scale == 1:
+            first, field = self.first, self.field
+        else:
+            size = (max(w // scale, 8), max(h // scale, 8))
+            first = cv2.resize(self.first, size, interpolation=cv2.INTER_AREA)
+            current = cv2.resize(current, size, interpolation=cv2.INTER_AREA)
+            shrink = np.float32([size[0] / w, size[1] / h])
+            field = cv2.resize(self.field, size, interpolation=cv2.INTER_LINEAR) * shrink
+        u, v = self.variational.calcUV(
+            first, current, np.ascontiguousarray(field[..., 0]), np.ascontiguousarray(field[..., 1])
+        )
+        field = np.dstack([u, v])
+        if scale == 1:
+            return field
+        return cv2.resize(field, (w, h), interpolation=cv2.INTER_LINEAR) / shrink

@@ -38,10 +38,28 @@ def start_points() -> np.ndarray:
 
 def test_flow_follows_skin_that_stretches():
     images, start = textures(8), start_points()
-    flowed = flow_tracks(images, start)
-    error = np.linalg.norm(flowed - truth(start, 8), axis=2)
-    assert np.isfinite(flowed).all()
-    assert error[-1].mean() < 0.35 and error.max() < 0.6  # stretched 28% in all, 4% a frame
+    chained = flow_tracks(images, start, FlowParams(refine_alpha=None))
+    error = np.linalg.norm(chained - truth(start, 8), axis=2)
+    assert np.isfinite(chained).all()
+    assert error[-1].mean() < 0.3 and error.max() < 0.6  # stretched 28% in all, 4% a frame
+    refined = np.linalg.norm(flow_tracks(images, start) - truth(start, 8), axis=2)
+    assert refined[-1].mean() < 0.35 and refined.max() < 0.8  # the refinement's own bias
+
+
+def test_the_refinement_finds_the_skin_again_after_a_smeared_frame():
+    images, start = textures(8), start_points()
+    images[3] = cv2.blur(images[3], (1, 15))  # fast motion smears a frame along y
+    true = truth(start, 8)
+    chained = np.linalg.norm(
+        flow_tracks(images, start, FlowParams(refine_alpha=None)) - true, axis=2
+    )
+    refined = np.linalg.norm(flow_tracks(images, start) - true, axis=2).mean(axis=1)
+    assert chained[-1].mean() > 2.0  # the chain carries the smeared frame's error on
+    assert refined[-1] < 0.3 * chained[-1].mean() and refined[-1] < 0.8
+    assert (np.diff(refined[3:]) < 0).all()  # pulled back a little more every frame
+    single = FlowParams(refine_levels=1)  # at the image's scale only, it recovers less
+    once = np.linalg.norm(flow_tracks(images, start, single) - true, axis=2)[-1].mean()
+    assert once > 2 * refined[-1]
 
 
 def test_a_frame_without_texture_is_skipped_and_tracking_goes_on():
