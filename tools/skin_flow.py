@@ -118,9 +118,10 @@ def flow_tracks(
 
 class _FirstImageField:
     """The displacement field (h, w, 2) from the first image to the current one over a fixed
-    box around the starting points (grown by twice the flow's margin, so the points stay on
-    it): each frame's flow is composed onto it, then it is refined against the first image,
-    coarse to fine (a wrong chain, smeared by fast motion, is several pixels off)."""
+    box around the starting points, grown by twice the flow's margin: each frame's flow is
+    composed onto it, then it is refined against the first image, coarse to fine (a wrong
+    chain, smeared by fast motion, is several pixels off), on the current image's box moved
+    by the points' median motion (the head may carry them off the first one's)."""
 
     def __init__(
         self, first: np.ndarray, start: np.ndarray, margin: tuple[float, float], params: FlowParams
@@ -141,9 +142,17 @@ class _FirstImageField:
         offset = np.float32([self.box[1].start - box[1].start, self.box[0].start - box[0].start])
         at = self.grid + self.field + offset  # the field's pixels in the last image, box coords
         self.field += cv2.remap(step, at, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        current = np.ascontiguousarray(now[self.box], np.float32)
+        shift = np.round(np.median(_sampled(self.field, self.start, self.box), axis=0))
+        h, w = self.first.shape
+        centre = (
+            self.box[1].start + (w - 1) / 2 + shift[0],
+            self.box[0].start + (h - 1) / 2 + shift[1],
+        )
+        current = cv2.getRectSubPix(now, (w, h), centre).astype(np.float32)  # edges replicated
+        self.field -= shift.astype(np.float32)
         for scale in self.scales:
             self.field = self._refined(current, scale)
+        self.field += shift.astype(np.float32)
         return self.start + _sampled(self.field, self.start, self.box)
 
     def _refined(self, current: np.ndarray, scale: int) -> np.ndarray:

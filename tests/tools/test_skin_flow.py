@@ -11,14 +11,14 @@ def stretched(t: int) -> tuple[float, np.ndarray]:
     return 1.0 + 0.04 * t, np.array([1.5 * t, -0.5 * t])
 
 
-def textures(n: int, seed: int = 0) -> list[np.ndarray]:
-    """A smooth random pattern stretched and moved by `stretched`, RGB uint8 fields."""
+def textures(n: int, seed: int = 0, motion=stretched) -> list[np.ndarray]:
+    """A smooth random pattern stretched and moved by `motion`, RGB uint8 fields."""
     rng = np.random.default_rng(seed)
     base = cv2.GaussianBlur(rng.uniform(0, 255, (240, 640)).astype(np.float32), (0, 0), 2.0)
     base = cv2.normalize(base, None, 20, 235, cv2.NORM_MINMAX)
     out = []
     for t in range(n):
-        scale, shift = stretched(t)
+        scale, shift = motion(t)
         offset = CENTRE + shift - scale * CENTRE
         warp = np.float32([[scale, 0, offset[0]], [0, scale, offset[1]]])
         moved = cv2.warpAffine(base, warp, (640, 240), flags=cv2.INTER_CUBIC)
@@ -26,9 +26,9 @@ def textures(n: int, seed: int = 0) -> list[np.ndarray]:
     return out
 
 
-def truth(points: np.ndarray, n: int) -> np.ndarray:
-    """Where `stretched` takes `points` (m, 2) in frames 0..n-1: (n, m, 2)."""
-    return np.stack([CENTRE + s * (points - CENTRE) + d for s, d in map(stretched, range(n))])
+def truth(points: np.ndarray, n: int, motion=stretched) -> np.ndarray:
+    """Where `motion` takes `points` (m, 2) in frames 0..n-1: (n, m, 2)."""
+    return np.stack([CENTRE + s * (points - CENTRE) + d for s, d in map(motion, range(n))])
 
 
 def start_points() -> np.ndarray:
@@ -60,6 +60,17 @@ def test_the_refinement_finds_the_skin_again_after_a_smeared_frame():
     single = FlowParams(refine_levels=1)  # at the image's scale only, it recovers less
     once = np.linalg.norm(flow_tracks(images, start, single) - true, axis=2)[-1].mean()
     assert once > 2 * refined[-1]
+
+
+def carried(t: int) -> tuple[float, np.ndarray]:
+    """A head moving fast: 12 px a frame, 96 px in 8 frames, while the skin stretches."""
+    return 1.0 + 0.02 * t, np.array([12.0 * t, 3.0 * t])
+
+
+def test_the_refinement_follows_points_the_head_carries_off_the_first_box():
+    images, start = textures(9, motion=carried), start_points()
+    refined = np.linalg.norm(flow_tracks(images, start) - truth(start, 9, carried), axis=2)
+    assert np.isfinite(refined).all() and refined[-1].mean() < 0.25 and refined.max() < 0.6
 
 
 def test_a_frame_without_texture_is_skipped_and_tracking_goes_on():
