@@ -16,14 +16,14 @@ preset), 6 times faster than the DeepFlow it replaces.
 Measured against the simulator's truth on the quick preset's mouth skin (px, mean / 95th
 percentile over frames and the six eval videos): DeepFlow chained 1.78 / 6.09; refined at one
 scale 1.33 / 4.85, at two 1.00 / 3.53 (seed 1's 12 videos: 1.22 / 3.77 chained, 0.78 / 2.66
-refined); DIS refined at two 1.04 / 3.84, at three 1.15 / 4.45; LK's surviving tracks 1.18 /
-3.65 (a third lost). Smoothness 5 or 60 instead of OpenCV's 20 tracked worse. The fit's mouth
-95th percentile (mm, the six / 12 other videos of seed 0 / seed 1's 12) went from 3.04 / 4.30 /
-3.06 with DeepFlow chained to 2.94 / 4.17 / 2.97 refined, and 2.77 / 4.13 / 2.95 with DIS
-refined; the flow's share of a frame's registration from 140 to 25 ms. A smear of 25 px in one
-frame is beyond the refinement's reach with DIS (DeepFlow's step recovered it, at 6 times the
-time). A flow from the first image to the current one at once, with no chain, lost the large
-motion (12.3 mm).
+refined); DIS refined at two 1.03 / 3.78 (seed 1's: 0.88 / 3.03), at three 1.15 / 4.45; LK's
+surviving tracks 1.18 / 3.65 (a third lost). Smoothness 5 or 60 instead of OpenCV's 20 tracked
+worse. The fit's mouth 95th percentile (mm, the six / 12 other videos of seed 0 / seed 1's 12)
+went from 3.04 / 4.30 / 3.06 with DeepFlow chained to 2.94 / 4.17 / 2.97 refined, and 2.77 /
+4.13 / 2.95 with DIS refined; the flow's share of a frame in `gem3d eval bench registration`
+from 102 to 14 ms. A smear of 25 px in one frame is beyond the refinement's reach with DIS
+(DeepFlow's step recovered it, at 6 times the time). A flow from the first image to the current
+one at once, with no chain, lost the large motion (12.3 mm).
 
 There is no forward-backward check: a smooth flow is as smooth backwards, and a patch of the
 image replaced outright passed it; with a 1 px check DeepFlow's chain measured the same or
@@ -95,8 +95,9 @@ def flow_tracks(
     points = to_tracking(start, tracker).astype(np.float64)
     out[0] = start
     before = tracking_image(textures[0], gain, tracker)
-    refine = params.refine_alpha is not None
-    field = _FirstImageField(before, points, margin, params) if refine else None
+    field = (
+        None if params.refine_alpha is None else _FirstImageField(before, points, margin, params)
+    )
     on = _inside(points, before.shape)  # a point that leaves the image is lost for good
     for t in range(1, len(textures)):
         if textures[t] is None:
