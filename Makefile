@@ -2,6 +2,8 @@
 PY ?= $(shell command -v python3.11 || command -v python3)
 VENV := .venv
 BIN := $(VENV)/bin
+# the test suite runs in this many processes (pytest-xdist); 2 is the CI machine's cores
+TEST_WORKERS ?= 2
 
 .PHONY: demo test lint format clean
 
@@ -19,7 +21,7 @@ demo: $(VENV)/.base
 	$(BIN)/gem3d demo
 
 test: $(VENV)/.test
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS)
 
 lint: $(VENV)/.test
 	$(BIN)/ruff check .

@@ -1,17 +1,24 @@
 """Worker processes: one pool serves every batch of a build."""
 
+import multiprocessing as mp
 import os
 
 from gem3d.tools.workers import LocalPool
 
 
+def children() -> set[int]:
+    return {process.pid for process in mp.active_children()}
+
+
 def test_a_local_pool_keeps_its_processes_for_every_batch():
-    events = []
+    events, before = [], children()
     with LocalPool(2, events.append) as pool:
         first = set(pool.run(os.getpid, [()] * 6))
+        spawned = children() - before
         second = set(pool.run(os.getpid, [()] * 6))
-    assert os.getpid() not in first and 1 <= len(first) <= 2
-    assert second <= first  # no new processes: imports and first calls are paid once
+        after = children() - before
+    assert 1 <= len(spawned) <= 2 and first | second <= spawned  # a busy worker may run all
+    assert after == spawned  # no new processes: imports and first calls are paid once
     assert events == []
 
 
