@@ -90,6 +90,7 @@ def score_video(r: RegisteredVideo) -> dict:
     """Errors of one registered video against the truth copied along with it."""
     model, gt = generic_model(), r.ground_truth
     mouth = np.asarray(model.coarse_regions["mouth"])
+    dense_mouth = np.asarray(model.dense_regions["mouth"])
     frames = np.flatnonzero(r.valid)
     ref = frames[0]
     rot, trans, seen = [], [], []
@@ -141,6 +142,8 @@ def score_video(r: RegisteredVideo) -> dict:
         "mouth_p95_mm": float(np.percentile(c[:, mouth], 95)),
         "dense_rms_mm": float(np.sqrt((d**2).mean())),
         "dense_p95_mm": float(np.percentile(d, 95)),
+        "dense_mouth_rms_mm": float(np.sqrt((d[:, dense_mouth] ** 2).mean())),
+        "dense_mouth_p95_mm": float(np.percentile(d[:, dense_mouth], 95)),
         "rotation_deg": float(np.mean(rot)),
         "rotation_max_deg": float(np.max(rot)),
         "translation_mm": float(np.mean(trans)),
@@ -316,20 +319,17 @@ def _variant_line(what: str, mean: dict, rows: list[dict]) -> str:
     )
 
 
+#: The report table's error columns (mm), in order.
+TABLE_KEYS = (
+    "coarse_rms_mm", "coarse_p95_mm", "seen_rms_mm", "unseen_rms_mm", "mouth_p95_mm",
+    "dense_rms_mm", "dense_p95_mm", "dense_mouth_p95_mm",
+)  # fmt: skip
+
+
 def format_report(result: dict) -> str:
-    head = "{:16s} {:10s} {:>7s} {:>7s} {:>7s} {:>7s} {:>7s} {:>7s} {:>7s} {:>7s} {:>6s}".format(
-        "video",
-        "frames/all",
-        "coarse",
-        "c p95",
-        "seen",
-        "unseen",
-        "mouth95",
-        "dense",
-        "rot deg",
-        "drift",
-        "lost",
-    )
+    columns = ("coarse", "c p95", "seen", "unseen", "mouth95", "dense", "d p95", "dmouth95")
+    head = f"{'video':16s} {'frames/all':10s}" + "".join(f" {c:>8s}" for c in columns)
+    head += f" {'rot deg':>7s} {'drift':>7s} {'lost':>6s}"
     lines = [
         f"registration accuracy on quick-preset captures, seed {result['seed']} (mm)",
         "",
@@ -343,20 +343,23 @@ def format_report(result: dict) -> str:
     ]:
         lines.append(
             f"{r['video']:16s} {r['frames']:5d}/{r['total_frames']:<4d}"
-            f" {r['coarse_rms_mm']:7.2f} {r['coarse_p95_mm']:7.2f}"
-            f" {r['seen_rms_mm']:7.2f} {r['unseen_rms_mm']:7.2f} {r['mouth_p95_mm']:7.2f}"
-            f" {r['dense_rms_mm']:7.2f} {r['rotation_deg']:7.2f} {r['drift_px']:7.2f}"
-            f" {r['lost']:6.1%}"
+            + "".join(f" {r[key]:8.2f}" for key in TABLE_KEYS)
+            + f" {r['rotation_deg']:7.2f} {r['drift_px']:7.2f} {r['lost']:6.1%}"
         )
     t = result["targets"]
     verdict = ", ".join(f"{k} {'met' if ok else 'MISSED'}" for k, ok in result["checks"].items())
     m = result["mean"]
-    lines += ["", "camera noise scale: coarse, seen, mouth p95, deformation, rotation"]
+    lines += [
+        "",
+        "camera noise scale: coarse, seen, mouth p95, dense, dense mouth p95, deformation,"
+        " rotation, drift",
+    ]
     for noise, n in [("1.0", m), *result["noise_sweep"].items()]:
         lines.append(
             f"  {float(noise):4.1f}: {n['coarse_rms_mm']:.2f} mm, {n['seen_rms_mm']:.2f} mm,"
-            f" {n['mouth_p95_mm']:.2f} mm, {n['deformation_rms_mm']:.2f} mm,"
-            f" {n['rotation_deg']:.2f} deg"
+            f" {n['mouth_p95_mm']:.2f} mm, {n['dense_rms_mm']:.2f} mm,"
+            f" {n['dense_mouth_p95_mm']:.2f} mm, {n['deformation_rms_mm']:.2f} mm,"
+            f" {n['rotation_deg']:.2f} deg, {n['drift_px']:.2f} px"
         )
     lines += [
         "",

@@ -17,7 +17,7 @@ from gem3d.tools.topology import generic_model
 def test_a_perfect_registration_scores_zero(registered_video):
     s = score_video(registered_video(np.random.default_rng(0)))
     for key in ("coarse_rms_mm", "coarse_all_frames_rms_mm", "dense_rms_mm", "mouth_p95_mm",
-                "deformation_rms_mm"):  # fmt: skip
+                "dense_mouth_p95_mm", "deformation_rms_mm"):  # fmt: skip
         assert s[key] < 1e-6, key
     assert s["rotation_deg"] < 1e-4 and s["translation_mm"] < 1e-6
     assert s["drift_px"] == 0.0 and s["lost"] == 0.0 and s["seen_fraction"] == 1.0
@@ -30,6 +30,18 @@ def test_vertex_noise_shows_as_its_rms_and_unseen_vertices_are_split_off(registe
     assert 1.3 < s["coarse_rms_mm"] < 1.8  # sqrt(3) x 1 mm, less what rigid alignment absorbs
     assert 0.4 < s["seen_fraction"] < 0.6
     assert s["seen_rms_mm"] > 1.0 and s["unseen_rms_mm"] > 1.0
+
+
+def test_a_dense_mouth_error_shows_in_the_dense_mouth_figures_alone(registered_video):
+    r = registered_video(np.random.default_rng(6))
+    mouth = np.asarray(generic_model().dense_regions["mouth"])
+    sign = np.where(np.arange(len(mouth)) % 2, 1.0, -1.0)[:, None]  # no rigid part
+    offset = np.zeros_like(r.dense[0])
+    offset[mouth] = 2.0 * sign * np.array([0.0, 0.0, 1.0])  # 2 mm along the depth
+    r.dense = r.dense + np.einsum("tij,vj->tvi", r.rotation, offset)
+    s = score_video(r)
+    assert 1.8 < s["dense_mouth_p95_mm"] < 2.1 and 1.8 < s["dense_mouth_rms_mm"] < 2.1
+    assert s["dense_rms_mm"] < s["dense_mouth_rms_mm"] and s["coarse_rms_mm"] < 1e-6
 
 
 def test_one_video_per_expression_in_turn_from_the_next_subject():
@@ -100,6 +112,7 @@ def test_the_command_writes_its_figures(monkeypatch, tmp_path):
     assert result.exit_code == 0, result.output
     figure = tmp_path / "figs" / "registration-errors.png"
     assert f"figure: {figure}" in result.output and figure.stat().st_size > 10_000
+    assert "dmouth95" in result.output and "dense mouth p95" in result.output
     assert "with the feature points tracked perfectly" in result.output
     assert "from its own first frame" in result.output
     assert "tracked by Lucas-Kanade alone" in result.output
