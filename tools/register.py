@@ -187,6 +187,13 @@ def rays(intrinsics: PinholeIntrinsics, pixels: np.ndarray) -> np.ndarray:
     return np.column_stack([uv, np.ones(len(uv))])
 
 
+def turned_away(vertices: np.ndarray, normals: np.ndarray, min_facing: float) -> np.ndarray:
+    """Vertices (n,) whose normal faces the camera (at the origin) at a cosine below
+    `min_facing`: a surface matched along camera rays meets them elsewhere, if at all."""
+    rays = vertices / np.linalg.norm(vertices, axis=1, keepdims=True)
+    return (normals * rays).sum(axis=1) > -min_facing
+
+
 def tangent_planes(surface: Surface, faces: np.ndarray, min_facing: float) -> SurfaceTargets:
     """The surface's tangent planes a mesh's vertices are drawn onto: through each vertex's
     matched surface point, normal to the mesh there (to first order the same plane as at the
@@ -197,8 +204,7 @@ def tangent_planes(surface: Surface, faces: np.ndarray, min_facing: float) -> Su
         normals = vertex_normals(vertices, faces)
         foot = surface.project_onto(vertices)
         if surface.along_rays:
-            rays = vertices / np.linalg.norm(vertices, axis=1, keepdims=True)
-            foot[(normals * rays).sum(axis=1) > -min_facing] = np.nan
+            foot[turned_away(vertices, normals, min_facing)] = np.nan
         return foot, normals
 
     return planes
@@ -312,9 +318,19 @@ class _FrameFit:
         coarse = self.coarse(
             prior, feature_targets, surface, skin_targets, self.params.frame, lips, feature_weight
         )
+        return coarse, self.dense(coarse, surface)
+
+    def dense(self, coarse: np.ndarray, surface: Surface) -> np.ndarray:
+        """The dense mesh (Vd, 3): the coarse fit upsampled, its vertices drawn onto the
+        surface along their normals; for a surface matched along camera rays only those that
+        face the camera, as in the coarse fit (a vertex at a grazing angle would meet the
+        surface anywhere along its ray)."""
         D0 = self.upsample @ coarse
-        onto = normal_foot(surface, D0, vertex_normals(D0, self.dense_faces))
-        return coarse, D0 + self._dense_solver.solve(np.nan_to_num(onto - D0))
+        normals = vertex_normals(D0, self.dense_faces)
+        onto = normal_foot(surface, D0, normals)
+        if surface.along_rays:
+            onto[turned_away(D0, normals, self.params.min_facing)] = np.nan
+        return D0 + self._dense_solver.solve(np.nan_to_num(onto - D0))
 
     def coarse(
         self,

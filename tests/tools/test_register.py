@@ -22,6 +22,7 @@ from gem3d.tools.register import (
     RegistrationParams,
     derived_intensity,
     fit_sequence,
+    frame_fit,
     lost_lower_face,
     on_corners,
     pull_lips,
@@ -30,7 +31,9 @@ from gem3d.tools.register import (
     released_rest,
     smoothed_in_time,
     texture_skin_tracker,
+    turned_away,
     umeyama,
+    vertex_normals,
 )
 from gem3d.tools.register_scans import ClosestPointSurface
 from gem3d.tools.rig import PinholeIntrinsics
@@ -450,3 +453,26 @@ def test_smoothing_in_time_keeps_the_pose_and_a_steady_expression_and_damps_jitt
     inner = [1, 2]  # both neighbours fitted; 3, 5 and 6 border a gap or the end
     np.testing.assert_allclose(out[inner], steady[inner], atol=1e-9)  # [1 2 1] / 4 cancels it
     np.testing.assert_array_equal(out[[0, 3, 4, 5, 6]], noisy[[0, 3, 4, 5, 6]])
+
+
+class _FartherAlongRays:
+    """A surface 2 mm beyond every point along its camera ray."""
+
+    def __init__(self, along_rays: bool) -> None:
+        self.along_rays = along_rays
+
+    def project_onto(self, points: np.ndarray) -> np.ndarray:
+        return points * (1 + 2.0 / np.linalg.norm(points, axis=1, keepdims=True))
+
+
+def test_only_dense_vertices_facing_the_camera_are_drawn_along_its_rays():
+    model = generic_model()
+    coarse = model.coarse_vertices.astype(np.float64) * [-1, 1, -1] + [0, 0, 600]  # facing
+    fit = frame_fit(model)
+    upsampled = fit.upsample @ coarse
+    rays, anywhere = (fit.dense(coarse, _FartherAlongRays(b)) for b in (True, False))
+    away = turned_away(upsampled, vertex_normals(upsampled, model.dense_faces), 0.3)
+    assert 0.03 < away.mean() < 0.3  # the jaw's sides, under the chin, the nose's flanks
+    moved = np.linalg.norm(rays - upsampled, axis=1)
+    assert np.median(moved[~away]) > 1.0  # toward the surface 2 mm away (less the prior)
+    assert moved[away].mean() < 0.5 * np.linalg.norm(anywhere - upsampled, axis=1)[away].mean()
