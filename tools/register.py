@@ -190,8 +190,8 @@ def rays(intrinsics: PinholeIntrinsics, pixels: np.ndarray) -> np.ndarray:
 def turned_away(vertices: np.ndarray, normals: np.ndarray, min_facing: float) -> np.ndarray:
     """Vertices (n,) whose normal faces the camera (at the origin) at a cosine below
     `min_facing`: a surface matched along camera rays meets them elsewhere, if at all."""
-    rays = vertices / np.linalg.norm(vertices, axis=1, keepdims=True)
-    return (normals * rays).sum(axis=1) > -min_facing
+    sight = vertices / np.linalg.norm(vertices, axis=1, keepdims=True)
+    return (normals * sight).sum(axis=1) > -min_facing
 
 
 def tangent_planes(surface: Surface, faces: np.ndarray, min_facing: float) -> SurfaceTargets:
