@@ -203,7 +203,7 @@ def test_dask_local_cluster(clean, captures, tmp_path, monkeypatch):
     distributed = pytest.importorskip("distributed")
     monkeypatch.syspath_prepend(str(ROOT))  # the workers unpickle truth_register from here
     with distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0"
     ) as cluster:
         address = cluster.scheduler_address
         events = []

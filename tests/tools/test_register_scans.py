@@ -346,7 +346,7 @@ def test_a_subjects_scanned_videos_start_from_their_consensus(scans, tmp_path):
         assert db["subjects/F001/neutral"].attrs["source"] == "consensus"
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0"
     ) as cluster:  # the first-frame fits on the cluster too
         on_dask = build(folder, tmp_path / "dask.h5", scheduler=cluster.scheduler_address)
     assert on_dask.content_id == report.content_id

@@ -108,7 +108,7 @@ def test_killed_build_resumes(folder, clean, tmp_path):
 def test_dask_scheduler(folder, clean, tmp_path):
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0"
     ) as cluster:
         report = build(folder, tmp_path / "db.h5", scheduler=cluster.scheduler_address)
     with open_file(clean) as b:
