@@ -13,12 +13,14 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from gem3d.eval import graycode_baseline
-from gem3d.tools import scene, synth
-from gem3d.tools.capture_accuracy import evaluate_video
-from gem3d.tools.capture_file import operator_exposure
-from gem3d.tools.capture_sim import CaptureParams, simulate_fields
-from gem3d.tools.rig import default_rig
-from gem3d.tools.topology import generic_model
+from gem3d.tools.capture.captures_file import operator_exposure
+from gem3d.tools.capture.field_sim import CaptureParams, simulate_fields
+from gem3d.tools.capture.rig import default_rig
+from gem3d.tools.face import scene
+from gem3d.tools.face.topology import generic_model
+from gem3d.tools.synth import population
+
+from .capture_scores import evaluate_video
 
 TARGETS = {
     "wrong_share": 0.005,
@@ -46,17 +48,17 @@ class Clip:
 
 def clips(seed: int, n_subjects: int) -> list[Clip]:
     """One basic video per subject (different expressions), posed in front of the camera."""
-    plan = synth.Plan(synth.PRESETS["quick"], seed)
+    plan = population.Plan(population.PRESETS["quick"], seed)
     out = []
-    for i, (subject, seq) in enumerate(synth.subjects(plan)):
+    for i, (subject, seq) in enumerate(population.subjects(plan)):
         if i >= n_subjects:
             break
-        videos = [v for v in synth.videos(subject, seq, plan.preset) if v.kind == "basic"]
+        videos = [v for v in population.videos(subject, seq, plan.preset) if v.kind == "basic"]
         v = videos[i % len(videos)]
         posed = scene.world_to_camera(
             scene.posed(v.dense.astype(np.float64), v.rotation, v.translation)
         )
-        out.append(Clip(posed, subject.texture, synth.FPS))
+        out.append(Clip(posed, subject.texture, population.FPS))
     return out
 
 

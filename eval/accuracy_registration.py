@@ -12,16 +12,17 @@ model's extrapolation, not the fit's. And it is split by direction: along the tr
 normal (how well the mesh lies on the face) and along the skin (where on the face each vertex
 sits: correspondence, which range data cannot show); and the reference frame's error alone
 (the neutral fit every later frame inherits). As in a build, each video starts from the
-neutral its subject's videos agree on (`gem3d.tools.consensus`: every video of the chosen
-videos' subjects is filmed, and their first frames fitted, for it). The videos are
+neutral its subject's videos agree on (`gem3d.tools.build.consensus`: every video of the
+chosen videos' subjects is filmed, and their first frames fitted, for it). The videos are
 registered once more each from its own first frame alone (no consensus), once with each
-subject's true neutral mesh given as a hand-fitted annotation (`gem3d.tools.annotations`), to
-show what the paper's manual first-frame fit would give, once with the feature points
-tracked perfectly (`perfect_tracker`), to show the tracker's share of the error, once with
-the mouth's skin tracked by Lucas-Kanade alone (`RegistrationParams(flow=None)`), to show
-what the optical flow (`gem3d.tools.skin_flow`) adds, and once without the lips' edges and the
-mouth's corners seen in the texture (`RegistrationParams(opening_weight=0)`), to show what
-`gem3d.tools.mouth_opening` adds.
+subject's true neutral mesh given as a hand-fitted annotation
+(`gem3d.tools.register.annotations`), to show what the paper's manual first-frame fit would
+give, once with the feature points tracked perfectly (`perfect_tracker`), to show the
+tracker's share of the error, once with the mouth's skin tracked by Lucas-Kanade alone
+(`RegistrationParams(flow=None)`), to show what the optical flow
+(`gem3d.tools.register.skin_flow`) adds, and once without the lips' edges and the mouth's
+corners seen in the texture (`RegistrationParams(opening_weight=0)`), to show what
+`gem3d.tools.register.mouth_opening` adds.
 """
 
 from __future__ import annotations
@@ -35,23 +36,23 @@ from scipy.spatial import cKDTree
 
 from gem3d.dataset.export import write_png
 from gem3d.dataset.reader import GemFile
-from gem3d.tools import synth
-from gem3d.tools.annotations import Annotations, annotations_in
-from gem3d.tools.capture_file import SimulationOptions, simulate_captures
-from gem3d.tools.capture_sim import CaptureParams
-from gem3d.tools.consensus import subject_consensus
-from gem3d.tools.realism import rigid_align
-from gem3d.tools.register import (
+from gem3d.tools.build.consensus import subject_consensus
+from gem3d.tools.capture.captures_file import SimulationOptions, simulate_captures
+from gem3d.tools.capture.field_sim import CaptureParams
+from gem3d.tools.face.pose import rigid_align
+from gem3d.tools.face.topology import generic_model
+from gem3d.tools.register.annotations import Annotations, annotations_in
+from gem3d.tools.register.captured_video import (
     FeatureTracker,
     RegistrationParams,
     register_reference,
     register_video,
     vertex_normals,
 )
-from gem3d.tools.registered import RegisteredVideo
-from gem3d.tools.synth_file import write_subjects
-from gem3d.tools.topology import generic_model
-from gem3d.tools.tracking import tracking_drift
+from gem3d.tools.register.registered import RegisteredVideo
+from gem3d.tools.register.tracking import tracking_drift
+from gem3d.tools.synth import population
+from gem3d.tools.synth.subjects_file import write_subjects
 
 SEEN_MM = 4.0  # within half a stripe spacing (about 5 mm) and a bit of a decoded point
 TARGETS = {"coarse_rms_mm": 1.5, "mouth_p95_mm": 3.0, "drift_px": 1.0, "rotation_deg": 1.0}
@@ -246,10 +247,10 @@ def run(
     """Simulate quick-preset captures of `videos` basic videos (every expression in turn) and
     score their registration at default camera noise, then at the other noise scales; with
     `figures`, write there the error maps at default noise (`registration-errors.png`)."""
-    preset = replace(synth.PRESETS["quick"], probes_per_subject=0)
+    preset = replace(population.PRESETS["quick"], probes_per_subject=0)
     with tempfile.TemporaryDirectory() as tmp:
         subjects, captures = Path(tmp) / "subjects.h5", Path(tmp) / "captures.h5"
-        write_subjects(subjects, synth.Plan(preset, seed))
+        write_subjects(subjects, population.Plan(preset, seed))
         with GemFile(subjects) as f:
             ids = sorted(f.videos)
             expressions = {v: f.video(v).attrs["expression"] for v in ids}

@@ -5,7 +5,7 @@ Quick-preset subjects (no probe videos) give one basic video per expression in t
 scans`: textured, landmarks, registered), built (`gem3d build`) and scored against the truth
 the build copied along (each video's ``ground_truth`` group; nothing before the scoring reads
 it). Per video: the coarse and dense vertex error of the local deformation after rigid
-alignment to the truth (RMS and 95th percentile, mm; `gem3d.tools.realism.rigid_align`), the
+alignment to the truth (RMS and 95th percentile, mm; `gem3d.tools.face.pose.rigid_align`), the
 head rotation error relative to the first valid frame (degrees), and the correlation of the
 derived intensity labels with the true intensity (all frames). Only valid frames are scored
 for the meshes and the pose (flagged frames are bridged). Per layout: the mean over its
@@ -23,12 +23,12 @@ import numpy as np
 
 from gem3d.dataset.reader import GemFile, Video
 from gem3d.eval.accuracy_registration import _angle, correlation, one_per_expression
-from gem3d.tools import synth
-from gem3d.tools.build import build
-from gem3d.tools.realism import rigid_align
-from gem3d.tools.scan_sim import ScanParams, simulate_scans
-from gem3d.tools.scans import LAYOUTS
-from gem3d.tools.synth_file import write_subjects
+from gem3d.tools.build.database import build
+from gem3d.tools.capture.scans import LAYOUTS
+from gem3d.tools.face.pose import rigid_align
+from gem3d.tools.synth import population
+from gem3d.tools.synth.scan_sim import ScanParams, simulate_scans
+from gem3d.tools.synth.subjects_file import write_subjects
 
 #: The metrics of a row that are averaged (per layout, then over the layouts).
 METRICS = (
@@ -137,12 +137,12 @@ def run(
     for layout in layouts:
         if layout not in LAYOUTS:
             raise ValueError(f"layout must be one of {', '.join(LAYOUTS)}, not {layout!r}")
-    preset = replace(synth.PRESETS["quick"], probes_per_subject=0)
+    preset = replace(population.PRESETS["quick"], probes_per_subject=0)
     if subjects is not None:
         preset = replace(preset, n_subjects=subjects)
     with tempfile.TemporaryDirectory() as tmp:
         subjects_path = Path(tmp) / "subjects.h5"
-        write_subjects(subjects_path, synth.Plan(preset, seed))
+        write_subjects(subjects_path, population.Plan(preset, seed))
         with GemFile(subjects_path) as f:
             ids = sorted(f.videos)
             expressions = {v: f.video(v).attrs["expression"] for v in ids}

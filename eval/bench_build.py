@@ -28,10 +28,10 @@ import h5py
 
 from gem3d.dataset.curate import copy_tree, rewrite
 from gem3d.dataset.reader import GemFile
-from gem3d.tools import synth
-from gem3d.tools.build import build
-from gem3d.tools.capture_file import simulate_captures
-from gem3d.tools.synth_file import write_subjects
+from gem3d.tools.build.database import build
+from gem3d.tools.capture.captures_file import simulate_captures
+from gem3d.tools.synth import population
+from gem3d.tools.synth.subjects_file import write_subjects
 
 # memory_growth: how much the peak may grow from the small to the large database, in largest
 # videos (the arrays of one registered video)
@@ -118,11 +118,11 @@ def measure_memory(source: Path, output: Path, workers: int = 2) -> dict:
 def run(repeat: int = 1, seed: int = 0, preset: str = "quick") -> dict:
     """Seconds to build the preset's captures with 1 and 2 workers; peak memory of 2-worker
     builds of the first subject's videos and of all."""
-    chosen = replace(synth.PRESETS[preset], probes_per_subject=0)
+    chosen = replace(population.PRESETS[preset], probes_per_subject=0)
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         captures = folder / "captures.h5"
-        write_subjects(folder / "subjects.h5", synth.Plan(chosen, seed))
+        write_subjects(folder / "subjects.h5", population.Plan(chosen, seed))
         simulate_captures(folder / "subjects.h5", captures)
         with GemFile(captures) as f:
             frames = sum(v.n_frames for v in f.videos.values())

@@ -6,7 +6,7 @@ with and without the ground truth, and decoding one frame (texture, boundaries,
 tracking, triangulation).  Targets: 150 ms and 10 ms per frame.
 
 Accuracy, against the simulator's truth over every interior visible boundary (see
-:mod:`gem3d.tools.capture_accuracy`), on simple surfaces at 700 mm, about 150 mm
+:mod:`gem3d.eval.capture_scores`), on simple surfaces at 700 mm, about 150 mm
 across: a plane, a sphere, a bumpy dome and the dome behind two balls (occlusions,
 cast shadows, a blotchy texture), static and moving (translating 100 mm/s, turning
 30 deg/s about a vertical axis through a "neck" behind and below the surface), then a
@@ -29,12 +29,13 @@ from collections.abc import Callable
 
 import numpy as np
 
-from gem3d.tools import surfaces
-from gem3d.tools.capture_accuracy import evaluate_video
-from gem3d.tools.capture_sim import CaptureParams, simulate_fields, simulate_video
-from gem3d.tools.decode import Decoder
-from gem3d.tools.render import Camera, render
-from gem3d.tools.rig import default_rig
+from gem3d.tools.capture.decode import Decoder
+from gem3d.tools.capture.field_sim import CaptureParams, simulate_fields, simulate_video
+from gem3d.tools.capture.rig import default_rig
+from gem3d.tools.face.render import Camera, render
+from gem3d.tools.synth import surfaces
+
+from .capture_scores import evaluate_video
 
 TARGETS = {"wrong_share": 0.005, "correct_share": 0.90, "depth_rms_mm": 0.5}
 SPEED_TARGETS_MS = {"simulate": 150.0, "decode": 10.0}

@@ -13,18 +13,18 @@ from dataclasses import replace
 from pathlib import Path
 
 from gem3d.dataset.reader import GemFile
-from gem3d.tools import synth
-from gem3d.tools.capture_file import decode_video, simulate_captures
-from gem3d.tools.register import register_video
-from gem3d.tools.synth_file import write_subjects
+from gem3d.tools.capture.captures_file import decode_video, simulate_captures
+from gem3d.tools.register.captured_video import register_video
+from gem3d.tools.synth import population
+from gem3d.tools.synth.subjects_file import write_subjects
 
 TARGET_MS = 300.0  # registration per frame, one core
 
 
 def _captures(folder: Path, seed: int, videos: int) -> tuple[Path, list[str]]:
-    preset = replace(synth.PRESETS["quick"], probes_per_subject=0)
+    preset = replace(population.PRESETS["quick"], probes_per_subject=0)
     subjects, captures = folder / "subjects.h5", folder / "captures.h5"
-    write_subjects(subjects, synth.Plan(preset, seed))
+    write_subjects(subjects, population.Plan(preset, seed))
     with GemFile(subjects) as f:
         chosen = sorted(f.videos)[:: max(1, len(f.videos) // videos)][:videos]
     simulate_captures(subjects, captures, videos=chosen)

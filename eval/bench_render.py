@@ -3,7 +3,7 @@
 A smooth, bumpy half-ellipsoid "head" (about 100 x 140 mm, 60 mm deep, its rim 500 mm
 from a 640 x 480 camera, covering about a third of the frame) as a quad grid of
 60 x 81 = 4860 vertices / 9440 triangles is rendered into depth and triangle buffers
-by :func:`gem3d.tools.render.rasterize` and by casting one Embree ray through every pixel
+by :func:`gem3d.tools.face.render.rasterize` and by casting one Embree ray through every pixel
 centre of the same camera, against the same triangles. The peer's depth doubles as a
 correctness oracle: both must agree wherever both hit.
 
@@ -25,7 +25,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from gem3d.tools.render import Camera, rasterize, render, triangulate
+from gem3d.tools.face.render import Camera, rasterize, render, triangulate
 
 GRID_COLS, GRID_ROWS = 60, 81  # 4860 vertices, 59 x 80 = 4720 quads
 

@@ -7,9 +7,9 @@ from __future__ import annotations
 import numpy as np
 from matplotlib import colormaps
 
-from gem3d.tools.preview import TILE, face_tile, label_sheet
-from gem3d.tools.registered import RegisteredVideo
-from gem3d.tools.topology import generic_model
+from gem3d.tools.face.topology import generic_model
+from gem3d.tools.register.registered import RegisteredVideo
+from gem3d.tools.synth.preview import TILE, face_tile, label_sheet
 
 from .accuracy_registration import aligned_local
 

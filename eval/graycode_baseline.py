@@ -1,8 +1,8 @@
 """Baseline: a Gray-code capture decoded by OpenCV, against our two-frame (6,2)-BCSL.
 
 On one simulated static scene (the generic model's mean face at 700 mm, or a test
-surface of :mod:`gem3d.tools.surfaces`), with the same rig, the same capture physics
-(:func:`gem3d.tools.capture_sim.simulate_projection`) and the same ground truth:
+surface of :mod:`gem3d.tools.synth.surfaces`), with the same rig, the same capture physics
+(:func:`gem3d.tools.capture.field_sim.simulate_projection`) and the same ground truth:
 
 - **Gray code**: OpenCV's ``structured_light.GrayCodePattern`` for the projector's
   resolution (1024 x 768: 10 column and 10 row bit planes, each with its inverse, 40
@@ -13,15 +13,15 @@ surface of :mod:`gem3d.tools.surfaces`), with the same rig, the same capture phy
   the second camera's pixels), so with our single camera every pixel is decoded by
   OpenCV's ``getProjPixel`` where the shadow mask holds (white minus black above the
   black threshold, as ``decode`` computes it); its projector column is triangulated
-  with :func:`gem3d.tools.triangulate.triangulate` (the row code is decoded too, as
+  with :func:`gem3d.tools.capture.triangulate.triangulate` (the row code is decoded too, as
   ``getProjPixel`` requires, but unused: the rig is calibrated for columns).
-- **BCSL**: two frames of :func:`~gem3d.tools.capture_sim.simulate_fields` (pattern 0
+- **BCSL**: two frames of :func:`~gem3d.tools.capture.field_sim.simulate_fields` (pattern 0
   and pattern 1, each with its complement) decoded by
-  :class:`~gem3d.tools.decode.Decoder`; the second frame gives the points, scored by
-  :func:`gem3d.tools.capture_accuracy.score_frame` against the reference truth.
+  :class:`~gem3d.tools.capture.decode.Decoder`; the second frame gives the points, scored by
+  :func:`gem3d.eval.capture_scores.score_frame` against the reference truth.
 
 Depth error, for both: decoded z minus the true surface's z on the same camera ray
-(:func:`gem3d.tools.capture_accuracy._true_depth` of the simulator's truth), mm; RMS and
+(:func:`gem3d.eval.capture_scores._true_depth` of the simulator's truth), mm; RMS and
 95th percentile of ``|error|`` over the correct points (BCSL: right boundary index
 within 3 px; Gray code: decoded column within ``COLUMN_TOLERANCE_PX`` of the true one)
 and over all decoded points.  Gray code gives a point at every lit pixel it decodes
@@ -40,14 +40,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gem3d.tools import surfaces
-from gem3d.tools.capture_accuracy import _true_depth, score_frame, summarize, visible_boundaries
-from gem3d.tools.capture_sim import CaptureParams, FieldTruth, simulate_fields, simulate_projection
-from gem3d.tools.decode import Decoder, DecoderParams
-from gem3d.tools.rig import Rig, default_rig
-from gem3d.tools.scene import world_to_camera
-from gem3d.tools.topology import generic_model
-from gem3d.tools.triangulate import triangulate
+from gem3d.tools.capture.decode import Decoder, DecoderParams
+from gem3d.tools.capture.field_sim import (
+    CaptureParams,
+    FieldTruth,
+    simulate_fields,
+    simulate_projection,
+)
+from gem3d.tools.capture.rig import Rig, default_rig
+from gem3d.tools.capture.triangulate import triangulate
+from gem3d.tools.face.scene import world_to_camera
+from gem3d.tools.face.topology import generic_model
+from gem3d.tools.synth import surfaces
+
+from .capture_scores import _true_depth, score_frame, summarize, visible_boundaries
 
 #: OpenCV's defaults (from 3D Underworld): white - black > 40 is lit (shadow mask);
 #: ``|pattern - inverse| >= 5`` for every bit, else the pixel is not decoded.
@@ -88,9 +94,9 @@ def make_scene(name: str = "face") -> Scene:
     """The static scene ``name``, one of :data:`SCENES`.
 
     ``face``: the generic model's dense mean face at the working distance
-    (:func:`gem3d.tools.scene.world_to_camera`); ``plane``: a fronto-parallel
-    100 x 80 mm rectangle at 700 mm; ``bumpy``: :func:`gem3d.tools.surfaces.bumpy_sheet`;
-    ``cluttered``: :func:`gem3d.tools.surfaces.cluttered_scene`.  All of albedo
+    (:func:`gem3d.tools.face.scene.world_to_camera`); ``plane``: a fronto-parallel
+    100 x 80 mm rectangle at 700 mm; ``bumpy``: :func:`gem3d.tools.synth.surfaces.bumpy_sheet`;
+    ``cluttered``: :func:`gem3d.tools.synth.surfaces.cluttered_scene`.  All of albedo
     :data:`SKIN`.
     """
     if name == "face":
@@ -358,7 +364,7 @@ def run_bcsl(rig: Rig, scene: Scene, params: CaptureParams, seed: int) -> dict:
         frame), ``points``, ``lit_pixels`` (of the reference field), ``visible``
         (interior visible boundaries), ``correct_share``, ``wrong_share``,
         ``spurious_share`` and the depth figures of
-        :func:`gem3d.tools.capture_accuracy.summarize`, plus ``depth_p95_all_mm``.
+        :func:`gem3d.eval.capture_scores.summarize`, plus ``depth_p95_all_mm``.
     """
     rng = np.random.default_rng(seed)
     still = (scene.vertices, scene.vertices)

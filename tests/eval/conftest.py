@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from gem3d.tools.registered import RegisteredVideo
-from gem3d.tools.topology import generic_model
+from gem3d.tools.face.topology import generic_model
+from gem3d.tools.register.registered import RegisteredVideo
 
 
 def _registered_video(rng, error_mm: float = 0.0, unseen_far: bool = False) -> RegisteredVideo:

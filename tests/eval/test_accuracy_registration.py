@@ -7,11 +7,11 @@ from click.testing import CliRunner
 
 from gem3d.eval import accuracy_registration
 from gem3d.eval.accuracy_registration import one_per_expression, score_video
-from gem3d.tools import synth
 from gem3d.tools.cli.main import cli
-from gem3d.tools.register import vertex_normals
-from gem3d.tools.registered import RegisteredVideo
-from gem3d.tools.topology import generic_model
+from gem3d.tools.face.topology import generic_model
+from gem3d.tools.register.captured_video import vertex_normals
+from gem3d.tools.register.registered import RegisteredVideo
+from gem3d.tools.synth import population
 
 
 def test_a_perfect_registration_scores_zero(registered_video):
@@ -98,8 +98,8 @@ def test_error_splits_into_along_the_normal_and_along_the_skin(registered_video)
 
 
 def test_the_command_writes_its_figures(monkeypatch, tmp_path):
-    tiny = replace(synth.PRESETS["quick"], n_subjects=1, texture_size=128)
-    monkeypatch.setitem(synth.PRESETS, "quick", tiny)
+    tiny = replace(population.PRESETS["quick"], n_subjects=1, texture_size=128)
+    monkeypatch.setitem(population.PRESETS, "quick", tiny)
     real = accuracy_registration.run
     monkeypatch.setattr(
         accuracy_registration,

@@ -13,11 +13,11 @@ from click.testing import CliRunner
 from gem3d.dataset import open_file
 from gem3d.eval import accuracy_scans
 from gem3d.eval.accuracy_scans import format_report, run, score_scanned
-from gem3d.tools import synth
-from gem3d.tools.build import build
+from gem3d.tools.build.database import build
 from gem3d.tools.cli.main import cli
-from gem3d.tools.scan_sim import ScanParams, simulate_scans
-from gem3d.tools.synth_file import write_subjects
+from gem3d.tools.synth import population
+from gem3d.tools.synth.scan_sim import ScanParams, simulate_scans
+from gem3d.tools.synth.subjects_file import write_subjects
 
 SMALL = ScanParams(width=320, height=240, focal_px=500.0)
 TINY = {"videos": 1, "subjects": 1, "scanner": SMALL}
@@ -28,8 +28,10 @@ VIDEO = "F001_anger"
 def registered_db(tmp_path_factory):
     """A database built from one video's registered-layout scans (noise 0.1 mm)."""
     tmp = tmp_path_factory.mktemp("acc-scans")
-    preset = replace(synth.PRESETS["quick"], n_subjects=1, texture_size=128, probes_per_subject=0)
-    write_subjects(tmp / "subjects.h5", synth.Plan(preset, 0))
+    preset = replace(
+        population.PRESETS["quick"], n_subjects=1, texture_size=128, probes_per_subject=0
+    )
+    write_subjects(tmp / "subjects.h5", population.Plan(preset, 0))
     simulate_scans(
         tmp / "subjects.h5", tmp / "scans", layout="registered", videos=["S01_anger"], seed=0
     )

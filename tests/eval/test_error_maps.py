@@ -3,8 +3,8 @@
 import numpy as np
 
 from gem3d.eval.error_maps import COLUMNS, ERROR_SCALE_MM, error_colours, error_sheet
-from gem3d.tools.preview import TILE
-from gem3d.tools.topology import generic_model
+from gem3d.tools.face.topology import generic_model
+from gem3d.tools.synth.preview import TILE
 
 
 def _hot(tile: np.ndarray) -> np.ndarray:

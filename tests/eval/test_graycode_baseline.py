@@ -1,14 +1,14 @@
 """Tests of the Gray-code baseline (gem3d.eval.graycode_baseline) and of the arbitrary-image
-projection it is simulated with (gem3d.tools.capture_sim.simulate_projection)."""
+projection it is simulated with (gem3d.tools.capture.field_sim.simulate_projection)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from gem3d.tools import surfaces
-from gem3d.tools.capture_sim import CaptureParams, simulate_fields, simulate_projection
-from gem3d.tools.rig import default_rig
+from gem3d.tools.capture.field_sim import CaptureParams, simulate_fields, simulate_projection
+from gem3d.tools.capture.rig import default_rig
+from gem3d.tools.synth import surfaces
 
 RIG = default_rig()
 CLEAN = CaptureParams().noiseless()

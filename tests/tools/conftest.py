@@ -7,17 +7,17 @@ from dataclasses import replace
 
 import pytest
 
-from gem3d.tools import synth
-from gem3d.tools.build import build
-from gem3d.tools.capture_file import simulate_captures
-from gem3d.tools.scan_sim import ScanParams, simulate_scans
-from gem3d.tools.synth_file import write_subjects
+from gem3d.tools.build.database import build
+from gem3d.tools.capture.captures_file import simulate_captures
+from gem3d.tools.synth import population
+from gem3d.tools.synth.scan_sim import ScanParams, simulate_scans
+from gem3d.tools.synth.subjects_file import write_subjects
 
 TINY = replace(
-    synth.PRESETS["quick"], name="tiny", n_subjects=1, texture_size=128, probes_per_subject=0
+    population.PRESETS["quick"], name="tiny", n_subjects=1, texture_size=128, probes_per_subject=0
 )
 SCAN_PRESET = replace(
-    synth.PRESETS["quick"], name="tiny", n_subjects=2, texture_size=128, probes_per_subject=0
+    population.PRESETS["quick"], name="tiny", n_subjects=2, texture_size=128, probes_per_subject=0
 )
 #: A small scanner camera (320 x 240, 0.67 px per mm at the face) to keep the tests quick.
 SMALL_SCANNER = ScanParams(width=320, height=240, focal_px=500.0)
@@ -32,7 +32,7 @@ def small_scanner() -> ScanParams:
 @pytest.fixture(scope="session")
 def scan_subjects(tmp_path_factory):
     path = tmp_path_factory.mktemp("scan-subjects") / "subjects.h5"
-    write_subjects(path, synth.Plan(SCAN_PRESET, 2))
+    write_subjects(path, population.Plan(SCAN_PRESET, 2))
     return path
 
 
@@ -80,7 +80,7 @@ def tiny_captures(tmp_path_factory):
         key = (seed, tuple(videos), n_subjects)
         if key not in cache:
             folder = tmp_path_factory.mktemp("captures")
-            plan = synth.Plan(replace(TINY, n_subjects=n_subjects), seed)
+            plan = population.Plan(replace(TINY, n_subjects=n_subjects), seed)
             write_subjects(folder / "subjects.h5", plan)
             simulate_captures(folder / "subjects.h5", folder / "captures.h5", videos=list(videos))
             cache[key] = folder

@@ -7,9 +7,10 @@ from typing import Any
 
 import click
 
-from ..annotations import Annotations
-from ..build import BuildReport, VideoOutcome, build
-from ..workers import ClusterError, require_dask
+from gem3d.tools.build.database import BuildReport, VideoOutcome, build
+from gem3d.tools.build.workers import ClusterError, require_dask
+from gem3d.tools.register.annotations import Annotations
+
 from .options import is_quiet, message, output_option, progress
 
 
@@ -136,7 +137,7 @@ def build_command(
     the neutral their reference frames agree on: each is fitted alone first, and the fits
     are aligned and averaged (--no-consensus: each video from its own).
     """
-    from ..sources import open_source
+    from gem3d.tools.build.sources import open_source
 
     if scheduler is not None and workers != 1:
         raise click.UsageError("give either --workers or --scheduler, not both")

@@ -14,12 +14,12 @@ from gem3d.dataset.errors import GemFileError
 from gem3d.dataset.export import write_png, write_points
 from gem3d.dataset.reader import GemFile
 from gem3d.dataset.writer import create
+from gem3d.tools.capture.captures_file import SimulationOptions, decode_video, simulate_captures
+from gem3d.tools.capture.field_sim import CaptureParams
+from gem3d.tools.capture.rig import load_calibration
+from gem3d.tools.capture.rig_file import calibration_tree
+from gem3d.tools.face.overlay import depth_overlay
 
-from ..capture_file import SimulationOptions, decode_video, simulate_captures
-from ..capture_sim import CaptureParams
-from ..overlay import depth_overlay
-from ..rig import load_calibration
-from ..rig_file import calibration_tree
 from .options import message, output_option, progress, seed_option
 
 

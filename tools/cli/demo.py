@@ -11,14 +11,14 @@ from gem3d.dataset.export import write_png
 from gem3d.dataset.reader import GemFile
 from gem3d.dataset.summary import frames_table, summary
 from gem3d.dataset.validate import validate_isolated
+from gem3d.tools.build.database import build
+from gem3d.tools.capture.captures_file import decode_video, simulate_captures
+from gem3d.tools.face.overlay import depth_overlay
+from gem3d.tools.synth import population
+from gem3d.tools.synth.preview import contact_sheet
+from gem3d.tools.synth.stats import realism_report
+from gem3d.tools.synth.subjects_file import write_subjects
 
-from .. import synth
-from ..build import build
-from ..capture_file import decode_video, simulate_captures
-from ..overlay import depth_overlay
-from ..preview import contact_sheet
-from ..synth_file import write_subjects
-from ..synth_stats import realism_report
 from .build import Bars
 from .build import summary as build_summary
 from .export import fit_picture
@@ -66,7 +66,7 @@ def demo(out: str, seed: int) -> None:
     """
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
-    plan = synth.Plan(synth.PRESETS["quick"], seed)
+    plan = population.Plan(population.PRESETS["quick"], seed)
     subjects, captures = folder / "subjects.h5", folder / "captures.h5"
     database, sheet = folder / "database.h5", folder / "contact-sheet.png"
     for path in (subjects, captures, database):

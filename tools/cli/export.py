@@ -10,11 +10,11 @@ from gem3d.dataset.errors import GemFileError
 from gem3d.dataset.export import write_mesh, write_png
 from gem3d.dataset.reader import GemFile
 from gem3d.dataset.schema import current_schema
+from gem3d.tools.capture.captures_file import session_rig
+from gem3d.tools.capture.rig import PinholeIntrinsics
+from gem3d.tools.face.overlay import FIELD, SQUARE, TextureGeometry, facing_camera, fit_overlay
+from gem3d.tools.register.annotations import annotations_in, write_annotations
 
-from ..annotations import annotations_in, write_annotations
-from ..capture_file import session_rig
-from ..overlay import FIELD, SQUARE, TextureGeometry, facing_camera, fit_overlay
-from ..rig import PinholeIntrinsics
 from .options import message, output_option
 
 

@@ -8,13 +8,13 @@ from dataclasses import replace
 import click
 
 from gem3d.dataset.export import write_png
+from gem3d.tools.capture.scans import LAYOUTS
+from gem3d.tools.synth import population
+from gem3d.tools.synth.preview import contact_sheet
+from gem3d.tools.synth.scan_sim import FORMATS
+from gem3d.tools.synth.stats import realism_report
+from gem3d.tools.synth.subjects_file import write_direct_database, write_subjects
 
-from .. import synth
-from ..preview import contact_sheet
-from ..scan_sim import FORMATS
-from ..scans import LAYOUTS
-from ..synth_file import write_direct_database, write_subjects
-from ..synth_stats import realism_report
 from .options import message, output_option, progress, seed_option
 
 
@@ -27,7 +27,7 @@ def synth_group() -> None:
 @output_option
 @click.option(
     "--preset",
-    type=click.Choice(sorted(synth.PRESETS)),
+    type=click.Choice(sorted(population.PRESETS)),
     default="quick",
     show_default=True,
     help="quick: 4 subjects, short videos; paper: 6 subjects (~2581 frames); large: 100 subjects.",
@@ -41,10 +41,10 @@ def synth_group() -> None:
 )
 def subjects(output: str, preset: str, seed: int, direct: bool, probes: int | None) -> None:
     """Generate subjects and their videos into a `subjects` file (or, --direct, a database)."""
-    chosen = synth.PRESETS[preset]
+    chosen = population.PRESETS[preset]
     if probes is not None:
         chosen = replace(chosen, probes_per_subject=probes)
-    plan = synth.Plan(chosen, seed)
+    plan = population.Plan(chosen, seed)
     with progress(total=plan.n_videos(), desc=f"{preset} videos", unit="video") as bar:
         write = write_direct_database if direct else write_subjects
         content_id = write(output, plan, progress=bar.update)
@@ -93,8 +93,7 @@ def scans(
     """Write per-frame scans of the videos of SUBJECTS in a SUBJECT/EXPRESSION/NNNN.<format>
     folder layout (BU-4DFE-like names), for `gem3d build FOLDER`."""
     from gem3d.dataset.reader import GemFile
-
-    from ..scan_sim import ScanParams, simulate_scans
+    from gem3d.tools.synth.scan_sim import ScanParams, simulate_scans
 
     with GemFile(subjects_file, ("subjects",)) as f:
         total = len(videos) or sum(v.attrs.get("kind") == "basic" for v in f.videos.values())

@@ -229,10 +229,12 @@ def test_publish_and_verify_commands(example, tmp_path):
 def test_demo(tmp_path, monkeypatch):
     from dataclasses import replace
 
-    from gem3d.tools import synth
+    from gem3d.tools.synth import population
 
     monkeypatch.setitem(
-        synth.PRESETS, "quick", replace(synth.PRESETS["quick"], n_subjects=2, texture_size=128)
+        population.PRESETS,
+        "quick",
+        replace(population.PRESETS["quick"], n_subjects=2, texture_size=128),
     )
     result = run("demo", "--out", tmp_path / "demo")
     assert "kind            database" in result.stdout and "1-NN local deformation" in result.stdout

@@ -6,7 +6,7 @@ from PIL import Image
 
 from gem3d.dataset import open_file
 from gem3d.tools.cli.main import cli
-from gem3d.tools.overlay import FEATURE_COLOUR, FIELD, MESH_COLOUR
+from gem3d.tools.face.overlay import FEATURE_COLOUR, FIELD, MESH_COLOUR
 
 
 def run(*args, code=0):

@@ -8,11 +8,11 @@ import pytest
 from click.testing import CliRunner
 
 from gem3d.dataset import open_file, validate
-from gem3d.tools.build import build
+from gem3d.tools.build.database import build
+from gem3d.tools.build.shards import shard_folder
+from gem3d.tools.build.sources import open_source
 from gem3d.tools.cli.main import cli
-from gem3d.tools.register_scans import register_scan_video
-from gem3d.tools.shards import shard_folder
-from gem3d.tools.sources import open_source
+from gem3d.tools.register.scanned_video import register_scan_video
 
 VIDEOS = ["F001_anger", "M002_fear"]
 

@@ -1,0 +1,477 @@
+"""Registration of one captured video: shapes, flags, pose, labels, no use of ground truth."""
+
+import shutil
+from dataclasses import replace
+
+import h5py
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from gem3d.dataset import open_file
+from gem3d.eval.accuracy_registration import score_video
+from gem3d.tools.capture.rig import PinholeIntrinsics
+from gem3d.tools.face.pose import rigid_align, robust_rigid_fit
+from gem3d.tools.face.topology import generic_model
+from gem3d.tools.register.annotations import Annotations
+from gem3d.tools.register.captured_video import (
+    MIN_TRACKED,
+    REASON,
+    LipBorders,
+    LipPulls,
+    RegistrationParams,
+    derived_intensity,
+    fit_sequence,
+    frame_fit,
+    lost_lower_face,
+    on_corners,
+    pull_lips,
+    register_reference,
+    register_video,
+    released_rest,
+    smoothed_in_time,
+    texture_skin_tracker,
+    turned_away,
+    umeyama,
+    vertex_normals,
+)
+from gem3d.tools.register.mouth_opening import LipEdges
+from gem3d.tools.register.scanned_video import ClosestPointSurface
+
+VIDEO = "S01_happiness"
+
+
+@pytest.fixture(scope="module")
+def captures(tiny_captures):
+    return tiny_captures(4, [VIDEO]) / "captures.h5"
+
+
+@pytest.fixture(scope="module")
+def registered(captures):
+    with open_file(captures) as f:
+        return register_video(f, VIDEO)
+
+
+def test_registered_video_is_complete(registered):
+    r = registered
+    T = r.n_frames
+    assert r.coarse.shape == (T, 268, 3) and r.dense.shape == (T, 4856, 3)
+    assert np.isfinite(r.coarse).all() and np.isfinite(r.dense).all()
+    assert r.texture.shape == (T, 240, 640, 3) and r.feature_points.shape == (T, 22, 2)
+    assert (
+        r.reason[0] == 5 and not r.valid[0] and r.valid[1:].mean() > 0.8
+    )  # first frame: no geometry
+    assert r.intensity_source == "derived" and 0 <= r.intensity.min() and r.intensity.max() == 1
+
+
+def test_the_reference_frame_alone_is_fitted_as_in_the_whole_video(captures, registered):
+    with open_file(captures) as f:
+        alone = register_reference(f, VIDEO)
+    assert registered.neutral_source == "first_frame"
+    ref = int(np.flatnonzero(registered.valid)[0])
+    np.testing.assert_allclose(alone, registered.coarse[ref], atol=1e-3)
+
+
+def test_a_consensus_neutral_is_where_every_frame_starts(captures, registered):
+    """Given the true neutral, moved anywhere, as the subject's consensus: the video starts
+    from it (its reference frame much closer) and says so."""
+    with open_file(captures) as f:
+        truth = f.video(VIDEO)["ground_truth/coarse"][0].astype(np.float64)
+        turn = Rotation.from_rotvec([0.1, -0.2, 0.05]).as_matrix()
+        notes = Annotations(consensus={"S01": truth @ turn.T + [5.0, -3.0, 40.0]})
+        agreed = register_video(f, VIDEO, annotations=notes)
+    assert agreed.neutral_source == "consensus"
+    before, after = score_video(registered), score_video(agreed)
+    assert after["reference_rms_mm"] < 0.75 * before["reference_rms_mm"], (before, after)
+
+
+def test_pose_follows_the_head(registered):
+    r, gt = registered, registered.ground_truth
+    rel = [r.rotation[t] @ r.rotation[1].T for t in range(1, r.n_frames)]
+    true = [gt["rotation"][t] @ gt["rotation"][1].T for t in range(1, r.n_frames)]
+    errors = [
+        np.degrees(np.arccos(np.clip((np.trace(a @ b.T) - 1) / 2, -1, 1)))
+        for a, b in zip(rel, true, strict=True)
+    ]
+    assert (
+        np.mean(errors) < 3.0
+    )  # measured ~1 degree; the target (1 degree) is not yet met everywhere
+
+
+def test_derived_intensity_follows_the_truth(registered):
+    assert np.corrcoef(registered.intensity, registered.ground_truth["intensity"])[0, 1] > 0.8
+
+
+def test_registration_reads_no_ground_truth(captures, registered, tmp_path):
+    stripped = tmp_path / "stripped.h5"
+    shutil.copy(captures, stripped)
+    with h5py.File(stripped, "r+") as f:
+        del f[f"videos/{VIDEO}/ground_truth"]
+    with open_file(stripped) as f:
+        again = register_video(f, VIDEO)
+    assert again.ground_truth is None
+    for name in (
+        "coarse",
+        "dense",
+        "rotation",
+        "translation",
+        "intensity",
+        "feature_points",
+        "reason",
+    ):
+        assert np.array_equal(getattr(again, name), getattr(registered, name), equal_nan=True), name
+
+
+def test_similarity_and_robust_pose_recover_known_transforms():
+    rng = np.random.default_rng(0)
+    source = rng.normal(size=(20, 3)) * 30
+    angle = np.deg2rad(12)
+    R = np.array([[np.cos(angle), 0, np.sin(angle)], [0, 1, 0], [-np.sin(angle), 0, np.cos(angle)]])
+    s, R1, t1 = umeyama(source, 1.1 * source @ R.T + [1, 2, 3])
+    assert s == pytest.approx(1.1) and np.allclose(R1, R) and np.allclose(t1, [1, 2, 3])
+    target = source @ R.T + [5, 0, 700]
+    target[:3] += 25  # outliers
+    R2, t2 = robust_rigid_fit(source, target)
+    assert np.allclose(R2, R, atol=1e-6) and np.allclose(t2, [5, 0, 700], atol=1e-4)
+
+
+def test_accuracy_scores_against_the_truth(registered):
+    from gem3d.eval.accuracy_registration import score_video
+
+    s = score_video(registered)
+    assert s["frames"] >= 10 and s["drift_px"] < 1.0 and s["rotation_deg"] < 3.0
+    assert 0 < s["coarse_rms_mm"] < 8.0 and s["coarse_p95_mm"] >= s["coarse_rms_mm"] * 0.8
+
+
+def test_derived_intensity_follows_a_local_expression_not_the_pose_error():
+    """A bump on a fifth of the face rises and falls while the whole mesh wobbles by a
+    degree (a pose error): the derived intensity follows the bump, the apex is its peak."""
+    rng = np.random.default_rng(0)
+    reference = generic_model().coarse_vertices.astype(np.float64)
+    T = 21
+    truth = np.sin(np.linspace(0, np.pi, T)) ** 2
+    region = reference[:, 1] < np.percentile(reference[:, 1], 20)  # the lower fifth
+    bump = np.zeros_like(reference)
+    bump[region, 2] = 6.0
+    wobble = Rotation.from_rotvec(rng.normal(0, np.radians(1.0), (T, 3))).as_matrix()
+    local = np.stack(
+        [(reference + truth[t] * bump) @ wobble[t].T + rng.normal(0, 0.3, reference.shape)
+         for t in range(T)]
+    )  # fmt: skip
+    intensity, apex = derived_intensity(local, local[0])
+    assert np.corrcoef(intensity, truth)[0, 1] > 0.97
+    assert abs(apex - T // 2) <= 1 and intensity[0] < 0.1 and intensity.max() == 1.0
+
+
+def test_a_given_feature_tracker_replaces_the_images_one(captures, registered):
+    """The eval's perfect tracker: the annotated points moved as the true ones, so nothing
+    drifts or is lost, and the fit uses exactly those points."""
+    from gem3d.eval.accuracy_registration import perfect_tracker, score_video
+
+    with open_file(captures) as f:
+        track = perfect_tracker(f, VIDEO)
+        truth = f.video(VIDEO)["ground_truth/feature_points"][()]
+        r = register_video(f, VIDEO, track_features=track)
+    ok = np.isfinite(r.feature_points).all(axis=(1, 2))
+    moved = r.feature_points[ok] - r.feature_points[0]
+    assert ok.sum() >= len(ok) - 2
+    assert np.allclose(moved, truth[ok] - truth[0], atol=1e-3)
+    s = score_video(r)
+    assert s["drift_px"] < 1e-3 and s["lost"] == 0.0
+    assert not np.allclose(r.coarse, registered.coarse)  # not the images' tracks
+
+
+def test_a_frame_is_fitted_from_ten_feature_points_and_bridged_with_fewer():
+    """Fitting from 10 points beats bridging (measured on the quick preset); below that the
+    frame is flagged and its meshes come from its neighbours."""
+    model = generic_model()
+    quads, shift = model.dense_faces, np.array([0.0, 0.0, 600.0])
+    triangles = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
+    surface = ClosestPointSurface(model.dense_vertices.astype(np.float64) + shift, triangles)
+    features = model.coarse_vertices[model.coarse_features].astype(np.float64) + shift
+    targets = np.repeat(features[None], 3, axis=0)
+    targets[1, MIN_TRACKED:] = np.nan
+    targets[2, MIN_TRACKED - 1 :] = np.nan
+    params = RegistrationParams(shape_modes=0, rim_weight=0.0)
+    seq = fit_sequence(model, [surface] * 3, targets, np.zeros(3, np.uint8), params)
+    assert MIN_TRACKED == 10 and seq.reason[0] == seq.reason[1] == 0
+    assert seq.reason[2] == REASON["tracking_lost"]
+    np.testing.assert_allclose(seq.coarse[2], seq.coarse[1])
+    truth = model.coarse_vertices.astype(np.float64) + shift
+    assert np.sqrt(((seq.coarse[1] - truth) ** 2).sum(axis=1).mean()) < 1.0
+
+
+def test_only_lost_lower_face_skin_that_moved_is_looked_for_again():
+    model = generic_model()
+    facing = model.coarse_vertices.astype(np.float64) * [-1, 1, -1] + [0, 0, 600]
+    mouth, forehead = model.coarse_regions["mouth"], model.coarse_regions["forehead"]
+    guess = facing.copy()
+    guess[mouth, 1] -= 6.0  # the mouth predicted 6 mm down, the forehead 6 mm up
+    guess[forehead, 1] += 6.0
+    tracked = np.full(guess.shape, np.nan)
+    tracked[mouth[:3]] = guess[mouth[:3]]  # these still have their skin tracks
+    chosen = lost_lower_face(model, tracked, guess, facing, RegistrationParams().reacquire)
+    assert len(chosen) > 10 and set(chosen) <= set(mouth) - set(mouth[:3])
+    assert not set(chosen) & set(model.coarse_features)
+    guess[mouth, 1] += 2.0  # 4 mm: too little to bother
+    assert len(lost_lower_face(model, tracked, guess, facing, RegistrationParams().reacquire)) == 0
+
+
+class RaysAt600:
+    """A surface at depth 600 mm seen by K: every pixel lifts onto it."""
+
+    K = PinholeIntrinsics(600.0, 300.0, 319.5, 119.5, 640, 240)
+
+    def point_at(self, pixels: np.ndarray) -> np.ndarray:
+        rays = self.K.pixel_rays(np.asarray(pixels, np.float64))
+        return rays * (600.0 / rays[:, 2:3])
+
+
+def test_optical_flow_fills_in_only_the_mouth_skin_lk_lost():
+    model = generic_model()
+    facing = model.coarse_vertices.astype(np.float64) * [-1, 1, -1] + [0, 0, 600]
+    mouth = np.setdiff1d(model.coarse_regions["mouth"], model.coarse_features)
+    kept = mouth[:4]  # LK keeps these mouth points, and every point outside the mouth
+
+    surface = RaysAt600()
+    start = surface.K.project(facing)
+
+    def lk(ref, pixels):  # loses the mouth's skin but for `kept`
+        vertex = np.argmin(np.linalg.norm(pixels[:, None] - start[None], axis=2), axis=1)
+        out = np.repeat(pixels[None], 3, axis=0)
+        out[1:, np.isin(vertex, mouth) & ~np.isin(vertex, kept)] = np.nan
+        return out
+
+    def flow(ref, pixels):
+        return np.repeat(pixels[None], 3, axis=0) + [[[0.0, 0.0]], [[3.0, 0.0]], [[6.0, 0.0]]]
+
+    without = texture_skin_tracker(model, [surface] * 3, surface.K, lk)(facing, 0)
+    chosen = np.flatnonzero(np.isfinite(without[0]).all(axis=1))  # seen squarely at frame 0
+    skin = texture_skin_tracker(model, [surface] * 3, surface.K, lk, flow)(facing, 0)
+    filled = np.isfinite(skin[2]).all(axis=1) & ~np.isfinite(without[2]).all(axis=1)
+    assert set(np.flatnonzero(filled)) == set(chosen) & (set(mouth) - set(kept))
+    np.testing.assert_allclose(skin[2][kept], without[2][kept])  # LK's own tracks are kept
+    moved = skin[2][filled] - surface.point_at(start[filled])
+    np.testing.assert_allclose(moved[:, 0], 6.0, atol=1e-6)  # 6 px at 600 mm, f = 600 px
+
+
+@pytest.mark.parametrize("slid_px", [4.0, 30.0])  # px = mm at 600 mm
+def test_an_lk_track_far_from_the_flows_has_slid_and_the_flows_replaces_it(slid_px):
+    """LK moves every point `slid_px` right (so no neighbour check rejects them), the flow
+    keeps them still: 30 mm apart the mouth's tracks are the flow's, 4 mm apart LK's; outside
+    the mouth LK's are kept either way (the flow does not cover it)."""
+    model = generic_model()
+    facing = model.coarse_vertices.astype(np.float64) * [-1, 1, -1] + [0, 0, 600]
+    mouth = np.isin(np.arange(len(facing)), model.coarse_regions["mouth"])
+    mouth &= ~np.isin(np.arange(len(facing)), model.coarse_features)
+    surface = RaysAt600()
+
+    def lk(ref, pixels):
+        return np.stack([pixels, pixels + [slid_px, 0.0]])
+
+    def flow(ref, pixels):
+        return np.stack([pixels, pixels])
+
+    skin = texture_skin_tracker(model, [surface] * 2, surface.K, lk, flow, slip_mm=8.0)(facing, 0)
+    tracked = np.isfinite(skin[1]).all(axis=1)
+    moved = skin[1] - skin[0]
+    assert tracked[mouth].sum() > 10 and tracked[~mouth].sum() > 50
+    np.testing.assert_allclose(moved[tracked & ~mouth, 0], slid_px, atol=1e-9)
+    np.testing.assert_allclose(
+        moved[tracked & mouth, 0], slid_px if slid_px < 8 else 0.0, atol=1e-9
+    )
+
+
+def test_lips_are_pulled_across_their_edges_and_free_along_the_lip_line():
+    """Vertex 0 has a hole's edge agreeing with the opening's, 1 one 10 mm across it (merged
+    with a hole above the lip), 2 the opening alone, 3 the hole's edge alone."""
+    params = RegistrationParams()
+    along, up = np.array([1.0, 0.0, 0.0]), np.array([0.0, -1.0, 0.0])
+    rim = np.full((5, 3), np.nan)
+    rim[[0, 1, 3]] = [[0.0, -3.0, 600.0], [5.0, -12.0, 600.0], [0.0, 0.0, 600.0]]
+    points = np.full((5, 3), np.nan)
+    points[:3] = [[0.0, -2.0, 600.0], [0.0, -2.0, 600.0], [0.0, -2.0, 600.0]]
+    normals = np.full((5, 3), np.nan)
+    normals[:3] = np.cross(points[:3], along)
+    normals[:3] /= np.linalg.norm(normals[:3], axis=1, keepdims=True)
+    handles = np.full((5, 3), np.nan)
+    weights = np.tile(np.eye(3), (5, 1, 1))
+    pull_lips(handles, weights, LipPulls(along, rim, (points, normals)), params)
+    np.testing.assert_allclose(weights[:4] @ along, 0.0, atol=1e-12)  # free along the lips
+    rim_w = params.rim_weight * (np.eye(3) - np.outer(along, along))
+    opening_w = params.opening_weight * normals[:3, :, None] * normals[:3, None, :]
+    np.testing.assert_allclose(weights[0], rim_w + opening_w[0])  # both: summed
+    np.testing.assert_allclose(  # at the summed pulls' minimum
+        weights[0] @ handles[0], rim_w @ rim[0] + opening_w[0] @ points[0], atol=1e-9
+    )
+    assert abs(handles[0] @ up - 2.5) < 0.01  # between the two, 3 and 2 mm up
+    np.testing.assert_allclose(weights[[1, 2]], opening_w[[1, 2]])  # the far edge dropped
+    np.testing.assert_allclose(((handles[[1, 2]] - points[[1, 2]]) * normals[[1, 2]]).sum(1), 0)
+    np.testing.assert_allclose(weights[3], rim_w)
+    np.testing.assert_allclose(handles[3], rim[3])
+    assert np.isnan(handles[4]).all() and np.allclose(weights[4], np.eye(3))  # untouched
+
+
+def edges_with(outer: np.ndarray, ends: np.ndarray) -> LipEdges:
+    """Lip edges with the given outer points (P, 2, 3) and ends (2, 3); nothing else seen."""
+    closed = np.full(outer.shape, np.nan)
+    normals = np.cross(outer, [1.0, 0.0, 0.0])
+    return LipEdges(closed, closed, outer, normals, ends)
+
+
+def test_the_mouth_corners_are_drawn_onto_the_lines_through_the_openings_ends():
+    model = generic_model()
+    guess = model.coarse_vertices.astype(np.float64) * [-1, 1, -1] + [0, 0, 600]  # facing
+    along = np.array([-1.0, 0.0, 0.0])  # the head's right, in the camera frame
+    ends = np.array([[-0.04, 0.1, 1.0], [0.05, 0.1, 1.0]])
+    ends /= np.linalg.norm(ends, axis=1, keepdims=True)
+    points, directions = on_corners(
+        edges_with(np.full((3, 2, 3), np.nan), ends), model, guess, along
+    )
+    corner = {k: model.coarse_features[model.feature_names.index(k)] for k in
+              ("right_mouth_corner", "left_mouth_corner")}  # fmt: skip
+    lower, upper = sorted(corner.values(), key=lambda v: guess[v] @ along)
+    np.testing.assert_allclose(directions[[lower, upper]], ends)  # the -along end first
+    assert np.isfinite(points).all(axis=1).sum() == 2
+    for v in (lower, upper):  # on its line, the point nearest to the mesh's corner
+        d = directions[v]
+        np.testing.assert_allclose(np.cross(points[v], d), 0.0, atol=1e-9)
+        np.testing.assert_allclose((guess[v] - points[v]) @ d, 0.0, atol=1e-9)
+    handles = np.full(guess.shape, np.nan)
+    weights = np.tile(np.eye(3), (len(guess), 1, 1))
+    pull_lips(handles, weights, LipPulls(along, ends=(points, directions)), RegistrationParams())
+    np.testing.assert_allclose(weights[lower] @ directions[lower], 0.0, atol=1e-12)  # free along
+    assert np.linalg.matrix_rank(weights[lower]) == 2
+
+
+def test_lip_borders_keep_their_vertex_and_offset_from_the_reference_on():
+    """The lips' outer edges at the reference pick the nearest mouth vertex (not a lip line
+    one); a later frame's edges place it at the same offset, turned with the head."""
+    model = generic_model()
+    reference = model.coarse_vertices.astype(np.float64) * [-1, 1, -1] + [0, 0, 600]
+    pairs = np.asarray(model.coarse_lip_pairs)
+    up = np.array([0.0, -1.0, 0.0])
+    centres = 0.5 * (reference[pairs[:, 0]] + reference[pairs[:, 1]])
+    outer = np.stack([centres + 6.0 * up, centres - 9.0 * up], axis=1)
+    borders = LipBorders.at_reference(edges_with(outer, np.full((2, 3), np.nan)), reference, model)
+    mouth = np.setdiff1d(model.coarse_regions["mouth"], pairs.ravel())
+    for k, j in np.ndindex(*borders.vertices.shape):
+        v = borders.vertices[k, j]
+        assert v in mouth
+        distances = np.linalg.norm(reference[mouth] - outer[k, j], axis=1)
+        assert np.isclose(np.linalg.norm(reference[v] - outer[k, j]), distances.min())
+        np.testing.assert_allclose(borders.offsets[k, j], reference[v] - outer[k, j])
+    R = Rotation.from_rotvec([0.0, 0.2, 0.0]).as_matrix()
+    later = outer + [0.0, -5.0, 0.0]  # raised 5 mm
+    points, normals = np.full(reference.shape, np.nan), np.full(reference.shape, np.nan)
+    borders.place(edges_with(later, np.full((2, 3), np.nan)), R, points, normals)
+    v = borders.vertices[1, 0]
+    np.testing.assert_allclose(points[v], later[1, 0] + R @ borders.offsets[1, 0])
+    assert np.isfinite(points).all(axis=1).sum() == len(np.unique(borders.vertices))
+
+
+def test_the_rest_shape_is_released_only_where_the_first_fit_moved_far():
+    prior = np.zeros((4, 3))
+    fitted = np.array([[1.0, 0, 0], [0, 4.0, 0], [0, 0, 6.0], [0, 0, 9.0]])
+    rest = released_rest(prior, fitted, 2.0, 6.0)
+    np.testing.assert_allclose(rest[[0, 2, 3]], [[0, 0, 0], [0, 0, 6.0], [0, 0, 9.0]])
+    np.testing.assert_allclose(rest[1], [0, 2.0, 0])  # half-way up the smooth step
+    assert released_rest(prior, fitted[:1], 2.0, 6.0) is prior  # nothing moved far: one pass
+
+
+@pytest.mark.parametrize("drop_mm", [1.0, 12.0])
+def test_a_frame_that_moved_far_is_fitted_again_closer(drop_mm):
+    """A jaw opened 12 mm (all 22 points and the surface given): fitted again from the first
+    fit where it moved far, the mesh lands closer to the open face; opened 1 mm, nothing
+    moved far enough and the fit is the single pass's."""
+    model = generic_model()
+    shift, upsample = np.array([0.0, 0.0, 600.0]), model.upsample_matrix()
+    triangles = np.concatenate([model.dense_faces[:, [0, 1, 2]], model.dense_faces[:, [0, 2, 3]]])
+    neutral = model.coarse_vertices.astype(np.float64)
+    lips = neutral[model.coarse_features[model.feature_names.index("upper_lip")], 1]
+    carried = np.clip((lips - neutral[:, 1]) / 20.0, 0.0, 1.0)  # fully 20 mm below the lips
+    opened = neutral - drop_mm * carried[:, None] * [0.0, 1.0, 0.3]
+    surfaces = [ClosestPointSurface(upsample @ x + shift, triangles) for x in (neutral, opened)]
+    targets = np.stack([x[model.coarse_features] + shift for x in (neutral, opened)])
+    errors = {}
+    for refit in (None, (2.0, 6.0)):
+        params = RegistrationParams(shape_modes=0, rim_weight=0.0, refit_mm=refit)
+        seq = fit_sequence(model, surfaces, targets, np.zeros(2, np.uint8), params)
+        errors[refit] = np.sqrt(((seq.coarse[1] - opened - shift) ** 2).sum(axis=1).mean())
+    if drop_mm > 6:
+        assert errors[(2.0, 6.0)] < 0.92 * errors[None]
+    else:
+        assert errors[(2.0, 6.0)] == errors[None]
+
+
+def test_annotation_errors_bend_neither_the_reference_nor_the_frames_after_it():
+    """A face given as the subject's neutral, its first-frame points annotated 2 mm off: the
+    reference follows them loosely, staying near the face, and the later frames (the head
+    turned) keep each point's offset, so their shape is the reference's: no deformation."""
+    model = generic_model()
+    quads, shift = model.dense_faces, np.array([0.0, 0.0, 600.0])
+    triangles = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
+    face, upsample = model.coarse_vertices.astype(np.float64), model.upsample_matrix()
+    error = np.random.default_rng(3).normal(0, 1, (len(model.feature_names), 3))
+    error *= 2.0 / np.linalg.norm(error, axis=1, keepdims=True)
+    surfaces, targets = [], []
+    for angle in (0.0, 0.05, 0.1):
+        turn = Rotation.from_rotvec([0.0, angle, 0.0]).as_matrix()
+        surfaces.append(ClosestPointSurface((upsample @ face) @ turn.T + shift, triangles))
+        targets.append((face[model.coarse_features] + error) @ turn.T + shift)
+    params = RegistrationParams(rim_weight=0.0, temporal_weight=0.0)
+    seq = fit_sequence(model, surfaces, np.stack(targets), np.zeros(3, np.uint8), params,
+                       neutral=face)  # fmt: skip
+    rms = lambda a, b: np.sqrt(((rigid_align(a, b) - b) ** 2).sum(axis=1).mean())  # noqa: E731
+    assert rms(seq.coarse[0], face + shift) < 0.5  # measured 0.40
+    local = seq.local
+    for t in (1, 2):
+        assert rms(local[t], local[0]) < 0.05  # measured 0.02
+    strict = fit_sequence(model, surfaces, np.stack(targets), np.zeros(3, np.uint8),
+                          replace(params, reference_feature_weight=20.0), neutral=face)  # fmt: skip
+    assert rms(strict.coarse[0], face + shift) > 1.6 * rms(seq.coarse[0], face + shift)  # 0.79
+
+
+def test_smoothing_in_time_keeps_the_pose_and_a_steady_expression_and_damps_jitter():
+    rng = np.random.default_rng(3)
+    T, face = 7, rng.normal(0, 30, (50, 3))
+    rotation = Rotation.from_euler("y", np.linspace(0, 20, T)[:, None], degrees=True).as_matrix()
+    translation = np.column_stack([np.linspace(0, 15, T), np.zeros(T), np.full(T, 700.0)])
+    opening = np.linspace(0, 1, T)[:, None, None] * rng.normal(0, 3, (1, 50, 3))
+    jitter = np.where(np.arange(T) % 2, 0.4, -0.4)[:, None, None] * rng.normal(0, 1, (1, 50, 3))
+    fitted = np.array([True, True, True, True, False, True, True])
+
+    def camera(local):
+        return np.einsum("tij,tvj->tvi", rotation, local) + translation[:, None]
+
+    steady = camera(face + opening)  # the head turns, the expression grows steadily
+    out = smoothed_in_time(steady, rotation, translation, fitted, 0.25)
+    np.testing.assert_allclose(out, steady, atol=1e-9)
+    noisy = camera(face + opening + jitter)
+    out = smoothed_in_time(noisy, rotation, translation, fitted, 0.25)
+    inner = [1, 2]  # both neighbours fitted; 3, 5 and 6 border a gap or the end
+    np.testing.assert_allclose(out[inner], steady[inner], atol=1e-9)  # [1 2 1] / 4 cancels it
+    np.testing.assert_array_equal(out[[0, 3, 4, 5, 6]], noisy[[0, 3, 4, 5, 6]])
+
+
+class _FartherAlongRays:
+    """A surface 2 mm beyond every point along its camera ray."""
+
+    def __init__(self, along_rays: bool) -> None:
+        self.along_rays = along_rays
+
+    def project_onto(self, points: np.ndarray) -> np.ndarray:
+        return points * (1 + 2.0 / np.linalg.norm(points, axis=1, keepdims=True))
+
+
+def test_only_dense_vertices_facing_the_camera_are_drawn_along_its_rays():
+    model = generic_model()
+    coarse = model.coarse_vertices.astype(np.float64) * [-1, 1, -1] + [0, 0, 600]  # facing
+    fit = frame_fit(model)
+    upsampled = fit.upsample @ coarse
+    rays, anywhere = (fit.dense(coarse, _FartherAlongRays(b)) for b in (True, False))
+    away = turned_away(upsampled, vertex_normals(upsampled, model.dense_faces), 0.3)
+    assert 0.03 < away.mean() < 0.3  # the jaw's sides, under the chin, the nose's flanks
+    moved = np.linalg.norm(rays - upsampled, axis=1)
+    assert np.median(moved[~away]) > 1.0  # toward the surface 2 mm away (less the prior)
+    assert moved[away].mean() < 0.5 * np.linalg.norm(anywhere - upsampled, axis=1)[away].mean()

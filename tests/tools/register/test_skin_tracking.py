@@ -1,0 +1,81 @@
+import cv2
+import numpy as np
+
+from gem3d.tools.capture.rig import PinholeIntrinsics
+from gem3d.tools.register.captured_video import mesh_laplacian
+from gem3d.tools.register.skin_tracking import facing_camera, neighbour_outliers, ring2, track_skin
+from gem3d.tools.register.tracking import track_points
+
+K = PinholeIntrinsics(600.0, 300.0, 319.5, 119.5, 640, 240)  # a field: half the rows
+DEPTH = 600.0
+
+
+class Plane:
+    """The surface z = DEPTH, everywhere valid."""
+
+    def point_at(self, pixels: np.ndarray) -> np.ndarray:
+        rays = K.pixel_rays(np.asarray(pixels, np.float64))
+        return rays * (DEPTH / rays[:, 2:3])
+
+
+def grid(n: int = 7, spacing: float = 12.0):
+    """A (n x n) quad grid of vertices on the plane, centred on the optical axis."""
+    xs = (np.arange(n) - (n - 1) / 2) * spacing
+    x, y = np.meshgrid(xs, xs)
+    vertices = np.column_stack([x.ravel(), y.ravel(), np.full(n * n, DEPTH)])
+    i = np.arange(n * n).reshape(n, n)
+    quads = np.column_stack(
+        [i[:-1, :-1].ravel(), i[:-1, 1:].ravel(), i[1:, 1:].ravel(), i[1:, :-1].ravel()]
+    )
+    return vertices, quads
+
+
+def textures(shifts: np.ndarray, seed: int = 0) -> list[np.ndarray]:
+    """A smooth random pattern moved by `shifts` (T, 2) field pixels, RGB uint8."""
+    rng = np.random.default_rng(seed)
+    base = cv2.GaussianBlur(rng.uniform(0, 255, (240, 640)).astype(np.float32), (0, 0), 2.0)
+    base = cv2.normalize(base, None, 20, 235, cv2.NORM_MINMAX)
+    out = []
+    for dx, dy in shifts:
+        moved = cv2.warpAffine(base, np.float32([[1, 0, dx], [0, 1, dy]]), (640, 240))
+        out.append(np.repeat(moved.astype(np.uint8)[..., None], 3, axis=2))
+    return out
+
+
+def test_facing_camera_keeps_vertices_whose_normal_faces_the_eye():
+    vertices = np.array([[0.0, 0.0, 600.0], [0.0, 0.0, 600.0], [0.0, 0.0, 600.0]])
+    normals = np.array([[0.0, 0.0, -1.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    assert facing_camera(vertices, normals, 0.3).tolist() == [True, False, False]
+
+
+def test_neighbour_outliers_flag_only_the_track_that_disagrees():
+    vertices, quads = grid()
+    neighbours = ring2(mesh_laplacian(len(vertices), quads))
+    motion = np.tile([2.0, 1.0], (len(vertices), 1)) + 0.1 * np.arange(len(vertices))[:, None] / 49
+    motion[24] += (6.0, -4.0)  # caught on something else
+    motion[3] = np.nan  # untracked: never flagged
+    bad = neighbour_outliers(motion, neighbours, max_px=3.0, min_count=3)
+    assert np.flatnonzero(bad).tolist() == [24]
+
+
+def test_skin_points_follow_the_texture_onto_the_surface():
+    vertices, quads = grid()
+    shifts = np.array([[0.0, 0.0], [1.5, 0.5], [3.0, 1.0], [4.5, 1.5], [6.0, 2.0]])
+    normals = np.tile([0.0, 0.0, -1.0], (len(vertices), 1))
+    skip = np.zeros(len(vertices), bool)
+    skip[[0, 10]] = True  # e.g. the feature points, tracked on their own
+    surfaces = [Plane()] * len(shifts)
+    images = textures(shifts)
+    targets = track_skin(
+        lambda p: track_points(images, p)[0], surfaces, K, vertices, normals, 0,
+        mesh_laplacian(len(vertices), quads), skip,
+    )  # fmt: skip
+    assert targets.shape == (len(shifts), len(vertices), 3)
+    assert np.isnan(targets[:, skip]).all()
+    expected = np.stack([Plane().point_at(K.project(vertices) + s) for s in shifts])
+    ok = np.isfinite(targets).all(axis=2)
+    assert ok[:, ~skip].mean() > 0.95
+    error = np.linalg.norm(targets - expected, axis=2)[ok]
+    # 0.1 field px is 0.1 mm across and 0.2 mm down at 600 mm
+    assert np.median(error) < 0.1 and error.max() < 0.5
+    assert np.allclose(targets[0][~skip], vertices[~skip], atol=1e-6)

@@ -1,0 +1,128 @@
+"""A linear model of neutral face shapes (a morphable model of the coarse mesh) and its fit
+to one frame: where the generic model is placed when no neutral was fitted by hand.
+
+Why: the 22 feature points and the range surface fix a face's shape across the skin only
+near the points; between them (cheeks, jaw, forehead) a vertex's position along the skin is
+a guess. The generic model placed by a similarity guesses the generic proportions, and a face
+that is narrower, longer or flatter than the generic one keeps its cheeks 3-4 mm off. A
+population of neutral faces knows how the whole face's proportions go with the points' and
+the surface's: fitting its principal modes (a maximum a posteriori fit, Blanz & Vetter 1999)
+carries what the points and the surface show to the vertices between them.
+
+The default population is the synthetic identities' (`identity`), drawn with a seed of its
+own, never the subjects being registered; a lab with neutral faces of its own (earlier hand
+fits, registered neutrals) learns its model from them (an annotations folder's
+``population/``, `learn_shape_model`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from gem3d.tools.face.pose import weighted_kabsch
+from gem3d.tools.face.topology import generic_model
+from gem3d.tools.synth.identity import neutral_face, sample_identity
+
+from .asap import SurfaceTargets
+
+POPULATION_SEED = 20_070_101  # the default population's own stream, apart from any preset's
+POPULATION_SIZE = 300
+
+
+@dataclass(frozen=True)
+class ShapeModel:
+    """Mean coarse mesh (V, 3), principal modes (K, V, 3) of unit norm, and each mode's
+    population standard deviation (K,), mm."""
+
+    mean: np.ndarray
+    modes: np.ndarray
+    sd: np.ndarray
+
+    def shape(self, coefficients: np.ndarray) -> np.ndarray:
+        """The mesh (V, 3) of mode coefficients (K,), mm."""
+        return self.mean + np.einsum("k,kvd->vd", coefficients, self.modes)
+
+    def fit(
+        self,
+        features: np.ndarray,
+        targets: np.ndarray,
+        planes: SurfaceTargets | None = None,
+        noise_mm: float = 1.0,
+        iterations: int = 10,
+        surface_iterations: int = 5,
+    ) -> np.ndarray:
+        """The most probable face (V, 3) in the targets' frame: its feature vertices
+        `features` (L,) on the points `targets` (L, 3, NaN rows unknown) and, after
+        `iterations` on the points alone, its vertices on the surface's tangent
+        `planes`, each within `noise_mm`, its coefficients within the population's spread.
+
+        Alternates the rigid pose (Kabsch on the points) and the coefficients (linear
+        least squares with the prior as a ridge term)."""
+        ok = np.isfinite(targets).all(axis=1)
+        if ok.sum() < 3:
+            raise ValueError("too few feature points to place the shape model")
+        on, y = np.asarray(features)[ok], targets[ok]
+        prior = np.diag((noise_mm / self.sd) ** 2)
+        shape = self.mean
+        for step in range(iterations + (surface_iterations if planes is not None else 0)):
+            R, t = weighted_kabsch(shape[on], y, np.ones(len(y)))
+            modes = np.einsum("kvd,ed->kve", self.modes, R)  # in the targets' frame
+            base = self.mean @ R.T + t
+            A, b = [modes[:, on].reshape(len(self.sd), -1).T], [(y - base[on]).ravel()]
+            if step >= iterations:  # n . (x - p) = 0 on every tangent plane
+                points, normals = planes(shape @ R.T + t)
+                d = np.isfinite(points).all(axis=1)
+                A.append(np.einsum("kvd,vd->vk", modes[:, d], normals[d]))
+                b.append(((points[d] - base[d]) * normals[d]).sum(axis=1))
+            A, b = np.vstack(A), np.concatenate(b)
+            shape = self.shape(np.linalg.solve(A.T @ A + prior, A.T @ b))
+        R, t = weighted_kabsch(shape[on], y, np.ones(len(y)))
+        return shape @ R.T + t
+
+
+def learn_shape_model(neutrals: np.ndarray, n_modes: int, align: bool = False) -> ShapeModel:
+    """Principal component model of neutral coarse meshes (N, V, 3), all in one head frame,
+    or with `align` each in its own rigid frame (then aligned onto their mean, Procrustes)."""
+    neutrals = np.asarray(neutrals, dtype=np.float64)
+    if neutrals.ndim != 3 or neutrals.shape[2] != 3 or len(neutrals) < 2:
+        raise ValueError(f"expected neutral meshes of shape (N >= 2, V, 3), got {neutrals.shape}")
+    if align:
+        neutrals = _aligned(neutrals)
+    mean = neutrals.mean(axis=0)
+    _, s, Vt = np.linalg.svd((neutrals - mean).reshape(len(neutrals), -1), full_matrices=False)
+    k = min(n_modes, int((s > 1e-9 * s[0]).sum()))  # no modes the population does not vary in
+    return ShapeModel(mean, Vt[:k].reshape(k, *mean.shape), s[:k] / np.sqrt(len(neutrals) - 1))
+
+
+def _aligned(meshes: np.ndarray, passes: int = 3) -> np.ndarray:
+    """Meshes (N, V, 3) rigidly aligned onto their mean (generalised Procrustes, no scale)."""
+    ones = np.ones(meshes.shape[1])
+    target = meshes[0]
+    for _ in range(passes):
+        moved = []
+        for mesh in meshes:
+            R, t = weighted_kabsch(mesh, target, ones)
+            moved.append(mesh @ R.T + t)
+        meshes = np.stack(moved)
+        target = meshes.mean(axis=0)
+    return meshes
+
+
+@lru_cache(maxsize=4)
+def population_shape_model(n_modes: int) -> ShapeModel:
+    """The generic model's shape model of the synthetic population, `n_modes` modes."""
+    return learn_shape_model(_population(), n_modes)
+
+
+@lru_cache(maxsize=1)
+def _population() -> np.ndarray:
+    """`POPULATION_SIZE` synthetic neutral coarse meshes (N, V, 3), half of either sex
+    (about 7 s, once per process)."""
+    model = generic_model()
+    rng = np.random.default_rng(POPULATION_SEED)
+    sexes = ("female", "male") * (POPULATION_SIZE // 2)
+    neutrals = [neutral_face(model, sample_identity(rng, s))[model.coarse_to_dense] for s in sexes]
+    return np.stack(neutrals)

@@ -1,0 +1,104 @@
+"""Skin points tracked through the texture: correspondence between the 22 feature points.
+
+The range data fix where the skin is along its normal, not where it slid: between the
+feature points a fit can only spread their motion smoothly, and a brow raise or a smile moves
+skin tangentially. Every coarse vertex the camera sees squarely on the reference frame is
+followed through the texture by the feature tracker (pyramidal Lucas-Kanade, forward-backward
+checked), rejected where its image motion disagrees with its mesh neighbours' (a track caught
+on a neighbouring edge or drifting on weak texture), and lifted onto each frame's range
+surface: a soft target for the fit, weaker than a feature point.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from gem3d.tools.capture.rig import PinholeIntrinsics
+
+
+@dataclass(frozen=True)
+class SkinTrackingParams:
+    """Which vertices are tracked and which tracks are kept."""
+
+    min_facing: float = 0.3  # cosine between a vertex's normal and its line of sight
+    neighbour_px: float = 3.0  # largest disagreement with the neighbours' median motion
+    min_neighbours: int = 3  # tracked neighbours needed to judge a track
+
+
+def facing_camera(vertices: np.ndarray, normals: np.ndarray, min_facing: float) -> np.ndarray:
+    """Vertices (n, 3), camera frame, whose normals face the camera by at least `min_facing`."""
+    sight = -vertices / np.linalg.norm(vertices, axis=1, keepdims=True)
+    return (normals * sight).sum(axis=1) > min_facing
+
+
+def ring2(adjacency: sp.csr_matrix) -> np.ndarray:
+    """Each vertex's neighbours up to two edges away (itself excluded): (n, k) indices,
+    padded with -1."""
+    a = (adjacency != 0).astype(np.int32)
+    two = (a @ a + a).tocsr()
+    rings = [np.setdiff1d(two[i].indices, [i]) for i in range(two.shape[0])]
+    out = np.full((len(rings), max(map(len, rings))), -1)
+    for i, ring in enumerate(rings):
+        out[i, : len(ring)] = ring
+    return out
+
+
+def neighbour_outliers(
+    motion: np.ndarray, neighbours: np.ndarray, max_px: float, min_count: int
+) -> np.ndarray:
+    """Rows of `motion` (n, 2), NaN where untracked, farther than `max_px` from the median
+    motion of their tracked neighbours (`ring2` rows)."""
+    padded = np.vstack([motion, np.full((1, 2), np.nan)])  # index -1: no neighbour
+    around = padded[neighbours]  # (n, k, 2)
+    counted = np.isfinite(around).all(axis=2).sum(axis=1)
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # vertices with no tracked neighbour
+        median = np.nanmedian(around, axis=1)
+    far = np.linalg.norm(motion - median, axis=1) > max_px
+    return np.isfinite(motion).all(axis=1) & (counted >= min_count) & far
+
+
+def track_skin(
+    track: Callable[[np.ndarray], np.ndarray],
+    surfaces: Sequence,
+    intrinsics: PinholeIntrinsics,
+    reference: np.ndarray,
+    normals: np.ndarray,
+    ref: int,
+    adjacency: sp.csr_matrix,
+    skip: np.ndarray,
+    params: SkinTrackingParams = SkinTrackingParams(),
+) -> np.ndarray:
+    """3D targets (T, n, 3) for the reference frame's mesh (n, 3), camera frame: each vertex
+    seen squarely at frame `ref` followed through the texture and lifted onto each frame's
+    surface (objects with `point_at(pixels)`, or None); NaN where untracked, rejected, off the
+    surface or `skip` (the feature points, tracked on their own). `track` follows pixels
+    (m, 2) of frame `ref` through frames ref.. (T - ref, m, 2), NaN where lost."""
+    n_frames = len(surfaces)
+    targets = np.full((n_frames, len(reference), 3), np.nan)
+    start = intrinsics.project(reference)
+    on_surface = np.isfinite(surfaces[ref].point_at(start)).all(axis=1)
+    chosen = np.flatnonzero(
+        facing_camera(reference, normals, params.min_facing) & on_surface & ~skip
+    )
+    if len(chosen) == 0:
+        return targets
+    tracked = track(start[chosen])
+    neighbours = ring2(adjacency)
+    for k, t in enumerate(range(ref, n_frames)):
+        if surfaces[t] is None:
+            continue
+        motion = np.full((len(reference), 2), np.nan)
+        motion[chosen] = tracked[k] - start[chosen]
+        outliers = neighbour_outliers(
+            motion, neighbours, params.neighbour_px, params.min_neighbours
+        )
+        motion[outliers] = np.nan
+        keep = chosen[np.isfinite(motion[chosen]).all(axis=1)]
+        targets[t, keep] = surfaces[t].point_at(start[keep] + motion[keep])
+    return targets
