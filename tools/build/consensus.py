@@ -24,9 +24,9 @@ import numpy as np
 
 from gem3d.dataset.atomic import atomic_path
 from gem3d.dataset.errors import GemFileError
-
-from gem3d.tools.register.annotations import Annotations
 from gem3d.tools.face.pose import rigid_align
+from gem3d.tools.register.annotations import Annotations
+
 from .sources import open_source
 
 MIN_VIDEOS = 2  # reference fits a subject needs for a consensus

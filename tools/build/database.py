@@ -38,11 +38,11 @@ from gem3d.dataset.reader import GemFile
 from gem3d.dataset.schema import current_schema
 from gem3d.dataset.splits import leave_one_subject_out
 from gem3d.dataset.writer import create
+from gem3d.tools.register.annotations import Annotations
+from gem3d.tools.register.registered import RegisteredVideo
 
 from . import consensus as agreed
 from . import workers
-from gem3d.tools.register.annotations import Annotations
-from gem3d.tools.register.registered import RegisteredVideo
 from .shards import shard_folder, shard_path, write_shard
 from .sources import open_source
 
@@ -85,7 +85,7 @@ def default_register() -> Register:
 
 
 def default_scan_register() -> Register:
-    """The registration of scanned videos (`gem3d.tools.register.scanned_video.register_scan_video`)."""
+    """The registration of scanned videos (`register.scanned_video.register_scan_video`)."""
     from gem3d.tools.register.scanned_video import register_scan_video
 
     return register_scan_video

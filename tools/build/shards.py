@@ -16,11 +16,11 @@ from typing import Any
 import numpy as np
 
 from gem3d.dataset.writer import FileWriter, VideoWriter, create
-
-from gem3d.tools.register.registered import RegisteredVideo
-from .sources import Source, as_source
-from gem3d.tools.synth.subjects_file import MODEL_NAME, model_tree
 from gem3d.tools.face.topology import generic_model
+from gem3d.tools.register.registered import RegisteredVideo
+from gem3d.tools.synth.subjects_file import MODEL_NAME, model_tree
+
+from .sources import Source, as_source
 
 SUFFIX = ".shards"
 RESERVED = ("subject", "expression", "kind", "fps")

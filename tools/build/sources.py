@@ -19,7 +19,6 @@ import numpy as np
 from gem3d.dataset.errors import GemFileError
 from gem3d.dataset.reader import GemFile
 from gem3d.dataset.writer import STR
-
 from gem3d.tools.capture.scans import ScanFolder, read_camera, subject_sex
 
 

@@ -10,7 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gem3d.tools.face.topology import FaceModel, uv_to_plane
+from gem3d.tools.face.mean_face import uv_to_plane
+from gem3d.tools.face.topology import FaceModel
 
 REFERENCE_MOUTH_WIDTH = 49.8  # mm, mouth-corner distance of the generic model
 TETHER_RADIUS = 7.0  # mm: skin near a rigid vertex (canthal tendons, nasal bones) stays put

@@ -13,14 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gem3d.tools.face.mean_face import MEAN_FACE_PARAMS, mean_face, uv_to_plane
 from gem3d.tools.face.render import vertex_normals
-from gem3d.tools.face.topology import (
-    MEAN_FACE_PARAMS,
-    FaceModel,
-    mean_face,
-    triangulate,
-    uv_to_plane,
-)
+from gem3d.tools.face.topology import FaceModel, triangulate
 
 
 @dataclass(frozen=True)

@@ -34,7 +34,8 @@ from dataclasses import dataclass, fields
 import numpy as np
 from scipy import ndimage
 
-from gem3d.tools.face.topology import FaceModel, boundary_loops, uv_to_plane
+from gem3d.tools.face.mean_face import uv_to_plane
+from gem3d.tools.face.topology import FaceModel, boundary_loops
 
 __all__ = [
     "BASE_OD",

@@ -17,13 +17,13 @@ from click.testing import CliRunner
 
 from gem3d.dataset import GemFileError, open_file, validate
 from gem3d.tools.build import database as build_module
-from gem3d.tools.register.annotations import Annotations
-from gem3d.tools.build.database import assemble, build
-from gem3d.tools.cli import main
 from gem3d.tools.build.consensus import agreed_neutral
-from gem3d.tools.register.registered import RegisteredVideo
+from gem3d.tools.build.database import assemble, build
 from gem3d.tools.build.shards import shard_folder
 from gem3d.tools.build.workers import DASK_MISSING
+from gem3d.tools.cli import main
+from gem3d.tools.register.annotations import Annotations
+from gem3d.tools.register.registered import RegisteredVideo
 
 ROOT = Path(__file__).resolve().parents[3]  # spawned workers import this module from here
 VIDEOS = ["S01_anger", "S01_happiness", "S02_anger", "S02_fear"]

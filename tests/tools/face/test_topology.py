@@ -8,17 +8,9 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from gem3d.tools.face.topology import (
-    FEATURE_NAMES,
-    MEAN_FACE_PARAMS,
-    REGION_NAMES,
-    boundary_loops,
-    generic_model,
-    mean_face,
-    triangulate,
-    upsample_matrix,
-    uv_to_plane,
-)
+from gem3d.tools.face.layout import FEATURE_NAMES, REGION_NAMES
+from gem3d.tools.face.mean_face import MEAN_FACE_PARAMS, mean_face, uv_to_plane
+from gem3d.tools.face.topology import boundary_loops, generic_model, triangulate, upsample_matrix
 
 
 @pytest.fixture(scope="module")

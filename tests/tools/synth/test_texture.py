@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from gem3d.tools.face.topology import generic_model, plane_to_uv, uv_to_plane
+from gem3d.tools.face.mean_face import plane_to_uv, uv_to_plane
+from gem3d.tools.face.topology import generic_model
 from gem3d.tools.synth.texture import (
     SkinTraits,
     albedo_texture,
