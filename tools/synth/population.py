@@ -21,7 +21,8 @@ from .anatomy import measure_anatomy
 from .expressions import STYLES
 from .identity import neutral_face, sample_identity
 from .performance import Performance, sample_performance
-from .texture import SkinTraits, albedo_texture, sample_traits
+from .skin_colour import SkinTraits, sample_traits
+from .texture import albedo_texture
 
 FPS = 30.0
 QUICK = timeline.Durations(lead=(2, 3), onset=(4, 6), apex=(3, 5), offset=(4, 6), tail=(2, 3))

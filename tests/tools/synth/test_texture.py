@@ -10,14 +10,14 @@ from scipy import ndimage
 
 from gem3d.tools.face.mean_face import plane_to_uv, uv_to_plane
 from gem3d.tools.face.topology import generic_model
-from gem3d.tools.synth.texture import (
+from gem3d.tools.synth.skin_colour import (
     SkinTraits,
-    albedo_texture,
     linear_to_srgb,
     sample_traits,
     skin_reflectance,
     srgb_to_linear,
 )
+from gem3d.tools.synth.texture import albedo_texture
 
 SIZE = 512
 TEXELS_PER_MM = SIZE / float(np.diff(uv_to_plane(np.array([[0.0, 0.0], [1.0, 0.0]]))[:, 0])[0])
