@@ -42,14 +42,11 @@ from gem3d.tools.capture.field_sim import CaptureParams
 from gem3d.tools.face.pose import rigid_align
 from gem3d.tools.face.topology import generic_model
 from gem3d.tools.register.annotations import Annotations, annotations_in
-from gem3d.tools.register.captured_video import (
-    FeatureTracker,
-    RegistrationParams,
-    register_reference,
-    register_video,
-    vertex_normals,
-)
+from gem3d.tools.register.captured_video import register_reference, register_video
+from gem3d.tools.register.frame_fit import vertex_normals
+from gem3d.tools.register.params import RegistrationParams
 from gem3d.tools.register.registered import RegisteredVideo
+from gem3d.tools.register.sequence_fit import FeatureTracker
 from gem3d.tools.register.tracking import tracking_drift
 from gem3d.tools.synth import population
 from gem3d.tools.synth.subjects_file import write_subjects

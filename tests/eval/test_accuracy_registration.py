@@ -9,7 +9,7 @@ from gem3d.eval import accuracy_registration
 from gem3d.eval.accuracy_registration import one_per_expression, score_video
 from gem3d.tools.cli.main import cli
 from gem3d.tools.face.topology import generic_model
-from gem3d.tools.register.captured_video import vertex_normals
+from gem3d.tools.register.frame_fit import vertex_normals
 from gem3d.tools.register.registered import RegisteredVideo
 from gem3d.tools.synth import population
 

@@ -53,20 +53,11 @@ from gem3d.tools.face.render import Camera, rasterize, vertex_normals
 from gem3d.tools.face.topology import FaceModel, generic_model
 
 from .annotations import Annotations
-from .captured_video import (
-    REASON,
-    RegistrationParams,
-    SequenceFit,
-    bridge,
-    fit_sequence,
-    frame_messages,
-    head_pose,
-    reference_alone,
-    registered_from_fit,
-    video_labels,
-)
+from .captured_video import frame_messages, registered_from_fit, video_labels
+from .params import RegistrationParams
 from .registered import RegisteredVideo
 from .rigid_prediction import rigid_predictor
+from .sequence_fit import REASON, SequenceFit, bridge, fit_sequence, head_pose, reference_alone
 from .shape_model import ShapeModel
 from .tracking import Predictor, TrackerParams, track_points
 

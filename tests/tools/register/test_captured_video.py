@@ -15,28 +15,32 @@ from gem3d.tools.face.pose import rigid_align, robust_rigid_fit
 from gem3d.tools.face.topology import generic_model
 from gem3d.tools.register.annotations import Annotations
 from gem3d.tools.register.captured_video import (
-    MIN_TRACKED,
-    REASON,
-    LipBorders,
-    LipPulls,
-    RegistrationParams,
-    derived_intensity,
-    fit_sequence,
-    frame_fit,
-    lost_lower_face,
-    on_corners,
-    pull_lips,
     register_reference,
     register_video,
-    released_rest,
-    smoothed_in_time,
     texture_skin_tracker,
+)
+from gem3d.tools.register.frame_fit import (
+    LipPulls,
+    pull_lips,
+    released_rest,
     turned_away,
     umeyama,
     vertex_normals,
 )
 from gem3d.tools.register.mouth_opening import LipEdges
+from gem3d.tools.register.params import RegistrationParams
 from gem3d.tools.register.scanned_video import ClosestPointSurface
+from gem3d.tools.register.sequence_fit import (
+    MIN_TRACKED,
+    REASON,
+    LipBorders,
+    derived_intensity,
+    fit_sequence,
+    frame_fit,
+    lost_lower_face,
+    on_corners,
+    smoothed_in_time,
+)
 
 VIDEO = "S01_happiness"
 

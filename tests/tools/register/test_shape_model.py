@@ -6,7 +6,7 @@ from scipy.spatial.transform import Rotation
 
 from gem3d.tools.face.pose import rigid_align
 from gem3d.tools.face.topology import generic_model
-from gem3d.tools.register.captured_video import place_model
+from gem3d.tools.register.frame_fit import place_model
 from gem3d.tools.register.shape_model import learn_shape_model, population_shape_model
 from gem3d.tools.synth.identity import neutral_face, sample_identity
 

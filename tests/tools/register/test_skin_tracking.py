@@ -2,7 +2,7 @@ import cv2
 import numpy as np
 
 from gem3d.tools.capture.rig import PinholeIntrinsics
-from gem3d.tools.register.captured_video import mesh_laplacian
+from gem3d.tools.register.frame_fit import mesh_laplacian
 from gem3d.tools.register.skin_tracking import facing_camera, neighbour_outliers, ring2, track_skin
 from gem3d.tools.register.tracking import track_points
 

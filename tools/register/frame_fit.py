@@ -1,0 +1,283 @@
+"""One frame's fit: a reference mesh, moved with the head, laid onto the frame's data.
+
+`FrameFit` pulls the coarse mesh toward the tracked feature points and skin points, draws
+its lips onto the mouth's edges and its vertices facing the camera onto the range surface's
+tangent planes, and keeps each vertex's neighbourhood as similar as possible to the
+reference (`asap`). The dense mesh follows through the fixed correspondence and is refined
+on the range data along the camera's rays.
+
+The paper warps the mesh's 2D projection by the 22 points and recovers depth; a 2D warp does
+not follow the mesh's topology (it closes the parted lips, drags the jaw), so the pull is done
+in 3D over the mesh instead, and keeping each vertex's neighbourhood similar to the model's
+puts the vertices between the points where the model's proportions along the skin put them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.linalg import SuperLU, splu
+
+from gem3d.tools.capture.rig import PinholeIntrinsics
+from gem3d.tools.face.pose import robust_rigid_fit
+from gem3d.tools.face.topology import FaceModel
+
+from .asap import AsapFit, AsapParams, SurfaceTargets
+from .params import RegistrationParams, Surface
+from .shape_model import ShapeModel
+
+
+def umeyama(source: np.ndarray, target: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """Similarity (scale, R, t) minimising |s R source + t - target|^2, points (n, 3)."""
+    ms, mt = source.mean(axis=0), target.mean(axis=0)
+    a, b = source - ms, target - mt
+    U, S, Vt = np.linalg.svd(b.T @ a / len(a))
+    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))])
+    R = U @ D @ Vt
+    s = float(np.trace(np.diag(S) @ D) / (a**2).sum(axis=1).mean())
+    return s, R, mt - s * R @ ms
+
+
+def mesh_laplacian(n: int, faces: np.ndarray) -> sp.csr_matrix:
+    """Uniform graph Laplacian (n, n) of a quad mesh's edges."""
+    edges = np.concatenate([faces[:, [k, (k + 1) % 4]] for k in range(4)])
+    edges = np.unique(np.sort(edges, axis=1), axis=0)
+    A = sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
+    A = (A + A.T).tocsr()
+    degree = np.asarray(A.sum(axis=1)).ravel()
+    return (sp.diags(degree) - A).tocsr()
+
+
+def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Unit vertex normals (n, 3) of a quad mesh: the sum of its quads' diagonal crosses."""
+    q = vertices[faces]
+    face_normals = np.cross(q[:, 2] - q[:, 0], q[:, 3] - q[:, 1])
+    n = np.zeros_like(vertices)
+    for k in range(4):
+        np.add.at(n, faces[:, k], face_normals)
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+
+
+def normal_foot(surface: Surface, vertices: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """Surface points matched to vertices (n, 3) along their normals, not their camera rays:
+    a vertex drawn along its ray slides sideways on slanted skin, differently as the head
+    turns. One step: the ray foot's tangent plane (the vertex normal's) is met, then
+    the surface point on that point's ray is taken."""
+    foot = surface.project_onto(vertices)
+    step = ((vertices - foot) * normals).sum(axis=1, keepdims=True) * normals
+    return surface.project_onto(np.where(np.isfinite(foot), vertices - step, vertices))
+
+
+def rays(intrinsics: PinholeIntrinsics, pixels: np.ndarray) -> np.ndarray:
+    """Ray directions (n, 3) with z = 1 through field pixels (n, 2)."""
+    uv = intrinsics.undistort_points(pixels)
+    return np.column_stack([uv, np.ones(len(uv))])
+
+
+def turned_away(vertices: np.ndarray, normals: np.ndarray, min_facing: float) -> np.ndarray:
+    """Vertices (n,) whose normal faces the camera (at the origin) at a cosine below
+    `min_facing`: a surface matched along camera rays meets them elsewhere, if at all."""
+    sight = vertices / np.linalg.norm(vertices, axis=1, keepdims=True)
+    return (normals * sight).sum(axis=1) > -min_facing
+
+
+def tangent_planes(surface: Surface, faces: np.ndarray, min_facing: float) -> SurfaceTargets:
+    """The surface's tangent planes a mesh's vertices are drawn onto: through each vertex's
+    matched surface point, normal to the mesh there (to first order the same plane as at the
+    foot along the normal); for a surface matched along camera rays only where the vertex
+    faces the camera (the underside of the chin would meet the front of the face)."""
+
+    def planes(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        normals = vertex_normals(vertices, faces)
+        foot = surface.project_onto(vertices)
+        if surface.along_rays:
+            foot[turned_away(vertices, normals, min_facing)] = np.nan
+        return foot, normals
+
+    return planes
+
+
+def place_model(
+    model: FaceModel,
+    targets: np.ndarray,
+    neutral: np.ndarray | None = None,
+    shape: ShapeModel | None = None,
+    planes: SurfaceTargets | None = None,
+    noise_mm: float = 1.0,
+) -> np.ndarray:
+    """The subject's coarse mesh (V, 3) placed on one frame's 3D feature points (L, 3), NaN
+    rows where unknown (the paper fits the first frame by hand): its hand-fitted neutral
+    (V, 3) rigidly when annotated, else the most probable face of the `shape` model on the
+    points and the surface's tangent `planes`, else the generic model by a similarity."""
+    ok = np.isfinite(targets).all(axis=1)
+    if ok.sum() < 6:
+        raise ValueError("no valid first frame: too few feature points on the range data")
+    features = np.asarray(model.coarse_features)
+    if neutral is not None:
+        R, t = robust_rigid_fit(neutral[features], targets)
+        return neutral @ R.T + t
+    if shape is not None:
+        return shape.fit(features, targets, planes, noise_mm)
+    generic = model.coarse_vertices.astype(np.float64)
+    s, R, t = umeyama(generic[features][ok], targets[ok])
+    return s * generic @ R.T + t
+
+
+@dataclass(frozen=True)
+class LipPulls:
+    """A frame's pulls on the lips, each free along the lip line (`along`, (3,)): an edge
+    shows where a lip is up and down, not where along the lip line a vertex sits (a smile
+    widens the mouth; pinned along it, the lips would hold the neutral's width).
+    `rim` (V, 3): points on the edges of the range data's hole (`lip_rim`); `opening`: points
+    (V, 3) and normals (V, 3) of the planes through the lips' edges in the texture, inner
+    and outer (`mouth_opening`); `ends`: points (V, 3) and unit directions (V, 3) of the
+    lines of sight through the opening's ends, for the mouth's corners; NaN rows where none.
+    `exits` adds to the surface's tangent planes those drawing mouth skin out of the hole."""
+
+    along: np.ndarray
+    rim: np.ndarray | None = None
+    opening: tuple[np.ndarray, np.ndarray] | None = None
+    ends: tuple[np.ndarray, np.ndarray] | None = None
+    exits: Callable[[SurfaceTargets], SurfaceTargets] | None = None
+
+
+def pull_lips(
+    handles: np.ndarray, weights: np.ndarray, lips: LipPulls, params: RegistrationParams
+) -> None:
+    """Add the lips' pulls to the fit's `handles` (V, 3) and their weight matrices (V, 3, 3),
+    in place. Where the opening is seen, a vertex's other pull (a hole's edge, a skin track)
+    farther than `opening_agreement_mm` across it is dropped (skin above the lip turned from
+    the projector merges with the lip's hole, whose edge is then far above the lip's); where
+    both agree the two pulls are summed. A mouth corner is drawn onto the line of sight
+    through its end of the opening (where its feature point is tracked, that point wins)."""
+    u = lips.along / np.linalg.norm(lips.along)
+    if lips.rim is not None:
+        on_rim = np.isfinite(lips.rim).all(axis=1)
+        handles[on_rim] = lips.rim[on_rim]
+        weights[on_rim] = params.rim_weight * (np.eye(3) - np.outer(u, u))
+    if lips.ends is not None:
+        points, directions = lips.ends
+        seen = np.isfinite(points).all(axis=1)
+        across = np.eye(3) - directions[seen, :, None] * directions[seen, None, :]
+        handles[seen], weights[seen] = points[seen], params.opening_weight * across
+    if lips.opening is None:
+        return
+    points, normals = lips.opening
+    seen = np.isfinite(points).all(axis=1)
+    W = params.opening_weight * normals[seen, :, None] * normals[seen, None, :]
+    across = np.abs(((handles[seen] - points[seen]) * normals[seen]).sum(axis=1))
+    both = across <= params.opening_agreement_mm  # False where the vertex has no pull (NaN)
+    total = W + np.where(both[:, None, None], weights[seen], 0.0)
+    pulled = W @ points[seen, :, None] + np.where(
+        both[:, None, None], weights[seen] @ np.nan_to_num(handles[seen])[:, :, None], 0.0
+    )
+    handles[seen] = (np.linalg.pinv(total) @ pulled)[:, :, 0]  # the summed pulls' minimum
+    weights[seen] = total
+
+
+@dataclass
+class FrameFit:
+    """One frame's fit: a prior mesh (the reference moved with the head) is fitted as
+    similarly as possible to itself, the tracked feature points and skin points lifted onto
+    the range surface as handles, every vertex that faces the camera drawn onto the
+    surface's tangent planes (`asap`); the dense mesh follows and is refined likewise."""
+
+    asap: AsapFit
+    Ld: sp.csr_matrix
+    upsample: sp.csr_matrix
+    params: RegistrationParams
+    features: np.ndarray  # (L,) coarse feature vertices
+    coarse_faces: np.ndarray
+    dense_faces: np.ndarray
+
+    def __call__(
+        self,
+        prior: np.ndarray,
+        feature_targets: np.ndarray,
+        surface: Surface,
+        skin_targets: np.ndarray | None = None,
+        lips: LipPulls | None = None,
+        feature_weight: float | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The coarse and dense fit of one frame; `skin_targets` (n, 3), NaN rows where
+        none, are vertices' skin points tracked in the texture, `lips` the pulls on the lip
+        vertices; `feature_weight` None: `params.feature_weight`."""
+        coarse = self.coarse(
+            prior, feature_targets, surface, skin_targets, self.params.frame, lips, feature_weight
+        )
+        return coarse, self.dense(coarse, surface)
+
+    def dense(self, coarse: np.ndarray, surface: Surface) -> np.ndarray:
+        """The dense mesh (Vd, 3): the coarse fit upsampled, its vertices drawn onto the
+        surface along their normals; for a surface matched along camera rays only those that
+        face the camera, as in the coarse fit (a vertex at a grazing angle would meet the
+        surface anywhere along its ray)."""
+        D0 = self.upsample @ coarse
+        normals = vertex_normals(D0, self.dense_faces)
+        onto = normal_foot(surface, D0, normals)
+        if surface.along_rays:
+            onto[turned_away(D0, normals, self.params.min_facing)] = np.nan
+        return D0 + self._dense_solver.solve(np.nan_to_num(onto - D0))
+
+    def coarse(
+        self,
+        prior: np.ndarray,
+        feature_targets: np.ndarray,
+        surface: Surface,
+        skin_targets: np.ndarray | None,
+        asap: AsapParams,
+        lips: LipPulls | None = None,
+        feature_weight: float | None = None,
+    ) -> np.ndarray:
+        """The coarse mesh (V, 3) fitted from `prior`, as similar to it as possible; where
+        that fit moved far from `prior` (`params.refit_mm`), fitted again from it."""
+        p = self.params
+        handles = np.full(prior.shape, np.nan) if skin_targets is None else skin_targets.copy()
+        weights = np.tile(p.skin_weight * np.eye(3), (len(prior), 1, 1))
+        if lips is not None:
+            pull_lips(handles, weights, lips, p)
+        found = np.isfinite(feature_targets).all(axis=1)  # a lost one keeps the lips' pull
+        handles[self.features[found]] = feature_targets[found]
+        weights[self.features[found]] = (
+            p.feature_weight if feature_weight is None else feature_weight
+        ) * np.eye(3)
+        planes = tangent_planes(surface, self.coarse_faces, p.min_facing)
+        if lips is not None and lips.exits is not None:
+            planes = lips.exits(planes)
+        fitted = self.asap(prior, handles, weights, planes, asap)
+        if p.refit_mm is None:
+            return fitted
+        rest = released_rest(prior, fitted, *p.refit_mm)
+        return fitted if rest is prior else self.asap(rest, handles, weights, planes, asap)
+
+    @cached_property
+    def _dense_solver(self) -> SuperLU:
+        """The dense refinement's system, factorised once: every dense vertex is drawn
+        toward its surface point, or where it has none toward the upsampled coarse fit
+        (min |x - onto|^2 + smooth |L (x - D0)|^2 + prior |x - D0|^2)."""
+        p = self.params
+        n = self.Ld.shape[0]
+        A = sp.identity(n) * (1.0 + p.dense_prior) + p.dense_smoothness * (self.Ld.T @ self.Ld)
+        return splu(A.tocsc())
+
+
+def released_rest(
+    prior: np.ndarray, fitted: np.ndarray, start_mm: float, full_mm: float
+) -> np.ndarray:
+    """The shape (V, 3) a frame is fitted again to stay similar to: `prior` where the first
+    fit `fitted` stayed within `start_mm` of it, the first fit where it moved `full_mm` or
+    more, blended smoothly between; `prior` itself where nothing moved that far.
+
+    The fit is kept similar to the neutral reference, which holds a large deformation (an
+    open jaw, a wide smile) back: the stretch is what the neutral's similarity penalises.
+    Where the first fit already moved far, the data are taken to show it, and the second
+    fit keeps only the first one's shape."""
+    moved = fitted - prior
+    u = np.clip((np.linalg.norm(moved, axis=1) - start_mm) / (full_mm - start_mm), 0.0, 1.0)
+    if not u.any():
+        return prior
+    return prior + (u * u * (3.0 - 2.0 * u))[:, None] * moved

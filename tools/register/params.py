@@ -1,0 +1,83 @@
+"""What registering a video takes: its parameters, and the interfaces of its pluggable parts.
+
+`RegistrationParams` holds every weight of the per-frame fit in one place; the protocols are
+what the fit asks of a frame's measured surface and of the skin trackers and the mouth's
+opening finder, so tests and other scanners can plug in their own.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from .asap import AsapParams
+from .mouth_opening import LipEdges
+from .skin_flow import FlowParams
+from .skin_reacquire import ReacquireParams
+
+
+class SkinReacquirer(Protocol):
+    """Skin of the reference frame's coarse fit `reference` (V, 3), frame `ref`, looked for
+    again in frame `t` around `guess` (V, 3), for the vertices `candidates`: (V, 3)
+    camera-frame targets, NaN where none."""
+
+    def __call__(
+        self, t: int, reference: np.ndarray, ref: int, guess: np.ndarray, candidates: np.ndarray
+    ) -> np.ndarray: ...
+
+
+class SkinTracker(Protocol):
+    """Skin points of the reference frame's coarse fit (V, 3) at frame `ref`, tracked
+    through the video: (T, V, 3) camera-frame targets, NaN where none."""
+
+    def __call__(self, reference: np.ndarray, ref: int) -> np.ndarray: ...
+
+
+class OpeningFinder(Protocol):
+    """The lips' edges and the mouth's corners in frame `t`'s texture (`mouth_opening`),
+    looked for on the lines along `up` through the lip pairs of the mesh placed there,
+    `vertices` (V, 3); `along` is the lip line's direction. None where the frame has no
+    texture."""
+
+    def __call__(
+        self, t: int, vertices: np.ndarray, up: np.ndarray, along: np.ndarray
+    ) -> LipEdges | None: ...
+
+
+class Surface(Protocol):
+    """A frame's measured surface, as the fit queries it."""
+
+    #: whether `project_onto` matches a point along its camera ray (from the origin), so only
+    #: points whose surface faces the camera can be matched (else by closest point)
+    along_rays: bool
+
+    def project_onto(self, points: np.ndarray) -> np.ndarray:
+        """The surface point (m, 3) matched to each point (m, 3); NaN rows where none."""
+        ...
+
+
+@dataclass(frozen=True)
+class RegistrationParams:
+    """Weights of the per-frame fit (all in one place; a mesh edge and a vertex drawn onto
+    the surface weigh 1)."""
+
+    feature_weight: float = 20.0  # tracked feature points
+    reference_feature_weight: float = 1.0  # the annotated first-frame points on a face's shape
+    skin_weight: float = 4.0  # skin points tracked in the texture (or by flow, at the mouth)
+    rim_weight: float = 10.0  # lips pulled to the mouth hole's edges (0: off, no exits either)
+    opening_weight: float = 10.0  # lips' edges and corners seen in the texture (0: off)
+    opening_agreement_mm: float = 4.0  # other lip pulls farther across the opening: dropped
+    lk_slip_mm: float = 8.0  # an LK mouth track this far from the flow's slid: the flow's kept
+    frame: AsapParams = AsapParams(iterations=3)  # each frame, from the moved reference
+    reference: AsapParams = AsapParams(iterations=15)  # laying the generic model on the first
+    shape_modes: int = 30  # modes of the neutral shape model placed first (0: generic model)
+    shape_noise_mm: float = 1.0  # its fit's tolerance at a point or a tangent plane
+    min_facing: float = 0.3  # cosine between a vertex normal and its ray, to be drawn along it
+    dense_smoothness: float = 2.0  # weight of the Laplacian of the dense refinement
+    dense_prior: float = 0.2  # pull of the dense refinement toward the upsampled coarse fit
+    refit_mm: tuple[float, float] | None = (2.0, 6.0)  # fitted again where it moved this far
+    temporal_weight: float = 0.25  # each neighbour frame's share in a frame's local shape
+    reacquire: ReacquireParams = ReacquireParams()  # lost lower-face skin looked for again
+    flow: FlowParams | None = FlowParams()  # mouth skin LK lost, followed by optical flow

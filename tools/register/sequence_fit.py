@@ -1,0 +1,407 @@
+"""A video's fit, frame after frame: the reference frame first, then every later frame.
+
+The reference is the first frame with geometry, where the subject's neutral (fitted by hand,
+agreed by its videos, or the most probable face of the neutral shape model) is placed on the
+tracked points and the range surface. Every later frame fits that reference, moved with the
+head (`frame_fit`); where the fit moved far from it, the frame is fitted again, similar to its
+first fit there. Frames without enough tracked points are flagged and bridged from their
+neighbours, and each frame's local shape is blended with its neighbours' (temporally
+consistent).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from functools import partial
+
+import numpy as np
+
+from gem3d.dataset.schema import current_schema
+from gem3d.tools.face.pose import rigid_align, robust_rigid_fit
+from gem3d.tools.face.topology import FaceModel
+
+from .asap import AsapFit
+from .frame_fit import (
+    FrameFit,
+    LipPulls,
+    mesh_laplacian,
+    place_model,
+    tangent_planes,
+    vertex_normals,
+)
+from .lip_rim import HoleExits, LipRim
+from .mouth_opening import LipEdges
+from .params import OpeningFinder, RegistrationParams, SkinReacquirer, SkinTracker, Surface
+from .shape_model import ShapeModel, population_shape_model
+from .skin_reacquire import ReacquireParams
+from .skin_tracking import SkinTrackingParams, facing_camera
+from .surface_icp import surface_icp
+
+REASON = {name: code for code, name in enumerate(current_schema().enums["frame_reason"])}
+MIN_TRACKED = 10  # feature points a frame needs to be fitted; with fewer it is bridged
+
+
+@dataclass(frozen=True)
+class LipBorders:
+    """Where the lips' outer edges in the texture (the vermilion's borders) sit on the mesh:
+    the mouth vertex nearest to each at the reference frame, (P, 2) indices (-1: none), and
+    its offset from it there (P, 2, 3), camera frame. The lip line's vertices follow the
+    inner rims; the borders hold the lips' other side, whose skin the trackers lose as a lip
+    curls or rises (the upper lip's feature point, for one, is one of these vertices)."""
+
+    vertices: np.ndarray
+    offsets: np.ndarray
+
+    @classmethod
+    def at_reference(cls, edges: LipEdges, reference: np.ndarray, model: FaceModel) -> LipBorders:
+        """The borders found in the reference frame's texture, `edges`, on its fit."""
+        lips = np.asarray(model.coarse_lip_pairs).ravel()
+        candidates = np.setdiff1d(model.coarse_regions["mouth"], lips)
+        vertices = np.full(edges.outer_points.shape[:2], -1)
+        offsets = np.zeros(edges.outer_points.shape)
+        for k, j in np.ndindex(*vertices.shape):
+            x = edges.outer_points[k, j]
+            if np.isfinite(x).all():
+                v = candidates[np.argmin(np.linalg.norm(reference[candidates] - x, axis=1))]
+                vertices[k, j], offsets[k, j] = v, reference[v] - x
+        return cls(vertices, offsets)
+
+    def place(
+        self, edges: LipEdges, R: np.ndarray, points: np.ndarray, normals: np.ndarray
+    ) -> None:
+        """Set the border vertices' planes (`points`, `normals`, (V, 3)) in a frame from its
+        `edges`, each offset moved by the head's rotation `R` since the reference."""
+        for k, j in np.ndindex(*self.vertices.shape):
+            v, x = self.vertices[k, j], edges.outer_points[k, j]
+            if v >= 0 and np.isfinite(x).all():
+                points[v], normals[v] = x + R @ self.offsets[k, j], edges.outer_normals[k, j]
+
+
+def on_vertices(edges: LipEdges, pairs: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The opening's edges per lip pair as points and normals (n, 3) on the pairs' vertices
+    (upper, lower), NaN rows elsewhere."""
+    points, normals = np.full((n, 3), np.nan), np.full((n, 3), np.nan)
+    index = np.asarray(pairs).ravel()
+    points[index], normals[index] = edges.points.reshape(-1, 3), edges.normals.reshape(-1, 3)
+    return points, normals
+
+
+def on_corners(
+    edges: LipEdges, model: FaceModel, guess: np.ndarray, along: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The opening's ends as points and unit directions (V, 3) of lines of sight on the mouth
+    corners' vertices (the one further along `along` in the mesh `guess` (V, 3) gets the
+    +along end), NaN rows elsewhere; the points are the lines' nearest to `guess`."""
+    points, directions = np.full(guess.shape, np.nan), np.full(guess.shape, np.nan)
+    names = ("right_mouth_corner", "left_mouth_corner")
+    corners = np.array([model.coarse_features[model.feature_names.index(k)] for k in names])
+    corners = corners[np.argsort(guess[corners] @ along)]
+    for v, d in zip(corners, edges.ends, strict=True):
+        if np.isfinite(d).all():
+            points[v], directions[v] = d * (d @ guess[v]), d
+    return points, directions
+
+
+def lost_lower_face(
+    model: FaceModel,
+    tracked: np.ndarray,
+    guess: np.ndarray,
+    prior: np.ndarray,
+    params: ReacquireParams,
+) -> np.ndarray:
+    """Mouth, jaw and chin vertices (not feature points) with no skin track in `tracked`
+    (V, 3), facing the camera in `guess` (V, 3) as squarely as the skin tracker asks of the
+    vertices it follows, and predicted at least `params.min_deformation_mm` from the rigidly
+    moved reference `prior`: where the skin stretches, and where a face that barely moves is
+    better left to the fit."""
+    lower = np.concatenate([model.coarse_regions[k] for k in ("mouth", "jaw", "chin")])
+    lower = np.setdiff1d(lower, model.coarse_features)
+    normals = vertex_normals(guess, model.coarse_faces)
+    keep = (
+        ~np.isfinite(tracked[lower]).all(axis=1)
+        & facing_camera(guess[lower], normals[lower], SkinTrackingParams().min_facing)
+        & (np.linalg.norm(guess[lower] - prior[lower], axis=1) >= params.min_deformation_mm)
+    )
+    return lower[keep]
+
+
+def least_deforming(model: FaceModel, step: int = 3) -> np.ndarray:
+    """Dense vertices of the forehead and nose (every `step`-th): the skin expressions move
+    least, matched to the measured surface for the head's rigid motion."""
+    region = np.concatenate([model.dense_regions["forehead"], model.dense_regions["nose"]])
+    return np.sort(region)[::step]
+
+
+def head_pose(model: FaceModel, coarse: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-frame rigid pose (T, 3, 3), (T, 3) of the generic model's rigid vertices onto the
+    fitted coarse meshes (T, V, 3): robust weighted Kabsch, head -> camera."""
+    rigid = np.asarray(model.coarse_rigid)
+    generic_rigid = model.coarse_vertices[rigid].astype(np.float64)
+    rotation = np.zeros((len(coarse), 3, 3))
+    translation = np.zeros((len(coarse), 3))
+    for t in range(len(coarse)):
+        rotation[t], translation[t] = robust_rigid_fit(generic_rigid, coarse[t][rigid])
+    return rotation, translation
+
+
+def bridge(values: np.ndarray, good: np.ndarray) -> np.ndarray:
+    """Frames (T, ...) not good, interpolated linearly from the nearest good ones."""
+    idx = np.flatnonzero(good)
+    out = values.copy()
+    for t in np.flatnonzero(~good):
+        before, after = idx[idx < t], idx[idx > t]
+        if len(before) and len(after):
+            a, b = before[-1], after[0]
+            w = (t - a) / (b - a)
+            out[t] = (1 - w) * values[a] + w * values[b]
+        else:
+            out[t] = values[before[-1] if len(before) else after[0]]
+    return out
+
+
+def derived_intensity(local: np.ndarray, reference: np.ndarray) -> tuple[np.ndarray, int]:
+    """Intensity (T,) from the local deformation's magnitude (neutral 0, apex 1) and the apex.
+
+    Each frame's points (T, n, 3) are first rigidly aligned to the reference (n, 3): what is
+    left of the pose's error is not expression. The magnitude is the 90th percentile of the
+    points' displacements, not their RMS: an expression moves part of the face, and the mean
+    over all of it dilutes it with the fit's noise.
+    """
+    aligned = np.stack([rigid_align(x, reference) for x in local])
+    magnitude = np.percentile(np.linalg.norm(aligned - reference, axis=2), 90, axis=1)
+    smooth = np.convolve(np.pad(magnitude, 2, mode="edge"), np.ones(5) / 5, mode="valid")
+    low, high = np.percentile(smooth, 5), smooth.max()
+    intensity = np.clip((smooth - low) / max(high - low, 1e-6), 0, 1)
+    return intensity.astype(np.float32), int(np.argmax(smooth))
+
+
+@dataclass
+class SequenceFit:
+    """Fitted meshes and head pose of one video (camera frame), frames without geometry
+    bridged from their neighbours."""
+
+    coarse: np.ndarray  # (T, V, 3) float64
+    dense: np.ndarray  # (T, Vd, 3) float64
+    rotation: np.ndarray  # (T, 3, 3) head -> camera
+    translation: np.ndarray  # (T, 3) mm
+    reason: np.ndarray  # (T,) uint8, with bridged frames marked
+    reference: int  # the first frame with geometry: the generic model is placed there
+
+    @property
+    def local(self) -> np.ndarray:
+        """The coarse local deformation (T, V, 3): head pose removed."""
+        return np.einsum("tji,tvj->tvi", self.rotation, self.coarse - self.translation[:, None])
+
+
+#: `track(textures, first) -> points`: the first frame's feature points (L, 2), field-0 pixels,
+#: followed through a video's texture images (None where missing): (T, L, 2), NaN where lost.
+FeatureTracker = Callable[[list[np.ndarray | None], np.ndarray], np.ndarray]
+
+
+def frame_fit(model: FaceModel, params: RegistrationParams | None = None) -> FrameFit:
+    """One frame's fit of the generic model's coarse and dense meshes, with `params`."""
+    return FrameFit(
+        AsapFit(model.coarse_faces, len(model.coarse_vertices)),
+        mesh_laplacian(len(model.dense_vertices), model.dense_faces),
+        model.upsample_matrix(),
+        params or RegistrationParams(),
+        np.asarray(model.coarse_features),
+        model.coarse_faces,
+        model.dense_faces,
+    )
+
+
+def fit_reference(
+    model: FaceModel,
+    fit: FrameFit,
+    surface: Surface,
+    feature_targets: np.ndarray,
+    neutral: np.ndarray | None = None,
+    shape: ShapeModel | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The coarse and dense fit of a video's reference frame (its first with geometry): the
+    subject's neutral (else the shape model's most probable face, else the generic model)
+    placed on the frame's 3D feature points (L, 3), laid onto its surface (each vertex's
+    neighbourhood kept similar), then fitted as every frame. `shape` None: the synthetic
+    population's (`params.shape_modes` modes, none if 0)."""
+    params = fit.params
+    if shape is None and params.shape_modes > 0:
+        shape = population_shape_model(params.shape_modes)
+    planes = tangent_planes(surface, model.coarse_faces, params.min_facing)
+    placed = place_model(model, feature_targets, neutral, shape, planes, params.shape_noise_mm)
+    generic = neutral is None and shape is None
+    # a face's own shape: laid as a frame, its points followed loosely (a hand annotation)
+    lay_on = params.reference if generic else params.frame
+    weight = params.feature_weight if generic else params.reference_feature_weight
+    laid = fit.coarse(placed, feature_targets, surface, None, lay_on, feature_weight=weight)
+    return fit(laid, feature_targets, surface, feature_weight=weight)
+
+
+def reference_alone(
+    model: FaceModel,
+    params: RegistrationParams | None,
+    surface: Surface | None,
+    feature_targets: np.ndarray,
+    neutral: np.ndarray | None = None,
+    shape: ShapeModel | None = None,
+) -> np.ndarray | None:
+    """A frame's coarse fit (V, 3) as `fit_sequence` fits its reference, when it can be one
+    (a surface and `MIN_TRACKED` feature points on it; else None): the subjects' consensus
+    neutrals are agreed from these before any video is registered."""
+    if surface is None or np.isfinite(feature_targets).all(axis=1).sum() < MIN_TRACKED:
+        return None
+    fit = frame_fit(model, params)
+    return fit_reference(model, fit, surface, feature_targets, neutral, shape)[0]
+
+
+def fit_sequence(
+    model: FaceModel,
+    surfaces: list[Surface | None],
+    feature_targets: np.ndarray,
+    reason: np.ndarray,
+    params: RegistrationParams | None = None,
+    progress: Callable[[int], None] | None = None,
+    skin: SkinTracker | None = None,
+    neutral: np.ndarray | None = None,
+    shape: ShapeModel | None = None,
+    reacquire_skin: SkinReacquirer | None = None,
+    find_opening: OpeningFinder | None = None,
+) -> SequenceFit:
+    """Fit the generic model to every frame of a video and separate the head pose.
+
+    Parameters
+    ----------
+    model : the generic model
+    surfaces : per frame, the range surface (None: no geometry)
+    feature_targets : (T, L, 3) the feature points in 3D, NaN where lost
+    reason : (T,) uint8 frame reasons so far (0: fine)
+    params : the fit's weights
+    progress : called with the number of frames just done
+    skin : where the input has texture, the skin points of the reference frame's fit
+        tracked through the video (see `skin_tracking`)
+    neutral : the subject's neutral coarse mesh (V, 3) fitted by hand, any rigid frame: the
+        reference frame starts from it instead of from the generic model
+    shape : the neutral shape model placed on the reference frame when no `neutral` is
+        given (default: the synthetic population's, `params.shape_modes` modes)
+    reacquire_skin : where the input has texture, finds lower-face skin again whose track
+        was lost, around the previous frame's deformation carried to this frame (see
+        `skin_reacquire`)
+    find_opening : where the input has texture, finds the lips' edges and the mouth's
+        corners (see `mouth_opening`), looked for around that same carried deformation
+
+    Frames with too few feature points get `tracking_lost`, frames with no surface
+    `fit_failed`; both are bridged. Raises ValueError (unusable) if no frame has geometry.
+    """
+    params = params or RegistrationParams()
+    reason = np.asarray(reason, np.uint8).copy()
+    n = len(surfaces)
+    n_found = np.isfinite(feature_targets).all(axis=2).sum(axis=1)
+    has_geometry = np.array([s is not None for s in surfaces]) & (n_found >= MIN_TRACKED)
+    reason[(reason == 0) & (n_found < MIN_TRACKED)] = REASON["tracking_lost"]
+    reason[(reason == 0) & ~has_geometry] = REASON["fit_failed"]
+    if not has_geometry.any():
+        raise ValueError("unusable video: no valid first frame (no frame with geometry)")
+
+    ref = int(np.flatnonzero(has_geometry)[0])
+    features = np.asarray(model.coarse_features)
+    fit = frame_fit(model, params)
+    coarse = np.zeros((n, len(model.coarse_vertices), 3))
+    dense = np.zeros((n, len(model.dense_vertices), 3))
+    coarse[ref], dense[ref] = fit_reference(
+        model, fit, surfaces[ref], feature_targets[ref], neutral, shape
+    )
+    step = progress or (lambda n: None)
+    step(1)
+    reference = coarse[ref]
+    # where the reference's feature vertices sit from the points it followed loosely: the
+    # tracked points mark those skin points, the vertices the model's landmarks, in every frame
+    # (a point not found at the reference has no offset; dropping it later measured the same)
+    offsets = np.nan_to_num(reference[features] - feature_targets[ref])
+    still = least_deforming(model)
+    still_points = dense[ref][still]
+    still_normals = vertex_normals(dense[ref], model.dense_faces)[still]
+    tracked = skin(reference, ref) if skin is not None else np.full((n, *reference.shape), np.nan)
+    axes = head_pose(model, reference[None])[0][0]
+    right, up = axes[:, 0], axes[:, 1]  # the head's axes in the camera frame
+    rim = None
+    if params.rim_weight > 0:
+        rim = LipRim.at_reference(surfaces[ref], reference, model.coarse_lip_pairs, up)
+        mouth = model.coarse_regions["mouth"]
+        hole = HoleExits.at_reference(
+            surfaces[ref], reference, mouth, model.coarse_lip_pairs, up, right
+        )
+    n_v = len(reference)
+    borders = None
+    if find_opening is not None and params.opening_weight > 0:
+        edges = find_opening(ref, reference, up, right)
+        if edges is not None:
+            borders = LipBorders.at_reference(edges, reference, model)
+    motion = np.tile(np.eye(4), (n, 1, 1))  # rigid motion of each frame since the reference
+    last = ref
+    for t in np.flatnonzero(has_geometry):
+        if t != ref:  # the reference mesh moved rigidly with the head, then pulled along
+            R, tr = robust_rigid_fit(reference[features], feature_targets[t])
+            R, tr = surface_icp(still_points, still_normals, surfaces[t], R, tr)
+            motion[t, :3, :3], motion[t, :3, 3] = R, tr
+            prior = reference @ R.T + tr
+            moved = motion[t] @ np.linalg.inv(motion[last])  # since the last fitted frame
+            guess = coarse[last] @ moved[:3, :3].T + moved[:3, 3]
+            if reacquire_skin is not None:
+                lower = lost_lower_face(model, tracked[t], guess, prior, params.reacquire)
+                found = reacquire_skin(t, reference, ref, guess, lower)
+                tracked[t][lower] = found[lower]
+            lips = LipPulls(R @ right)
+            if rim is not None:
+                lips = replace(
+                    lips,
+                    rim=rim.targets(surfaces[t], prior, R @ up),
+                    exits=partial(hole.planes, surface=surfaces[t], up=R @ up, right=R @ right),
+                )
+            if find_opening is not None and params.opening_weight > 0:
+                edges = find_opening(t, guess, R @ up, R @ right)
+                if edges is not None:
+                    points, normals = on_vertices(edges, model.coarse_lip_pairs, n_v)
+                    if borders is not None:
+                        borders.place(edges, R, points, normals)
+                    lips = replace(
+                        lips,
+                        opening=(points, normals),
+                        ends=on_corners(edges, model, guess, R @ right),
+                    )
+            targets = feature_targets[t] + offsets @ R.T  # each point's offset moved along
+            coarse[t], dense[t] = fit(prior, targets, surfaces[t], tracked[t], lips)
+            last = t
+            step(1)
+    coarse, dense = bridge(coarse, has_geometry), bridge(dense, has_geometry)
+    reason[~has_geometry & (reason == 0)] = REASON["bridged"]
+    step(int((~has_geometry).sum()))
+    rotation, translation = head_pose(model, coarse)
+    for t in np.flatnonzero(has_geometry):  # the reference's pose moved with the head
+        rotation[t] = motion[t, :3, :3] @ rotation[ref]
+        translation[t] = motion[t, :3, :3] @ translation[ref] + motion[t, :3, 3]
+    w = params.temporal_weight
+    coarse = smoothed_in_time(coarse, rotation, translation, has_geometry, w)
+    dense = smoothed_in_time(dense, rotation, translation, has_geometry, w)
+    return SequenceFit(coarse, dense, rotation, translation, reason, ref)
+
+
+def smoothed_in_time(
+    meshes: np.ndarray,
+    rotation: np.ndarray,
+    translation: np.ndarray,
+    fitted: np.ndarray,
+    weight: float,
+) -> np.ndarray:
+    """Meshes (T, V, 3), camera frame, whose local shape (head pose removed) at every
+    fitted frame between two fitted neighbours is blended with theirs: (1 - 2 w) x_t +
+    w (x_t-1 + x_t+1); the head pose is kept. Each frame is fitted on its own, and at 30
+    fps its tracking and fitting errors change faster than the face does."""
+    inner = np.flatnonzero(fitted[1:-1] & fitted[:-2] & fitted[2:]) + 1
+    if weight <= 0 or not len(inner):
+        return meshes
+    local = np.einsum("tji,tvj->tvi", rotation, meshes - translation[:, None])
+    blended = (1 - 2 * weight) * local[inner] + weight * (local[inner - 1] + local[inner + 1])
+    out = meshes.copy()
+    out[inner] = np.einsum("tij,tvj->tvi", rotation[inner], blended) + translation[inner, None]
+    return out
