@@ -39,7 +39,6 @@ from gem3d.dataset.reader import GemFile
 from gem3d.tools.build.consensus import subject_consensus
 from gem3d.tools.capture.captures_file import SimulationOptions, simulate_captures
 from gem3d.tools.capture.field_sim import CaptureParams
-from gem3d.tools.face.pose import rigid_align
 from gem3d.tools.face.topology import generic_model
 from gem3d.tools.register.annotations import Annotations, annotations_in
 from gem3d.tools.register.captured_video import register_reference, register_video
@@ -50,6 +49,9 @@ from gem3d.tools.register.sequence_fit import FeatureTracker
 from gem3d.tools.register.tracking import tracking_drift
 from gem3d.tools.synth import population
 from gem3d.tools.synth.subjects_file import write_subjects
+
+from .aligned_error import aligned_local
+from .error_maps import error_sheet
 
 SEEN_MM = 4.0  # within half a stripe spacing (about 5 mm) and a bit of a decoded point
 TARGETS = {"coarse_rms_mm": 1.5, "mouth_p95_mm": 3.0, "drift_px": 1.0, "rotation_deg": 1.0}
@@ -65,23 +67,6 @@ def correlation(labels: np.ndarray, truth: np.ndarray) -> float:
     if labels.std() == 0 or truth.std() == 0:
         return float("nan")
     return float(np.corrcoef(labels, truth)[0, 1])
-
-
-def aligned_local(r: RegisteredVideo, resolution: str, frames: np.ndarray) -> np.ndarray:
-    """The fitted local meshes (F, V, 3) of `frames`, head pose removed, each rigidly aligned
-    to its frame's true mesh: what is left is shape error, not pose error."""
-    local = np.einsum(
-        "tji,tvj->tvi",
-        r.rotation[frames],
-        getattr(r, resolution)[frames] - r.translation[frames, None],
-    )
-    truth = r.ground_truth[resolution][frames]
-    return np.stack(
-        [
-            rigid_align(x.astype(np.float64), y.astype(np.float64))
-            for x, y in zip(local, truth, strict=True)
-        ]
-    )
 
 
 def score_video(r: RegisteredVideo) -> dict:
@@ -294,7 +279,6 @@ def run(
 
 
 def _write_figures(registered: list[RegisteredVideo], folder: Path) -> list[str]:
-    from .error_maps import error_sheet  # it draws with this module's alignment
 
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / "registration-errors.png"

@@ -11,7 +11,7 @@ from gem3d.tools.face.topology import generic_model
 from gem3d.tools.register.registered import RegisteredVideo
 from gem3d.tools.synth.preview import TILE, face_tile, label_sheet
 
-from .accuracy_registration import aligned_local
+from .aligned_error import aligned_local
 
 ERROR_SCALE_MM = 8.0  # the colour scale's top: errors beyond it saturate
 COLUMNS = (
