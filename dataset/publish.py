@@ -12,6 +12,7 @@ import hashlib
 import json
 import os
 import shutil
+from collections.abc import Callable
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -33,12 +34,28 @@ DATASHEET = "DATASHEET.md"
 FORMAT = "gem3d-publication/1"
 
 
-def sha256_file(path: str | os.PathLike, block: int = 1 << 22) -> str:
+#: ``progress(bytes_just_hashed, bytes_to_hash_in_all)``, called as the checksums are taken
+Progress = Callable[[int, int], None]
+
+
+def sha256_file(
+    path: str | os.PathLike, block: int = 1 << 22, progress: Callable[[int], None] | None = None
+) -> str:
+    """Hex sha256 of a file, read in blocks; `progress` gets the size of each block hashed."""
     h = hashlib.sha256()
     with open(path, "rb") as fh:
         while chunk := fh.read(block):
             h.update(chunk)
+            if progress is not None:
+                progress(len(chunk))
     return h.hexdigest()
+
+
+def _checksums(paths: list[Path], progress: Progress | None) -> list[str]:
+    """sha256 of each file, reporting the bytes hashed against the bytes of all of them."""
+    total = sum(p.stat().st_size for p in paths)
+    step = None if progress is None else (lambda n: progress(n, total))
+    return [sha256_file(p, progress=step) for p in paths]
 
 
 def _errors(path: Path) -> list[str]:
@@ -94,8 +111,11 @@ def publish(
     withhold: str | None = None,
     key_path: str | os.PathLike | None = None,
     license_text: str = "not stated by the publisher",
+    progress: Progress | None = None,
 ) -> Path:
-    """Publish database `db` into the new folder `out_dir`; returns the manifest's path."""
+    """Publish database `db` into the new folder `out_dir`; returns the manifest's path.
+
+    `progress` is told the bytes hashed as the manifest's checksums are taken."""
     db = Path(db)
     errors = _errors(db)
     if errors:
@@ -129,6 +149,7 @@ def publish(
                 (tmp / DATASHEET).write_text(datasheet(published, withhold, license_text), "utf-8")
                 content_id = compute_content_id(published.h5)
             files.append(DATASHEET)
+            checksums = _checksums([tmp / name for name in files], progress)
             manifest = {
                 "format": FORMAT,
                 "database": db.name,
@@ -138,12 +159,8 @@ def publish(
                 "gem3d_version": software_version(),
                 "published": datetime.now(UTC).isoformat(timespec="seconds"),
                 "files": [
-                    {
-                        "name": name,
-                        "bytes": (tmp / name).stat().st_size,
-                        "sha256": sha256_file(tmp / name),
-                    }
-                    for name in files
+                    {"name": name, "bytes": (tmp / name).stat().st_size, "sha256": checksum}
+                    for name, checksum in zip(files, checksums, strict=True)
                 ],
             }
             (tmp / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n", "utf-8")
@@ -155,8 +172,10 @@ def publish(
     return Path(out_dir) / MANIFEST
 
 
-def verify(folder: str | os.PathLike) -> list[str]:
-    """Re-check a published folder; returns the problems found (empty = intact)."""
+def verify(folder: str | os.PathLike, progress: Progress | None = None) -> list[str]:
+    """Re-check a published folder; returns the problems found (empty = intact).
+
+    `progress` is told the bytes hashed as the checksums are taken again."""
     folder = Path(folder)
     try:
         manifest = json.loads((folder / MANIFEST).read_text("utf-8"))
@@ -164,14 +183,17 @@ def verify(folder: str | os.PathLike) -> list[str]:
         database = manifest["database"]
     except (OSError, ValueError, KeyError, TypeError) as exc:
         return [f"{folder / MANIFEST}: unreadable manifest ({exc})"]
-    problems = []
+    problems, to_hash = [], []
     for name, entry in entries.items():
         path = folder / name
         if not path.is_file():
             problems.append(f"{path}: missing")
         elif path.stat().st_size != entry["bytes"]:
             problems.append(f"{path}: {path.stat().st_size} bytes, manifest says {entry['bytes']}")
-        elif sha256_file(path) != entry["sha256"]:
+        else:
+            to_hash.append(path)
+    for path, checksum in zip(to_hash, _checksums(to_hash, progress), strict=True):
+        if checksum != entries[path.name]["sha256"]:
             problems.append(f"{path}: sha256 differs from the manifest")
     extra = sorted(p.name for p in folder.iterdir() if p.name not in entries and p.name != MANIFEST)
     problems += [f"{folder / name}: not in the manifest" for name in extra]

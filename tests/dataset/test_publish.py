@@ -54,3 +54,17 @@ def test_publish_refuses_bad_input(example, tmp_path):
     with pytest.raises(GemFileError, match="this needs a 'database' file"):
         publish(example("captures"), tmp_path / "b")
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+
+
+def test_publish_and_verify_report_every_byte_they_hash(example, tmp_path):
+    calls = []
+    manifest = json.loads(
+        publish(example(), tmp_path / "pub", progress=lambda n, total: calls.append((n, total)))
+        .read_text()
+    )
+    size = sum(e["bytes"] for e in manifest["files"])
+    assert calls and sum(n for n, _ in calls) == size
+    assert {total for _, total in calls} == {size}
+    again = []
+    assert verify(tmp_path / "pub", progress=lambda n, total: again.append((n, total))) == []
+    assert sum(n for n, _ in again) == size and {t for _, t in again} == {size}

@@ -2,12 +2,28 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
+
 import click
 
+from gem3d.dataset.publish import Progress
 from gem3d.dataset.publish import publish as publish_db
 from gem3d.dataset.publish import verify as verify_dir
 
-from .options import message
+from .options import message, progress
+
+
+@contextmanager
+def hashing_bar() -> Iterator[Progress]:
+    """A progress bar of the bytes hashed, and the callback that drives it."""
+    with progress(desc="checksums", unit="B", unit_scale=True, unit_divisor=1024) as bar:
+
+        def step(done: int, total: int) -> None:
+            bar.total = total
+            bar.update(done)
+
+        yield step
 
 
 @click.command()
@@ -30,7 +46,10 @@ from .options import message
 )
 def publish(db: str, folder: str, withhold: str | None, key: str | None, license_text: str) -> None:
     """Publish database DB into the new FOLDER: files, manifest.json, DATASHEET.md."""
-    manifest = publish_db(db, folder, withhold=withhold, key_path=key, license_text=license_text)
+    with hashing_bar() as step:
+        manifest = publish_db(
+            db, folder, withhold=withhold, key_path=key, license_text=license_text, progress=step
+        )
     message(f"published {db} to {folder} (manifest {manifest})")
     if withhold:
         message(f"answer key for split {withhold} written to {key}; keep it private")
@@ -40,7 +59,8 @@ def publish(db: str, folder: str, withhold: str | None, key: str | None, license
 @click.argument("folder", type=click.Path(file_okay=False))
 def verify(folder: str) -> None:
     """Re-check a published FOLDER: sizes, checksums, schema, content id."""
-    problems = verify_dir(folder)
+    with hashing_bar() as step:
+        problems = verify_dir(folder, progress=step)
     for line in problems:
         click.echo(line)
     if problems:

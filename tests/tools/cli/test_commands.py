@@ -206,9 +206,11 @@ def test_export_commands(example, tmp_path):
 
 def test_publish_and_verify_commands(example, tmp_path):
     db = example()
-    run("publish", db, tmp_path / "pub", "--license", "CC-BY-4.0")
+    published = run("publish", db, tmp_path / "pub", "--license", "CC-BY-4.0")
     assert "CC-BY-4.0" in (tmp_path / "pub" / "DATASHEET.md").read_text()
-    run("verify", tmp_path / "pub")
+    verified = run("verify", tmp_path / "pub")
+    for result in (published, verified):  # the checksums' progress bar, on stderr
+        assert "checksums" in result.stderr and "100%" in result.stderr
     run(
         "publish",
         db,
