@@ -59,8 +59,9 @@ def test_publish_refuses_bad_input(example, tmp_path):
 def test_publish_and_verify_report_every_byte_they_hash(example, tmp_path):
     calls = []
     manifest = json.loads(
-        publish(example(), tmp_path / "pub", progress=lambda n, total: calls.append((n, total)))
-        .read_text()
+        publish(
+            example(), tmp_path / "pub", progress=lambda n, total: calls.append((n, total))
+        ).read_text()
     )
     size = sum(e["bytes"] for e in manifest["files"])
     assert calls and sum(n for n, _ in calls) == size

@@ -12,7 +12,8 @@ videos start from (`gem3d.tools.build.consensus`; kept in the shards folder for 
 The same workers (one pool of local processes, or the Dask cluster) fit the reference frames
 and then register the videos, the longest first.
 
-Progress goes to an optional event sink, as tuples:
+Progress goes to an optional event sink, as tuples: ``("plan", n_videos, annotations)`` once
+the source (opened once, to check, plan and assemble) and the annotations are checked,
 ``("reference", done, n_videos)`` as each reference frame is fitted (the consensus),
 ``("video", video_id, n_frames)`` when a video starts, ``("frames", video_id, n)`` as frames
 get done, ``("done", VideoOutcome)`` when it is finished or skipped, ``("assemble", n_shards)``.
@@ -44,7 +45,7 @@ from gem3d.tools.register.registered import RegisteredVideo
 from . import consensus as agreed
 from . import workers
 from .shards import shard_folder, shard_path, write_shard
-from .sources import open_source
+from .sources import Source, open_source
 
 Register = Callable[..., RegisteredVideo]
 Events = Callable[[tuple], None]
@@ -172,17 +173,15 @@ def build_video(
 
 
 def _plan(
-    source_path: Path, annotations: Path | None
+    source: Source, notes: Annotations | None
 ) -> tuple[list[str], str, dict[str, str], dict[str, int]]:
-    """The source's videos, kind, and each video's subject and frames (bad input, in the
-    source or the annotations, raises GemFileError here, before any work)."""
-    with open_source(source_path) as source:
-        source.check()
-        if annotations is not None:
-            Annotations.read(annotations).check(source.videos, source.subjects, source.kind)
-        videos = source.videos
-        subject_of = {v: source.subject_of(v) for v in videos}
-        return videos, source.kind, subject_of, {v: source.n_frames(v) for v in videos}
+    """The checked source's videos, kind, and each video's subject and frames (annotations
+    that do not match the source raise GemFileError here, before any work)."""
+    if notes is not None:
+        notes.check(source.videos, source.subjects, source.kind)
+    videos = source.videos
+    subject_of = {v: source.subject_of(v) for v in videos}
+    return videos, source.kind, subject_of, {v: source.n_frames(v) for v in videos}
 
 
 def _partials(folder: Path, name: str = "*") -> list[Path]:
@@ -211,16 +210,17 @@ def _agreed_neutrals(
     reference: agreed.Reference,
     params: Any,
     annotations: Path | None,
+    notes: Annotations | None,
     run: Callable[..., Any],
     emit: Events,
 ) -> dict[str, np.ndarray]:
     """The subjects' consensus neutrals, fitted from the reference frames of every subject
     with two or more videos and no hand-fitted neutral, and kept in the shards folder."""
-    hand = set() if annotations is None else set(Annotations.read(annotations).neutrals)
+    hand = set() if notes is None else set(notes.neutrals)
     count = Counter(subject_of.values())
     voters = [v for v, s in subject_of.items() if count[s] >= agreed.MIN_VIDEOS and s not in hand]
-    notes = None if annotations is None else str(annotations)
-    jobs = [(str(source), v, reference, params, notes) for v in voters]
+    folder_arg = None if annotations is None else str(annotations)
+    jobs = [(str(source), v, reference, params, folder_arg) for v in voters]
     fits: dict[str, np.ndarray | None] = {}
     for video_id, mesh in run(agreed.reference_job, jobs) if jobs else ():
         fits[video_id] = mesh
@@ -245,12 +245,12 @@ def _prepare_shards(folder: Path, videos: list[str], resume: bool) -> set[str]:
 
 
 def assemble(
-    source_path: str | os.PathLike,
+    source: Source,
     folder: str | os.PathLike,
     videos: list[str],
     output: str | os.PathLike,
 ) -> tuple[str, dict[str, int], list[str]]:
-    """Assemble a database from the shards of `videos` (in that order) of a source.
+    """Assemble a database from the shards of `videos` (in that order) of an open source.
 
     Returns
     -------
@@ -258,16 +258,13 @@ def assemble(
     flagged : dict mapping frame_reason names to flagged frame counts (reason != ok)
     subjects : list of the subject ids in the database
     """
-    source_path, folder, output = Path(source_path), Path(folder), Path(output)
+    source_path, folder, output = Path(source.path), Path(folder), Path(output)
     names = current_schema().enums["frame_reason"]
     shards = [(v, shard_path(folder, v)) for v in videos if shard_path(folder, v).exists()]
     if not shards:
         raise GemFileError(source_path, "no video could be registered: nothing to build")
     reasons: Counter[int] = Counter()
-    with (
-        open_source(source_path) as source,
-        create(output, "database", description=f"gem3d database of {source_path.name}") as out,
-    ):
+    with create(output, "database", description=f"gem3d database of {source_path.name}") as out:
         first: dict[str, Path] = {}
         for vid, path in shards:
             first.setdefault(source.subject_of(vid), path)
@@ -341,42 +338,48 @@ def build(
     if workers_count < 1:
         raise ValueError(f"workers must be at least 1, not {workers_count}")
     annotations = None if annotations is None else Path(annotations)
-    videos, kind, subject_of, frames = _plan(source, annotations)
-    reference = default_reference(kind) if consensus and register is None else None
-    register = register or _default_for(kind)
-    if annotations is not None and not _takes(register, "annotations"):
-        raise ValueError("this registration takes no annotations")
-    folder = shard_folder(output)
-    done = _prepare_shards(folder, videos, resume)
-    if resume:
-        for stale in _partials(output.parent, output.name):  # a killed assembly's temp file
-            stale.unlink()
-    report = BuildReport(output, "", reused=[v for v in videos if v in done])
-    with _runner(scheduler, workers_count, emit) as run:
-        neutrals: dict[str, np.ndarray] = {}
-        if (folder / agreed.FILE).exists():  # resumed: what the first run agreed on
-            neutrals = agreed.read_consensus(folder / agreed.FILE)
-        elif reference is not None and not done:  # (done without it: the first run had none)
-            neutrals = _agreed_neutrals(
-                source, folder, subject_of, reference, params, annotations, run, emit
-            )
-        if not _takes(register, "annotations"):  # a registration of its own, resumed
-            neutrals = {}
-        notes = None if annotations is None else str(annotations)
-        longest_first = sorted((v for v in videos if v not in done), key=lambda v: -frames[v])
-        jobs = [
-            (str(source), v, str(shard_path(folder, v)), register, params, notes,
-             {s: neutrals[s]} if (s := subject_of[v]) in neutrals else None)
-            for v in longest_first
-        ]  # fmt: skip
-        for outcome in run(build_video, jobs):  # the longest first: no long one left alone
-            if outcome.skipped:
-                report.skipped[outcome.video_id] = outcome.skipped
-            else:
-                report.built.append(outcome.video_id)
-            emit(("done", outcome))
-    emit(("assemble", len(report.built) + len(report.reused)))
-    report.content_id, report.flagged, report.subjects = assemble(source, folder, videos, output)
+    with open_source(source) as opened:  # once: to check, plan and assemble
+        opened.check()
+        notes = None if annotations is None else Annotations.read(annotations)
+        videos, kind, subject_of, frames = _plan(opened, notes)
+        emit(("plan", len(videos), notes))
+        reference = default_reference(kind) if consensus and register is None else None
+        register = register or _default_for(kind)
+        if annotations is not None and not _takes(register, "annotations"):
+            raise ValueError("this registration takes no annotations")
+        folder = shard_folder(output)
+        done = _prepare_shards(folder, videos, resume)
+        if resume:
+            for stale in _partials(output.parent, output.name):  # a killed assembly's temp file
+                stale.unlink()
+        report = BuildReport(output, "", reused=[v for v in videos if v in done])
+        with _runner(scheduler, workers_count, emit) as run:
+            neutrals: dict[str, np.ndarray] = {}
+            if (folder / agreed.FILE).exists():  # resumed: what the first run agreed on
+                neutrals = agreed.read_consensus(folder / agreed.FILE)
+            elif reference is not None and not done:  # (done without it: the first run had none)
+                neutrals = _agreed_neutrals(
+                    source, folder, subject_of, reference, params, annotations, notes, run, emit
+                )
+            if not _takes(register, "annotations"):  # a registration of its own, resumed
+                neutrals = {}
+            folder_arg = None if annotations is None else str(annotations)
+            longest_first = sorted((v for v in videos if v not in done), key=lambda v: -frames[v])
+            jobs = [
+                (str(source), v, str(shard_path(folder, v)), register, params, folder_arg,
+                 {s: neutrals[s]} if (s := subject_of[v]) in neutrals else None)
+                for v in longest_first
+            ]  # fmt: skip
+            for outcome in run(build_video, jobs):  # the longest first: no long one left alone
+                if outcome.skipped:
+                    report.skipped[outcome.video_id] = outcome.skipped
+                else:
+                    report.built.append(outcome.video_id)
+                emit(("done", outcome))
+        emit(("assemble", len(report.built) + len(report.reused)))
+        report.content_id, report.flagged, report.subjects = assemble(
+            opened, folder, videos, output
+        )
     if keep_shards:
         report.shards = folder
     else:

@@ -9,7 +9,6 @@ import click
 
 from gem3d.tools.build.database import BuildReport, VideoOutcome, build
 from gem3d.tools.build.workers import ClusterError, require_dask
-from gem3d.tools.register.annotations import Annotations
 
 from .options import is_quiet, message, output_option, progress
 
@@ -17,14 +16,23 @@ from .options import is_quiet, message, output_option, progress
 class Bars:
     """Progress bars from build events: one per video (frames), one overall (videos)."""
 
-    def __init__(self, n_videos: int) -> None:
-        self.overall = progress(total=n_videos, desc="videos", unit="video", position=0)
+    def __init__(self) -> None:
+        self.overall: Any = None  # drawn once the source is checked and its videos counted
         self.videos: dict[str, Any] = {}
         self.slots: dict[str, int] = {}  # screen line of each running video's bar
 
     def __call__(self, event: tuple) -> None:
         kind = event[0]
-        if kind == "video":
+        if kind == "plan":
+            _, n_videos, notes = event
+            if notes is not None:
+                message(
+                    f"annotations from {notes.path}: first-frame points of "
+                    f"{len(notes.feature_points)} videos, {len(notes.neutrals)} neutral meshes"
+                    + (f", a population of {len(notes.population)}" if notes.population else "")
+                )
+            self.overall = progress(total=n_videos, desc="videos", unit="video", position=0)
+        elif kind == "video":
             _, vid, n_frames = event
             if vid in self.videos:  # started again (a Dask worker lost mid-video): a new bar
                 self.videos.pop(vid).close()
@@ -62,7 +70,8 @@ class Bars:
     def close(self) -> None:
         for bar in self.videos.values():
             bar.close()
-        self.overall.close()
+        if self.overall is not None:
+            self.overall.close()
 
 
 def summary(report: BuildReport) -> list[str]:
@@ -137,8 +146,6 @@ def build_command(
     the neutral their reference frames agree on: each is fitted alone first, and the fits
     are aligned and averaged (--no-consensus: each video from its own).
     """
-    from gem3d.tools.build.sources import open_source
-
     if scheduler is not None and workers != 1:
         raise click.UsageError("give either --workers or --scheduler, not both")
     try:
@@ -146,18 +153,7 @@ def build_command(
             require_dask()
     except ClusterError as exc:
         raise click.ClickException(str(exc)) from None
-    with open_source(source) as f:
-        f.check()  # bad input is one line before any bar is drawn (the build checks again)
-        n_videos = len(f.videos)
-        if annotations is not None:
-            notes = Annotations.read(annotations)
-            notes.check(f.videos, f.subjects, f.kind)
-            message(
-                f"annotations from {annotations}: first-frame points of "
-                f"{len(notes.feature_points)} videos, {len(notes.neutrals)} neutral meshes"
-                + (f", a population of {len(notes.population)}" if notes.population else "")
-            )
-    bars = Bars(n_videos)
+    bars = Bars()
     try:
         report = build(
             source, output, workers_count=workers, scheduler=scheduler, resume=resume,

@@ -82,7 +82,7 @@ def demo(out: str, seed: int) -> None:
     _check(captures)
     click.echo("")
     click.echo(decode_summary(captures, folder / "decoded-points.png"))
-    bars = Bars(plan.n_videos())
+    bars = Bars()
     try:
         report = build(captures, database, workers_count=2, events=bars)
     finally:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from contextlib import contextmanager
+from typing import Any
 
 import click
 
@@ -16,14 +17,19 @@ from .options import message, progress
 
 @contextmanager
 def hashing_bar() -> Iterator[Progress]:
-    """A progress bar of the bytes hashed, and the callback that drives it."""
-    with progress(desc="checksums", unit="B", unit_scale=True, unit_divisor=1024) as bar:
+    """A progress bar of the bytes hashed, drawn when hashing starts, and its callback."""
+    bars: list[Any] = []
 
-        def step(done: int, total: int) -> None:
-            bar.total = total
-            bar.update(done)
+    def step(done: int, total: int) -> None:
+        if not bars:
+            bars.append(progress(total=total, desc="checksums", unit="B", unit_scale=True))
+        bars[0].update(done)
 
+    try:
         yield step
+    finally:
+        for bar in bars:
+            bar.close()
 
 
 @click.command()

@@ -20,6 +20,7 @@ from gem3d.tools.build import database as build_module
 from gem3d.tools.build.consensus import agreed_neutral
 from gem3d.tools.build.database import assemble, build
 from gem3d.tools.build.shards import shard_folder
+from gem3d.tools.build.sources import open_source
 from gem3d.tools.build.workers import DASK_MISSING
 from gem3d.tools.cli import main
 from gem3d.tools.register.annotations import Annotations
@@ -110,6 +111,13 @@ def test_clean_build_validates_and_is_laid_out(clean, captures):
 
 def test_two_workers_give_the_same_database(clean, captures, tmp_path, monkeypatch):
     monkeypatch.syspath_prepend(str(ROOT))
+    opened = []
+
+    def counting_open(path):
+        opened.append(path)
+        return open_source(path)
+
+    monkeypatch.setattr(build_module, "open_source", counting_open)  # the workers open their own
     events = []
     report = build(
         captures, tmp_path / "db.h5", register=truth_register, workers_count=2, events=events.append
@@ -117,6 +125,8 @@ def test_two_workers_give_the_same_database(clean, captures, tmp_path, monkeypat
     assert validate(report.output) == []
     assert report.content_id == clean.content_id
     assert progress_by_video(events) == frames_by_video(captures)  # per-video progress
+    assert opened == [captures]  # the building process opens its source once
+    assert events[0] == ("plan", len(VIDEOS), None)
 
 
 def test_killed_build_resumes_to_the_same_database(clean, captures, tmp_path):
@@ -169,7 +179,8 @@ def test_assembly_holds_one_video_at_a_time(captures, tmp_path, monkeypatch):
     for videos in (["S01_anger", "S02_anger"], VIDEOS):
         tracemalloc.start()
         try:
-            assemble(captures, shards, videos, tmp_path / f"db-{len(videos)}.h5")
+            with open_source(captures) as source:
+                assemble(source, shards, videos, tmp_path / f"db-{len(videos)}.h5")
             peaks[len(videos)] = tracemalloc.get_traced_memory()[1]
         finally:
             tracemalloc.stop()
