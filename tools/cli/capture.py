@@ -14,9 +14,9 @@ from gem3d.dataset.errors import GemFileError
 from gem3d.dataset.export import write_png, write_points
 from gem3d.dataset.reader import GemFile
 from gem3d.dataset.writer import create
+from gem3d.tools.capture.calibration_import import load_calibration
 from gem3d.tools.capture.captures_file import SimulationOptions, decode_video, simulate_captures
 from gem3d.tools.capture.field_sim import CaptureParams
-from gem3d.tools.capture.rig import load_calibration
 from gem3d.tools.capture.rig_file import calibration_tree
 from gem3d.tools.face.overlay import depth_overlay
 

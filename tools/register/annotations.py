@@ -32,13 +32,8 @@ import numpy as np
 
 from gem3d.dataset.errors import GemFileError
 from gem3d.dataset.reader import GemFile
-from gem3d.tools.capture.scans import (
-    ScanUnreadable,
-    read_annotation,
-    read_mesh,
-    write_annotation,
-    write_scan_mesh,
-)
+from gem3d.tools.capture.scan_writers import write_annotation, write_scan_mesh
+from gem3d.tools.capture.scans import ScanUnreadable, read_annotation, read_mesh
 from gem3d.tools.face.topology import FaceModel, generic_model
 
 from .shape_model import ShapeModel, learn_shape_model

@@ -37,6 +37,14 @@ from gem3d.dataset.atomic import atomic_dir
 from gem3d.dataset.errors import GemFileError
 from gem3d.dataset.reader import GemFile
 from gem3d.tools.capture.rig import PinholeIntrinsics
+from gem3d.tools.capture.scan_writers import (
+    write_annotation,
+    write_image,
+    write_json,
+    write_landmarks,
+    write_scan_mesh,
+    write_truth,
+)
 from gem3d.tools.capture.scans import (
     ANNOTATION_FILE,
     CAMERA_FILE,
@@ -47,12 +55,6 @@ from gem3d.tools.capture.scans import (
     MESH_SUFFIXES,
     TRUTH_FILE,
     ScanCamera,
-    write_annotation,
-    write_image,
-    write_json,
-    write_landmarks,
-    write_scan_mesh,
-    write_truth,
 )
 from gem3d.tools.face import scene
 from gem3d.tools.face.render import Camera, rasterize, render, triangulate

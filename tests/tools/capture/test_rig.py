@@ -5,7 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from gem3d.tools.capture.rig import PinholeIntrinsics, Rig, default_rig, load_calibration
+from gem3d.tools.capture.calibration_import import load_calibration
+from gem3d.tools.capture.rig import PinholeIntrinsics, Rig, default_rig
 
 DISTORTED = PinholeIntrinsics(
     1600.0, 1590.0, 322.0, 236.0, 640, 480, k1=-0.25, k2=0.12, p1=1e-3, p2=-6e-4, k3=-0.02

@@ -8,6 +8,12 @@ import pytest
 
 from gem3d.dataset import GemFileError
 from gem3d.tools.capture.rig import PinholeIntrinsics
+from gem3d.tools.capture.scan_writers import (
+    write_image,
+    write_json,
+    write_landmarks,
+    write_scan_mesh,
+)
 from gem3d.tools.capture.scans import (
     ScanCamera,
     ScanFolder,
@@ -18,10 +24,6 @@ from gem3d.tools.capture.scans import (
     read_landmarks,
     read_mesh,
     subject_sex,
-    write_image,
-    write_json,
-    write_landmarks,
-    write_scan_mesh,
 )
 from gem3d.tools.face.topology import generic_model
 

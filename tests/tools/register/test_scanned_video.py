@@ -19,7 +19,8 @@ from gem3d.dataset import GemFileError, open_file, validate
 from gem3d.tools.build.database import build
 from gem3d.tools.build.shards import shard_folder
 from gem3d.tools.capture.rig import PinholeIntrinsics
-from gem3d.tools.capture.scans import ScanFolder, read_mesh, write_scan_mesh
+from gem3d.tools.capture.scan_writers import write_scan_mesh
+from gem3d.tools.capture.scans import ScanFolder, read_mesh
 from gem3d.tools.cli.main import cli
 from gem3d.tools.face.pose import rigid_align
 from gem3d.tools.register.annotations import annotations_in, write_annotations
