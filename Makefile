@@ -15,6 +15,7 @@ $(VENV)/.base: pyproject.toml
 
 $(VENV)/.test: $(VENV)/.base
 	$(BIN)/python -m pip install -q -e '.[test]'
+	$(BIN)/python -m pip install -q -e '.[cholmod]' || echo "CHOLMOD not installed (scikit-sparse needs libsuitesparse-dev): deformation transfer uses scipy's sparse LU, and its CHOLMOD tests are skipped"
 	touch $@
 
 demo: $(VENV)/.base

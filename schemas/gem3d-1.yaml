@@ -31,7 +31,7 @@
 #   a non-finite value where `finite` is set, a broken reference or an out-of-range index is
 #   an error; an item the schema does not know is a warning.
 name: gem3d
-version: 1.1.0
+version: 1.2.0
 doc: >-
   Files of the gem3d toolkit for 3D facial-expression video: generator ground truth,
   structured-light captures, the registered expression database, and (in later versions)
@@ -77,6 +77,12 @@ dimensions:
   Wf: {scope: file, doc: "columns of one camera field (640 for NTSC; a database of scans: columns of their texture images)"}
   Ht: {scope: subject, doc: rows of a subject's albedo texture image}
   Wt: {scope: subject, doc: columns of a subject's albedo texture image}
+  Ns: {scope: file, doc: training subjects of a model}
+  Nv: {scope: file, doc: training videos of a model}
+  M: {scope: file, doc: "embedded training points of a model (its training videos, resampled)"}
+  D: {scope: file, doc: "features of a deformation vector (3 V: the coarse standard model's vertices)"}
+  Pc: {scope: file, doc: principal components the manifold's distances are taken in}
+  C: {scope: file, doc: clusters of a model's probabilistic model}
 
 kinds:
   subjects:
@@ -100,11 +106,19 @@ kinds:
       fields, texture, range pixels and tracked points only where the scanner gave images
       and a camera, and range points only where its scans are not already in the generic
       model's topology.
+  model:
+    doc: >-
+      A trained generalized expression manifold (gem3d train): the standard model, the
+      training frames' deformations transferred onto it, resampled and embedded by
+      Lipschitz embedding with geodesic distance, and the probabilistic model on the
+      manifold (clusters and probability tables), with the training parameters, subjects
+      and the content id of the database it was trained on. No pickled objects: arrays and
+      documented attributes only.
 
 root:
   doc: The file's root group.
   attributes:
-    - {name: gem3d_kind, dtype: str, enum: [subjects, captures, database], doc: the file kind}
+    - {name: gem3d_kind, dtype: str, enum: [subjects, captures, database, model], doc: the file kind}
     - {name: gem3d_schema_version, dtype: str, doc: "schema version the file follows (MAJOR.MINOR.PATCH)"}
     - {name: gem3d_version, dtype: str, identity: false, doc: version of the software that wrote the file}
     - {name: created, dtype: str, identity: false, doc: "creation time, ISO 8601 UTC"}
@@ -124,12 +138,12 @@ root:
             - {name: "{version}", dtype: str, shape: [], doc: "the schema document as JSON"}
 
     - name: model
-      kinds: [subjects, database]
+      kinds: [subjects, database, model]
       doc: >-
         The generic face model: one surface parameterisation at two resolutions that
         correspond exactly, its named feature points and rigid vertices. In a subjects file
         it is the generator's mean face; a database copies the generic model registration
-        fitted.
+        fitted; a model file copies its database's (the topology of its standard model).
       attributes:
         - {name: name, dtype: str, doc: model name and version}
       groups:
@@ -171,6 +185,70 @@ root:
               datasets:
                 - {name: coarse_index, dtype: int32, shape: [Ri], index_into: V, storage: mesh, doc: coarse vertices of the region}
                 - {name: dense_index, dtype: int32, shape: [Rid], index_into: Vd, storage: mesh, doc: dense vertices of the region}
+
+    - name: standard
+      kinds: [model]
+      doc: >-
+        The standard model (paper Sec. 4): the generalised-Procrustes mean of the training
+        subjects' neutral meshes, in the first training subject's head frame, mm.
+      attributes:
+        - {name: pinned, dtype: str, doc: "feature point whose vertex deformation transfer holds at its undeformed position"}
+      datasets:
+        - {name: coarse, dtype: float32, shape: [V, 3], units: mm, frame: head, finite: true, storage: mesh, doc: standard coarse mesh}
+        - {name: dense, dtype: float32, shape: [Vd, 3], units: mm, frame: head, finite: true, storage: mesh, doc: standard dense mesh}
+
+    - name: training
+      kinds: [model]
+      doc: What the model was trained on, and how.
+      attributes:
+        - {name: database_content_id, dtype: str, doc: content id of the database trained on}
+        - {name: parameters, dtype: str, doc: "every training parameter, as JSON (gem3d.tools.manifold.training.TrainingParams)"}
+        - {name: split, dtype: str, required: false, doc: the database split the fold is taken from}
+        - {name: fold, dtype: str, required: false, doc: the fold whose training subjects were used}
+        - {name: solver, dtype: str, doc: "the sparse solver of deformation transfer (cholmod or splu)"}
+      datasets:
+        - {name: subjects, dtype: str, shape: [Ns], doc: training subject ids}
+        - {name: held_out, dtype: str, shape: ["*"], doc: subjects of the database kept out of training}
+        - {name: videos, dtype: str, shape: [Nv], doc: training video ids}
+        - {name: video_expression, dtype: uint8, shape: [Nv], enum: expression, storage: small, doc: expression of each training video}
+        - {name: video_frames, dtype: int64, shape: [Nv], storage: small, doc: native frames of each training video}
+
+    - name: manifold
+      kinds: [model]
+      doc: >-
+        The generalized expression manifold: each training video's coarse standard-model
+        deformation vectors resampled to a common length (cubic spline), projected onto
+        principal components, and embedded by Lipschitz embedding with geodesic distance to
+        six reference sets, the apex frames of each expression (paper Sec. 4.2).
+      attributes:
+        - {name: n_neighbors, dtype: int64, doc: k of the neighbour graph and of out-of-sample embedding}
+      datasets:
+        - {name: pca_mean, dtype: float64, shape: [D], finite: true, storage: small, doc: mean deformation vector}
+        - {name: pca_components, dtype: float64, shape: [Pc, D], finite: true, storage: small, doc: principal axes (rows)}
+        - {name: points, dtype: float64, shape: [M, Pc], finite: true, storage: small, doc: training points in the principal space}
+        - {name: embedding, dtype: float64, shape: [M, 6], finite: true, storage: small, doc: "Lipschitz embedding: geodesic distance to each reference set, in the fixed expression order"}
+        - {name: reference, dtype: bool, shape: [M, 6], storage: small, doc: membership of each point in each expression's reference set}
+        - {name: video, dtype: int32, shape: [M], index_into: Nv, storage: small, doc: training video of each point}
+        - {name: frame, dtype: float32, shape: [M], finite: true, storage: small, doc: fractional frame of each point in its video}
+        - {name: expression, dtype: uint8, shape: [M], enum: expression, storage: small, doc: expression of each point's video}
+        - {name: intensity, dtype: float32, shape: [M], finite: true, storage: small, doc: expression intensity of each point (its video's labels, resampled)}
+        - {name: cluster, dtype: int32, shape: [M], index_into: C, storage: small, doc: cluster of each point}
+
+    - name: clusters
+      kinds: [model]
+      doc: >-
+        The probabilistic model on the manifold (paper Sec. 5.1): K-means clusters of the
+        embedded training points and the probability tables; expressions in the fixed order.
+      datasets:
+        - {name: centres, dtype: float64, shape: [C, 6], finite: true, storage: small, doc: cluster centres in the embedded space}
+        - {name: sigma, dtype: float64, shape: [C], finite: true, storage: small, doc: "each cluster's spread sigma_c (RMS distance of its members to its centre)"}
+        - {name: intensity, dtype: float64, shape: [C, 6], finite: true, storage: small, doc: each cluster's mean intensity of each expression}
+        - {name: transition_counts, dtype: int64, shape: [C, C], storage: small, doc: "T[n1, n2]: consecutive native training frames in c_n1 then c_n2"}
+        - {name: transition, dtype: float64, shape: [C, C], finite: true, storage: small, doc: "p(c_n2 | c_n1) at [n1, n2]"}
+        - {name: cluster_given_expression, dtype: float64, shape: [6, C], finite: true, storage: small, doc: "p(c | S) at [S, c]"}
+        - {name: expression_given_cluster, dtype: float64, shape: [C, 6], finite: true, storage: small, doc: "p(S | c) at [c, S]"}
+        - {name: expression_prior, dtype: float64, shape: [6], finite: true, storage: small, doc: "p(S)"}
+        - {name: expression_transition, dtype: float64, shape: [6, 6], finite: true, storage: small, doc: "p(S_t | S_t-1) at [S_t-1, S_t]"}
 
     - name: sessions
       kinds: [captures, database]
@@ -217,6 +295,7 @@ root:
                     - {name: stripe_width_px, dtype: float64, units: projector_px, doc: stripe width}
 
     - name: subjects
+      kinds: [subjects, captures, database]
       doc: The subjects, one group each, named by subject id.
       groups:
         - name: "{subject}"
@@ -264,6 +343,7 @@ root:
                 - {name: translation, dtype: float32, shape: [3], units: mm, finite: true, kinds: [database], storage: small, doc: head position of the neutral frame (camera frame)}
 
     - name: videos
+      kinds: [subjects, captures, database]
       doc: The videos, one group each, named by video id.
       groups:
         - name: "{video}"

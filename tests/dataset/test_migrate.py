@@ -28,7 +28,7 @@ def test_registered_migration_upgrades_to_a_valid_file(example, tmp_path, monkey
     content_id = migrate.upgrade(p, new)
     assert validate(new) == []
     with open_file(new) as f:
-        assert f.schema_version == "1.1.0" and f.content_id == content_id
+        assert f.schema_version == "1.2.0" and f.content_id == content_id
         assert len(f.videos) == 4
 
 

@@ -25,8 +25,8 @@ def walk(spec: GroupSpec):
 
 def test_current_schema_loads_and_round_trips_json():
     schema = current_schema()
-    assert schema.version == "1.1.0" and schema.major == 1
-    assert set(schema.kinds) == {"subjects", "captures", "database"}
+    assert schema.version == "1.2.0" and schema.major == 1
+    assert set(schema.kinds) == {"subjects", "captures", "database", "model"}
     again = Schema.from_json(schema.to_json())
     assert again.root == schema.root
 
@@ -63,7 +63,7 @@ def test_lookup_binds_wildcards():
 def test_ground_truth_and_specs_are_outside_the_content_id():
     schema = current_schema()
     assert not schema.in_identity("/videos/V/ground_truth/coarse")
-    assert not schema.in_identity("/specifications/gem3d/1.1.0")
+    assert not schema.in_identity("/specifications/gem3d/1.2.0")
     assert schema.in_identity("/videos/V/coarse")
 
 
@@ -100,3 +100,17 @@ def test_files_of_schema_1_0_0_still_open_and_validate(example):
     assert validate(p) == [] and validate(p, against="current") == []
     with open_file(p) as f:
         assert f.schema_version == "1.0.0" and len(f.videos) == 4
+
+
+def test_files_of_schema_1_1_0_still_open_and_validate(example):
+    """1.2.0 only adds the `model` kind: a database written with 1.1.0 reads and validates."""
+    old = yaml.safe_load((Path(__file__).parent / "data" / "gem3d-1.1.0.yaml").read_text())
+    assert old["version"] == "1.1.0" and "model" not in old["kinds"]
+    p = example()
+    with h5py.File(p, "r+") as f:
+        del f[SPEC_GROUP]
+        f.require_group(SPEC_GROUP).create_dataset(
+            "1.1.0", data=Schema.from_document(old).to_json(), dtype=h5py.string_dtype()
+        )
+        f.attrs["gem3d_schema_version"] = "1.1.0"
+    assert validate(p) == [] and validate(p, against="current") == []

@@ -26,4 +26,4 @@ def test_reference_lists_every_dataset():
 
 def test_schema_of_a_file(example):
     result = CliRunner().invoke(cli, ["schema", str(example()), "--json"])
-    assert result.exit_code == 0 and '"version": "1.1.0"' in result.output
+    assert result.exit_code == 0 and '"version": "1.2.0"' in result.output

@@ -24,6 +24,8 @@ COMMANDS = {
     "demo": "gem3d.tools.cli.demo:demo",
     "schema": "gem3d.tools.cli.schema:schema",
     "synth": "gem3d.tools.cli.synth:synth_group",
+    "train": "gem3d.tools.cli.train:train_command",
+    "plot": "gem3d.tools.cli.plot:plot",
     "eval": "gem3d.eval.cli:eval_group",
 }
 

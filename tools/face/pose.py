@@ -30,6 +30,17 @@ def rigid_align(
     return source @ R.T + t
 
 
+def umeyama(source: np.ndarray, target: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """Similarity (scale, R, t) minimising |s R source + t - target|^2, points (n, 3)."""
+    ms, mt = source.mean(axis=0), target.mean(axis=0)
+    a, b = source - ms, target - mt
+    U, S, Vt = np.linalg.svd(b.T @ a / len(a))
+    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))])
+    R = U @ D @ Vt
+    s = float(np.trace(np.diag(S) @ D) / (a**2).sum(axis=1).mean())
+    return s, R, mt - s * R @ ms
+
+
 def robust_rigid_fit(source: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Pose mapping source points (n, 3) onto target (n, 3), outliers rejected iteratively."""
     ok = np.isfinite(target).all(axis=1)

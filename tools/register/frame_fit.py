@@ -23,23 +23,12 @@ import scipy.sparse as sp
 from scipy.sparse.linalg import SuperLU, splu
 
 from gem3d.tools.capture.rig import PinholeIntrinsics
-from gem3d.tools.face.pose import robust_rigid_fit
+from gem3d.tools.face.pose import robust_rigid_fit, umeyama
 from gem3d.tools.face.topology import FaceModel
 
 from .asap import AsapFit, AsapParams, SurfaceTargets
 from .params import RegistrationParams, Surface
 from .shape_model import ShapeModel
-
-
-def umeyama(source: np.ndarray, target: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-    """Similarity (scale, R, t) minimising |s R source + t - target|^2, points (n, 3)."""
-    ms, mt = source.mean(axis=0), target.mean(axis=0)
-    a, b = source - ms, target - mt
-    U, S, Vt = np.linalg.svd(b.T @ a / len(a))
-    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))])
-    R = U @ D @ Vt
-    s = float(np.trace(np.diag(S) @ D) / (a**2).sum(axis=1).mean())
-    return s, R, mt - s * R @ ms
 
 
 def mesh_laplacian(n: int, faces: np.ndarray) -> sp.csr_matrix:

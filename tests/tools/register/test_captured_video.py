@@ -11,7 +11,7 @@ from scipy.spatial.transform import Rotation
 from gem3d.dataset import open_file
 from gem3d.eval.accuracy_registration import score_video
 from gem3d.tools.capture.rig import PinholeIntrinsics
-from gem3d.tools.face.pose import rigid_align, robust_rigid_fit
+from gem3d.tools.face.pose import rigid_align, robust_rigid_fit, umeyama
 from gem3d.tools.face.topology import generic_model
 from gem3d.tools.register.annotations import Annotations
 from gem3d.tools.register.captured_video import (
@@ -24,7 +24,6 @@ from gem3d.tools.register.frame_fit import (
     pull_lips,
     released_rest,
     turned_away,
-    umeyama,
     vertex_normals,
 )
 from gem3d.tools.register.mouth_opening import LipEdges

@@ -1,0 +1,121 @@
+"""Lipschitz embedding with geodesic distance (paper Sec. 4.2).
+
+A point ``o`` is embedded as ``F(o) = (d(o; A_1), ..., d(o; A_k))``, its distances to the
+nearest member of each reference set (the apex frames of one expression each), where ``d``
+is the geodesic distance on the manifold: the shortest path on a graph joining each training
+point to its k nearest neighbours (edge weights Euclidean, as in Isomap). Each reference
+set's distances come from one multi-source shortest-path run, never an all-pairs matrix. A
+new point is attached to its k nearest training points: ``d(o; A) = min_i |o - p_i| +
+d(p_i; A)``. The neighbour search may work in a PCA space (at most 50 dimensions here); the
+search is exact (brute force), so its recall against exact search is 1.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.sparse.csgraph import connected_components, dijkstra
+from sklearn.decomposition import PCA
+from sklearn.neighbors import NearestNeighbors, kneighbors_graph
+
+MAX_COMPONENTS = 50
+
+
+class DisconnectedGraphError(ValueError):
+    """The neighbour graph falls apart, so some geodesic distances would be infinite."""
+
+
+class LipschitzEmbedding:
+    """Embed points by their geodesic distances to reference sets.
+
+    Parameters
+    ----------
+    n_neighbors : int, default 10
+        k of the neighbour graph and of the out-of-sample attachment.
+    n_components : int or None, default 50
+        Dimensions of the PCA space the distances are taken in (None: the input space).
+    seed : int, default 0
+        Seed of the randomised PCA solver.
+
+    Attributes
+    ----------
+    mean_, components_ : ndarray of shape (n_features,), (n_components, n_features)
+        The PCA projection (absent with ``n_components=None``).
+    points_ : ndarray of shape (n_points, n_dims)
+        The training points in the space the distances are taken in.
+    embedding_ : ndarray of shape (n_points, n_reference_sets)
+        ``F`` of every training point.
+    """
+
+    def __init__(
+        self, *, n_neighbors: int = 10, n_components: int | None = 50, seed: int = 0
+    ) -> None:
+        self.n_neighbors = n_neighbors
+        self.n_components = n_components
+        self.seed = seed
+
+    def fit(self, X: np.ndarray, reference: np.ndarray) -> LipschitzEmbedding:
+        """Learn the embedding of the training points.
+
+        Parameters
+        ----------
+        X : ndarray of shape (n_points, n_features)
+        reference : ndarray of shape (n_points, n_reference_sets), bool
+            Membership of each point in each reference set.
+        """
+        X = np.asarray(X, np.float64)
+        reference = np.asarray(reference, bool)
+        if X.ndim != 2 or reference.ndim != 2 or len(reference) != len(X):
+            raise ValueError(
+                f"expected points (N, D) and reference sets (N, k), got {X.shape}, "
+                f"{reference.shape}"
+            )
+        if not np.isfinite(X).all():
+            raise ValueError("the points must be finite")
+        empty = np.flatnonzero(~reference.any(axis=0))
+        if len(empty):
+            raise ValueError(f"reference set {int(empty[0])} has no member")
+        if not 1 <= self.n_neighbors < len(X):
+            raise ValueError(
+                f"n_neighbors must be between 1 and the number of points - 1 ({len(X) - 1}),"
+                f" not {self.n_neighbors}"
+            )
+        if self.n_components is not None and not 1 <= self.n_components <= MAX_COMPONENTS:
+            raise ValueError(f"n_components must be 1..{MAX_COMPONENTS} or None")
+        self.points_ = self._fit_projection(X)
+        self.graph_ = kneighbors_graph(self.points_, self.n_neighbors, mode="distance")
+        n_parts, part = connected_components(self.graph_, directed=False)
+        if n_parts > 1:
+            sizes = np.bincount(part)
+            raise DisconnectedGraphError(
+                f"the {self.n_neighbors}-nearest-neighbour graph of {len(X)} points has "
+                f"{n_parts} separate parts (sizes {sorted(sizes.tolist(), reverse=True)[:5]}):"
+                " raise n_neighbors"
+            )
+        self.embedding_ = np.column_stack(
+            [self.distances_to(np.flatnonzero(members)) for members in reference.T]
+        )
+        self.search_ = NearestNeighbors(n_neighbors=self.n_neighbors).fit(self.points_)
+        return self
+
+    def _fit_projection(self, X: np.ndarray) -> np.ndarray:
+        if self.n_components is None or self.n_components >= min(X.shape):
+            self.mean_ = np.zeros(X.shape[1])
+            self.components_ = np.eye(X.shape[1])
+            return X
+        pca = PCA(self.n_components, svd_solver="randomized", random_state=self.seed).fit(X)
+        self.mean_, self.components_ = pca.mean_, pca.components_
+        return self.project(X)
+
+    def project(self, X: np.ndarray) -> np.ndarray:
+        """Points (M, n_features) in the space the distances are taken in."""
+        return (np.asarray(X, np.float64) - self.mean_) @ self.components_.T
+
+    def distances_to(self, sources: np.ndarray) -> np.ndarray:
+        """Geodesic distance (n_points,) of every training point to the nearest of `sources`:
+        one multi-source shortest-path run."""
+        return dijkstra(self.graph_, directed=False, indices=sources, min_only=True)
+
+    def transform(self, X: np.ndarray) -> np.ndarray:
+        """Embed new points out of sample, (M, n_features) -> (M, n_reference_sets)."""
+        distance, index = self.search_.kneighbors(self.project(X))
+        return (distance[:, :, None] + self.embedding_[index]).min(axis=1)
