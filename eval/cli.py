@@ -14,8 +14,10 @@ BENCHMARKS = {
     "build": "gem3d.eval.bench_build",
     "capture": "gem3d.eval.bench_capture",
     "dataset": "gem3d.eval.bench_dataset",
+    "embed": "gem3d.eval.bench_embed",
     "registration": "gem3d.eval.bench_registration",
     "render": "gem3d.eval.bench_render",
+    "transfer": "gem3d.eval.bench_transfer",
 }
 ACCURACY = {
     "capture": "gem3d.eval.accuracy_capture",

@@ -14,6 +14,9 @@ from gem3d.dataset.validate import validate_isolated
 from gem3d.tools.build.database import build
 from gem3d.tools.capture.captures_file import decode_video, simulate_captures
 from gem3d.tools.face.overlay import depth_overlay
+from gem3d.tools.manifold.figure import manifold_image
+from gem3d.tools.manifold.model_file import write_model
+from gem3d.tools.manifold.training import train
 from gem3d.tools.synth import population
 from gem3d.tools.synth.preview import contact_sheet
 from gem3d.tools.synth.stats import realism_report
@@ -60,9 +63,10 @@ def decode_summary(captures: Path, overlay: Path) -> str:
 def demo(out: str, seed: int) -> None:
     """Synthesise the quick preset (contact sheet, realism figures), film it with the
     simulated scanner, decode the captures (texture with range points by depth), build the
-    database from them (registration, two workers), then validate and summarise it.
+    database from them (registration, two workers), validate and summarise it, and train the
+    generalized expression manifold with one subject held out (model file, manifold plot).
 
-    Later stages (training, recognition, editing, evaluation) join as they land.
+    Later stages (recognition, editing, evaluation) join as they land.
     """
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
@@ -99,3 +103,30 @@ def demo(out: str, seed: int) -> None:
         message(f"fitted coarse mesh and tracked points of {first} at its apex: {fitted}")
         click.echo("")
         click.echo(render_summary(summary(f), frames_table(f)))
+        click.echo("")
+        click.echo(train_summary(f, folder))
+
+
+def train_summary(f: GemFile, folder: Path) -> str:
+    """Train the manifold with the last subject held out; save the model and its plot."""
+    model, picture = folder / "model.h5", folder / "manifold.png"
+    model.unlink(missing_ok=True)
+    held_out = sorted(f.subjects)[-1]
+    subjects = [s for s in sorted(f.subjects) if s != held_out]
+    with progress(total=1, desc="training", unit="video") as bar:
+
+        def step(stage: str, done: int, total: int) -> None:
+            if stage == "transfer":
+                bar.total = total
+                bar.update(done - bar.n)
+
+        trained = train(f, subjects, progress=step)
+    write_model(model, trained, f)
+    _check(model)
+    write_png(picture, manifold_image(trained))
+    message(f"the generalized expression manifold on three of its six axes: {picture}")
+    return (
+        f"trained {model} on {', '.join(subjects)} ({held_out} held out): "
+        f"{len(trained.videos)} videos, {len(trained.embedding.embedding_)} embedded points, "
+        f"{trained.params.n_clusters} clusters"
+    )

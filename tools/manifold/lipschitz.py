@@ -12,6 +12,8 @@ search is exact (brute force), so its recall against exact search is 1.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 from scipy.sparse.csgraph import connected_components, dijkstra
 from sklearn.decomposition import PCA
@@ -44,6 +46,9 @@ class LipschitzEmbedding:
         The training points in the space the distances are taken in.
     embedding_ : ndarray of shape (n_points, n_reference_sets)
         ``F`` of every training point.
+    timings_ : dict
+        Seconds of the projection and neighbour graph (``graph_s``) and of the shortest paths
+        (``paths_s``).
     """
 
     def __init__(
@@ -81,8 +86,10 @@ class LipschitzEmbedding:
             )
         if self.n_components is not None and not 1 <= self.n_components <= MAX_COMPONENTS:
             raise ValueError(f"n_components must be 1..{MAX_COMPONENTS} or None")
+        start = time.perf_counter()
         self.points_ = self._fit_projection(X)
         self.graph_ = kneighbors_graph(self.points_, self.n_neighbors, mode="distance")
+        graph_s = time.perf_counter() - start
         n_parts, part = connected_components(self.graph_, directed=False)
         if n_parts > 1:
             sizes = np.bincount(part)
@@ -91,9 +98,11 @@ class LipschitzEmbedding:
                 f"{n_parts} separate parts (sizes {sorted(sizes.tolist(), reverse=True)[:5]}):"
                 " raise n_neighbors"
             )
+        start = time.perf_counter()
         self.embedding_ = np.column_stack(
             [self.distances_to(np.flatnonzero(members)) for members in reference.T]
         )
+        self.timings_ = {"graph_s": graph_s, "paths_s": time.perf_counter() - start}
         self.search_ = NearestNeighbors(n_neighbors=self.n_neighbors).fit(self.points_)
         return self
 

@@ -71,6 +71,40 @@ def _frames(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     return np.stack([e1, e2, n], axis=-1)
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of (m, 3) arrays (np.cross is slower at this size)."""
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
+def _frame_operators(
+    source_inverse: np.ndarray, triangles: np.ndarray, n_vertices: int
+) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+    """The source gradients' entries ``c`` (3F, 3) as ``E X + Q N``: sparse E (3F, n) from the
+    deformed vertices X (n, 3) and Q (3F, F) from the scaled normals N (F, 3).
+
+    Row 3j + r of ``c`` holds column r of ``S_j = V'_j V_j^-1``, i.e. ``sum_m V_j^-1[m, r]``
+    times V'_j's column m: the edges v2 - v1, v3 - v1 (m = 0, 1) and the normal (m = 2).
+    """
+    n_tri = len(triangles)
+    inv = source_inverse  # (F, 3, 3): [j, m, r]
+    rows = 3 * np.arange(n_tri)[:, None] + np.arange(3)  # (F, 3): row of (j, r)
+    v1, v2, v3 = triangles.T
+    # edge m = 0: v2 - v1, m = 1: v3 - v1, each weighted by inv[j, m, r] in row (j, r)
+    r_idx = np.concatenate([rows, rows, rows, rows], axis=1).ravel()
+    c_idx = np.stack([v2, v3, v1, v1], axis=1).repeat(3, axis=1).ravel()
+    w = np.concatenate([inv[:, 0], inv[:, 1], -inv[:, 0], -inv[:, 1]], axis=1).ravel()
+    edges = sp.csr_matrix((w, (r_idx, c_idx)), shape=(3 * n_tri, n_vertices))
+    normals = sp.csr_matrix(
+        (inv[:, 2].ravel(), (rows.ravel(), np.repeat(np.arange(n_tri), 3))),
+        shape=(3 * n_tri, n_tri),
+    )
+    return edges, normals
+
+
 def _gradient_matrix(target: np.ndarray, triangles: np.ndarray) -> sp.csr_matrix:
     """``A`` (3F, n) of Eq. 1: row 3j + r is column r of target triangle j's gradient."""
     w1, w2, w3 = (target[triangles[:, k]] for k in range(3))
@@ -145,25 +179,28 @@ class DeformationTransfer:
         free = np.ones(len(target), bool)
         free[self.pinned] = False
         self.free_ = np.flatnonzero(free)
-        self.pinned_column_ = A[:, self.pinned].toarray()  # (3F, 1)
-        self.Am_ = A[:, self.free_].tocsr()
-        normal = (self.Am_.T @ self.Am_).tocsc()
+        Am = A[:, self.free_]
+        AmT = Am.T.tocsr()
+        # Am' c, with c the source gradients of a frame (Eq. 2), is linear in the frame's
+        # edges and scaled normals: K X + Hn N, both sparse, folded together once here
+        edges, normals = _frame_operators(self.source_inverse_, self.triangles_, len(target))
+        self.edge_operator_ = (AmT @ edges).tocsr()
+        self.normal_operator_ = (AmT @ normals).tocsr()
+        self.pinned_rhs_ = np.asarray(AmT @ A[:, [self.pinned]].toarray()) * target[self.pinned]
+        normal = (AmT @ Am).tocsc()
         self.sigma_ = float(self.sigma * normal.diagonal().mean())
         system = normal + self.sigma_ * sp.identity(normal.shape[0], format="csc")
         self.factor_ = factorise(system, self.solver)
         self.solver_ = self.factor_.solver
         return self
 
-    def gradients(self, deformed: np.ndarray) -> np.ndarray:
-        """Source deformation gradients ``S_j`` (n_triangles, 3, 3) of one deformed frame."""
-        return _frames(np.asarray(deformed, np.float64), self.triangles_) @ self.source_inverse_
-
     def _rhs(self, deformed: np.ndarray) -> np.ndarray:
         """``Am' d`` of Eq. 3 for one deformed source frame, (n_free, 3)."""
-        S = self.gradients(deformed)
-        c = S.transpose(0, 2, 1).reshape(-1, 3)  # row 3j + r: column r of S_j
-        d = c - self.pinned_column_ * self.target_[self.pinned]
-        return self.Am_.T @ d
+        t = self.triangles_
+        e1, e2 = deformed[t[:, 1]] - deformed[t[:, 0]], deformed[t[:, 2]] - deformed[t[:, 0]]
+        n = _cross(e1, e2)
+        n /= np.sqrt(np.sqrt((n * n).sum(axis=1)))[:, None]
+        return self.edge_operator_ @ deformed + self.normal_operator_ @ n - self.pinned_rhs_
 
     def transfer(self, deformed: np.ndarray, previous: np.ndarray | None = None) -> np.ndarray:
         """The target deformed as `deformed` deforms the source, (n_vertices, 3).

@@ -6,7 +6,7 @@ import h5py
 import pytest
 from click.testing import CliRunner
 
-from gem3d.dataset import open_file
+from gem3d.dataset import open_file, validate
 from gem3d.tools.cli.main import cli
 
 
@@ -245,6 +245,10 @@ def test_demo(tmp_path, monkeypatch):
         and (tmp_path / "demo" / "contact-sheet.png").stat().st_size > 10_000
         and (tmp_path / "demo" / "registered-fit.png").stat().st_size > 10_000
     )
+    # the manifold trained on the database built from captures, one subject held out
+    assert "trained" in result.stdout and "(S02 held out)" in result.stdout
+    assert validate(tmp_path / "demo" / "model.h5") == []
+    assert (tmp_path / "demo" / "manifold.png").stat().st_size > 10_000
 
 
 def test_interrupted_curation_command_leaves_input_and_no_output(example, tmp_path, monkeypatch):

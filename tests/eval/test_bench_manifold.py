@@ -1,0 +1,21 @@
+"""The manifold's benchmarks run and report what they measure (not their speed)."""
+
+from __future__ import annotations
+
+from gem3d.eval import bench_embed, bench_transfer
+
+
+def test_the_embedding_benchmark_reports_its_ratio_and_its_large_run():
+    r = bench_embed.run(small=400, large=1_500)
+    assert r["small"] == 400 and r["large"] == 1_500
+    assert r["speedup"] > 1 and r["graph_s"] > 0 and r["paths_s"] > 0
+    text = bench_embed.format_report(r)
+    assert "400 points" in text and "1500 points" in text and "target" in text
+
+
+def test_the_transfer_benchmark_names_its_solver_and_baseline(monkeypatch):
+    monkeypatch.setattr(bench_transfer, "FRAMES", 12)
+    r = bench_transfer.run(repeat=1)
+    assert {row["resolution"] for row in r["rows"]} == {"coarse", "dense"}
+    assert all(row["solver"] in ("cholmod", "splu") and row["speedup"] > 1 for row in r["rows"])
+    assert "refactorise" in bench_transfer.format_report(r)
