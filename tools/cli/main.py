@@ -26,6 +26,7 @@ COMMANDS = {
     "synth": "gem3d.tools.cli.synth:synth_group",
     "train": "gem3d.tools.cli.train:train_command",
     "plot": "gem3d.tools.cli.plot:plot",
+    "recognize": "gem3d.tools.cli.recognize:recognize",
     "eval": "gem3d.eval.cli:eval_group",
 }
 

@@ -6,10 +6,12 @@ filtered) the cluster transitions are counted, ``T[n1, n2]``, and
 ``p(c_n2 | c_n1) = delta`` where ``T = 0``, ``T * scale`` otherwise, ``scale`` making each
 row sum to one (a row never left: uniform). ``p(c | S)`` follows the expression intensity of
 the cluster: its members' mean intensity of expression ``S`` (members of other expressions
-count 0), floored at `neutral_floor` and normalised over the clusters, so that
-``p(S_t | S_t-1)`` sums to one. The floor is the rule for clusters near neutral: there the
-intensity is about zero for every ``S``, every ``S`` gets the floor, and ``p(S | c)`` is
-uniform (a neutral face says nothing of the expression). ``p(S | c)`` is Bayes' rule with
+count 0), normalised over the clusters, so that ``p(S_t | S_t-1)`` sums to one. The rule for
+clusters near neutral, where the intensity is about zero for every ``S``: a cluster whose
+every intensity is below `neutral_floor` is neutral, and its ``p(c | S)`` is its share of the
+training points for every ``S``, so its ``p(S | c)`` is the prior (a neutral face says nothing
+of the expression); the other clusters share the rest by intensity, floored at
+`neutral_floor` so that no expression is ruled out. ``p(S | c)`` is Bayes' rule with
 ``p(S)`` uniform, and ``p(S_t | S_t-1) = sum p(S_t | c_n2) p(c_n2 | c_n1) p(c_n1 | S_t-1)``.
 Each cluster's spread ``sigma_c`` is the RMS distance of its members to its centre.
 """
@@ -43,7 +45,8 @@ class ExpressionModel:
     delta : float, default 1e-4
         ``p(c_n2 | c_n1)`` of a transition never seen in training.
     neutral_floor : float, default 0.05
-        The least intensity a cluster has for every expression (the neutral rule).
+        Clusters with every intensity below it are neutral; the others have at least it for
+        every expression.
     min_sigma : float, default 1e-3
         The least spread of a cluster (a cluster of identical points).
     seed : int, default 0
@@ -60,6 +63,8 @@ class ExpressionModel:
         ``[n1, n2] = p(c_n2 | c_n1)``.
     intensity_ : ndarray of shape (n_clusters, 6)
         Each cluster's intensity of each expression.
+    neutral_ : ndarray of shape (n_clusters,), bool
+        The clusters near neutral.
     cluster_given_expression_ : ndarray of shape (6, n_clusters)
         ``[S, c] = p(c | S)``.
     expression_given_cluster_ : ndarray of shape (n_clusters, 6)
@@ -136,8 +141,8 @@ class ExpressionModel:
         self.intensity_ = np.zeros((r, n_expr))
         np.add.at(self.intensity_, (self.labels_, expression), intensity)
         self.intensity_ /= np.maximum(members, 1)[:, None]
-        prior_c = np.maximum(self.intensity_, self.neutral_floor).T  # (6, r)
-        self.cluster_given_expression_ = prior_c / prior_c.sum(axis=1, keepdims=True)
+        self.neutral_ = self.intensity_.max(axis=1) < self.neutral_floor
+        self.cluster_given_expression_ = self._cluster_given_expression(members / len(points))
         self.expression_prior_ = np.full(n_expr, 1.0 / n_expr)
         joint = self.cluster_given_expression_.T * self.expression_prior_  # (r, 6)
         self.expression_given_cluster_ = joint / joint.sum(axis=1, keepdims=True)
@@ -147,6 +152,16 @@ class ExpressionModel:
             @ self.expression_given_cluster_
         )
         return self
+
+    def _cluster_given_expression(self, share: np.ndarray) -> np.ndarray:
+        """``p(c | S)`` (6, r): a neutral cluster's is its share of the training points for
+        every S; the other clusters share the rest by intensity, floored."""
+        weight = np.maximum(self.intensity_, self.neutral_floor).T  # (6, r)
+        weight[:, self.neutral_] = 0.0
+        rest = 1.0 - share[self.neutral_].sum()
+        p = rest * weight / weight.sum(axis=1, keepdims=True)
+        p[:, self.neutral_] = share[self.neutral_]
+        return p
 
     def assign(self, points: np.ndarray) -> np.ndarray:
         """The nearest cluster centre of each point, (M, n_dims) -> (M,)."""

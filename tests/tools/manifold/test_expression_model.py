@@ -42,7 +42,8 @@ def test_the_tables_are_distributions_and_neutral_clusters_say_nothing():
     np.testing.assert_allclose(m.expression_transition_.sum(axis=1), 1.0)
     assert m.transition_counts_.sum() == sum(len(s) - 1 for s in sequences)
     neutral = m.assign(np.zeros((1, 6)))[0]
-    np.testing.assert_allclose(m.expression_given_cluster_[neutral], 1 / 6, atol=0.02)
+    assert m.neutral_[neutral] and m.neutral_.sum() < 4
+    np.testing.assert_allclose(m.expression_given_cluster_[neutral], 1 / 6)  # the prior
     for e in range(6):  # an apex cluster names its expression
         apex = np.zeros((1, 6))
         apex[0, e] = 3.0
