@@ -86,31 +86,19 @@ def test_optional_if_takes_one_name_or_a_list():
     assert labels.optional_if == ("labels_withheld",)
 
 
-def test_files_of_schema_1_0_0_still_open_and_validate(example):
-    """1.1.0 only adds optional members: a file written with 1.0.0 reads and validates."""
-    old = yaml.safe_load((Path(__file__).parent / "data" / "gem3d-1.0.0.yaml").read_text())
-    assert old["version"] == "1.0.0"
+@pytest.mark.parametrize("version", ["1.0.0", "1.1.0"])
+def test_files_of_older_minor_versions_still_open_and_validate(example, version):
+    """1.1.0 only added optional members and 1.2.0 the `model` kind: a database written with
+    an older minor version reads and validates."""
+    old = yaml.safe_load((Path(__file__).parent / "data" / f"gem3d-{version}.yaml").read_text())
+    assert old["version"] == version and "model" not in old["kinds"]
     p = example()
     with h5py.File(p, "r+") as f:
         del f[SPEC_GROUP]
         f.require_group(SPEC_GROUP).create_dataset(
-            "1.0.0", data=Schema.from_document(old).to_json(), dtype=h5py.string_dtype()
+            version, data=Schema.from_document(old).to_json(), dtype=h5py.string_dtype()
         )
-        f.attrs["gem3d_schema_version"] = "1.0.0"
+        f.attrs["gem3d_schema_version"] = version
     assert validate(p) == [] and validate(p, against="current") == []
     with open_file(p) as f:
-        assert f.schema_version == "1.0.0" and len(f.videos) == 4
-
-
-def test_files_of_schema_1_1_0_still_open_and_validate(example):
-    """1.2.0 only adds the `model` kind: a database written with 1.1.0 reads and validates."""
-    old = yaml.safe_load((Path(__file__).parent / "data" / "gem3d-1.1.0.yaml").read_text())
-    assert old["version"] == "1.1.0" and "model" not in old["kinds"]
-    p = example()
-    with h5py.File(p, "r+") as f:
-        del f[SPEC_GROUP]
-        f.require_group(SPEC_GROUP).create_dataset(
-            "1.1.0", data=Schema.from_document(old).to_json(), dtype=h5py.string_dtype()
-        )
-        f.attrs["gem3d_schema_version"] = "1.1.0"
-    assert validate(p) == [] and validate(p, against="current") == []
+        assert f.schema_version == version and len(f.videos) == 4
