@@ -83,6 +83,7 @@ dimensions:
   D: {scope: file, doc: "features of a deformation vector (3 V: the coarse standard model's vertices)"}
   Pc: {scope: file, doc: principal components the manifold's distances are taken in}
   C: {scope: file, doc: clusters of a model's probabilistic model}
+  Te: {scope: file, doc: frames of an edited video}
 
 kinds:
   subjects:
@@ -114,11 +115,17 @@ kinds:
       manifold (clusters and probability tables), with the training parameters, subjects
       and the content id of the database it was trained on. No pickled objects: arrays and
       documented attributes only.
+  edit:
+    doc: >-
+      One probe video with its expression edited (gem3d edit): the edited dense meshes and
+      images, the frames the mapping function fired on, the training frame each used, and
+      the posterior it was recognised with; with the content ids of the model and the
+      database, and the mapping function as declared.
 
 root:
   doc: The file's root group.
   attributes:
-    - {name: gem3d_kind, dtype: str, enum: [subjects, captures, database, model], doc: the file kind}
+    - {name: gem3d_kind, dtype: str, enum: [subjects, captures, database, model, edit], doc: the file kind}
     - {name: gem3d_schema_version, dtype: str, doc: "schema version the file follows (MAJOR.MINOR.PATCH)"}
     - {name: gem3d_version, dtype: str, identity: false, doc: version of the software that wrote the file}
     - {name: created, dtype: str, identity: false, doc: "creation time, ISO 8601 UTC"}
@@ -138,7 +145,7 @@ root:
             - {name: "{version}", dtype: str, shape: [], doc: "the schema document as JSON"}
 
     - name: model
-      kinds: [subjects, database, model]
+      kinds: [subjects, database, model, edit]
       doc: >-
         The generic face model: one surface parameterisation at two resolutions that
         correspond exactly, its named feature points and rigid vertices. In a subjects file
@@ -249,6 +256,27 @@ root:
         - {name: expression_given_cluster, dtype: float64, shape: [C, 6], finite: true, storage: small, doc: "p(S | c) at [c, S]"}
         - {name: expression_prior, dtype: float64, shape: [6], finite: true, storage: small, doc: "p(S)"}
         - {name: expression_transition, dtype: float64, shape: [6, 6], finite: true, storage: small, doc: "p(S_t | S_t-1) at [S_t-1, S_t]"}
+
+    - name: edit
+      kinds: [edit]
+      doc: The edited video (paper Sec. 5.3, Fig. 9), frame by frame.
+      attributes:
+        - {name: video, dtype: str, doc: the probe video's id in its database}
+        - {name: subject, dtype: str, doc: the probe video's subject}
+        - {name: database_content_id, dtype: str, doc: content id of the probe's database}
+        - {name: model_content_id, dtype: str, doc: content id of the model file}
+        - {name: mapping, dtype: str, doc: "the mapping function F as JSON (schemas/expression-map-1.json: mix, triggers, gamma)"}
+        - {name: parameters, dtype: str, doc: "the editing parameters as JSON (blend, crossfade)"}
+      datasets:
+        - {name: dense, dtype: float32, shape: [Te, Vd, 3], units: mm, frame: camera, finite: true, storage: mesh, doc: edited dense meshes; frames no edit changed are the input's}
+        - {name: image, dtype: uint8, shape: [Te, Hf, Wf, 3], frame: field_px, storage: image, doc: "edited images: the subject's texture on the edited mesh over the input image"}
+        - {name: fired, dtype: bool, shape: [Te], storage: small, doc: frames where F fired}
+        - {name: changed, dtype: bool, shape: [Te], storage: small, doc: "frames that differ from the input (fired, or fading in or out)"}
+        - {name: posterior, dtype: float64, shape: [Te, 6], finite: true, storage: small, doc: "p(S_t | I_0:t) of the input, fixed expression order"}
+        - {name: target, dtype: float64, shape: [Te, 6], storage: small, doc: "q = F(p) where F fired, NaN elsewhere"}
+        - {name: cluster, dtype: int32, shape: [Te], storage: small, doc: "the cluster whose p(S | c) is closest to q, -1 where F did not fire"}
+        - {name: source_video, dtype: str, shape: [Te], doc: "the training video whose frame replaced this one, empty where F did not fire"}
+        - {name: source_frame, dtype: int32, shape: [Te], storage: small, doc: "that video's frame, -1 where F did not fire"}
 
     - name: sessions
       kinds: [captures, database]

@@ -26,7 +26,7 @@ def walk(spec: GroupSpec):
 def test_current_schema_loads_and_round_trips_json():
     schema = current_schema()
     assert schema.version == "1.2.0" and schema.major == 1
-    assert set(schema.kinds) == {"subjects", "captures", "database", "model"}
+    assert set(schema.kinds) == {"subjects", "captures", "database", "model", "edit"}
     again = Schema.from_json(schema.to_json())
     assert again.root == schema.root
 

@@ -27,6 +27,7 @@ COMMANDS = {
     "train": "gem3d.tools.cli.train:train_command",
     "plot": "gem3d.tools.cli.plot:plot",
     "recognize": "gem3d.tools.cli.recognize:recognize",
+    "edit": "gem3d.tools.cli.edit:edit",
     "eval": "gem3d.eval.cli:eval_group",
 }
 

@@ -41,8 +41,10 @@ def test_a_general_mix_from_json(tmp_path):
     ("doc", "message"),
     [
         ({"mix": {"sadness": {"joy": 1.0}}, "triggers": ["sadness"], "gamma": 0.5}, "joy"),
-        ({"mix": {"sadness": {"anger": 0.5}}, "triggers": ["sadness"], "gamma": 0.5},
-         "row-stochastic"),
+        (
+            {"mix": {"sadness": {"anger": 0.5}}, "triggers": ["sadness"], "gamma": 0.5},
+            "row-stochastic",
+        ),
         ({"mix": {}, "triggers": ["sadness"], "gamma": 1.5}, "gamma"),
         ({"mix": {}, "triggers": [], "gamma": 0.5}, "triggers"),
         ({"mix": [[1.0] * 6] * 6, "triggers": ["anger"], "gamma": 0.5}, "row-stochastic"),

@@ -1,0 +1,63 @@
+"""The `edit` file: an edited video's meshes, images and provenance (no pickle)."""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import asdict
+
+import numpy as np
+
+from gem3d.dataset.reader import GemFile
+from gem3d.dataset.writer import create
+
+from .editor import EditedVideo, EditParams
+from .mapping import ExpressionMap
+
+
+def mapping_json(mapping: ExpressionMap) -> str:
+    """F as declared data (schemas/expression-map-1.json)."""
+    return json.dumps(
+        {
+            "format": "gem3d-expression-map/1",
+            "mix": mapping.mix.tolist(),
+            "triggers": list(mapping.triggers),
+            "gamma": mapping.gamma,
+        }
+    )
+
+
+def write_edit(
+    path: str | os.PathLike,
+    edited: EditedVideo,
+    images: np.ndarray,
+    database: GemFile,
+    model_content_id: str,
+    mapping: ExpressionMap,
+    params: EditParams,
+) -> str:
+    """Write an edited video as an `edit` file; returns its content id."""
+    with create(path, "edit", description=f"gem3d edit of {edited.video_id}") as out:
+        database.h5.copy(database.h5["model"], out.h5, name="model")
+        out.write("/edit/dense", edited.dense)
+        out.write("/edit/image", images)
+        out.write("/edit/fired", edited.fired)
+        out.write("/edit/changed", edited.changed)
+        out.write("/edit/posterior", edited.posterior)
+        out.write("/edit/target", edited.target)
+        out.write("/edit/cluster", edited.cluster)
+        out.write("/edit/source_video", edited.source_video)
+        out.write("/edit/source_frame", edited.source_frame)
+        out.set_attrs(
+            "/edit",
+            video=edited.video_id,
+            subject=database.video(edited.video_id).subject,
+            database_content_id=database.content_id or "",
+            model_content_id=model_content_id,
+            mapping=mapping_json(mapping),
+            parameters=json.dumps(asdict(params)),
+        )
+        out.h5.attrs["source_ids"] = np.array(
+            [c for c in (database.content_id, model_content_id) if c], dtype=object
+        )
+    return out.content_id
