@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 import click
 
+from gem3d.dataset.atomic import atomic_dir
 from gem3d.dataset.errors import Severity
 from gem3d.dataset.export import write_png
 from gem3d.dataset.reader import GemFile
@@ -13,9 +15,13 @@ from gem3d.dataset.summary import frames_table, summary
 from gem3d.dataset.validate import validate_isolated
 from gem3d.tools.build.database import build
 from gem3d.tools.capture.captures_file import decode_video, simulate_captures
+from gem3d.tools.edit.edit_file import write_edit
+from gem3d.tools.edit.editor import EditParams, edit_video
+from gem3d.tools.edit.mapping import swap_map
+from gem3d.tools.edit.render import edited_images, field_camera, strip, write_gif
 from gem3d.tools.face.overlay import depth_overlay
 from gem3d.tools.manifold.figure import manifold_image
-from gem3d.tools.manifold.model_file import write_model
+from gem3d.tools.manifold.model_file import read_model, write_model
 from gem3d.tools.manifold.training import train
 from gem3d.tools.synth import population
 from gem3d.tools.synth.preview import contact_sheet
@@ -64,9 +70,10 @@ def demo(out: str, seed: int) -> None:
     """Synthesise the quick preset (contact sheet, realism figures), film it with the
     simulated scanner, decode the captures (texture with range points by depth), build the
     database from them (registration, two workers), validate and summarise it, and train the
-    generalized expression manifold with one subject held out (model file, manifold plot).
+    generalized expression manifold with one subject held out (model file, manifold plot),
+    and edit that subject's sadness video to anger (Eq. 7; an edit file and a GIF).
 
-    Later stages (recognition, editing, evaluation) join as they land.
+    The evaluation stage joins when it lands.
     """
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
@@ -105,6 +112,30 @@ def demo(out: str, seed: int) -> None:
         click.echo(render_summary(summary(f), frames_table(f)))
         click.echo("")
         click.echo(train_summary(f, folder))
+        click.echo(edit_summary(f, folder))
+
+
+def edit_summary(f: GemFile, folder: Path) -> str:
+    """Edit the held-out subject's sadness to anger (Eq. 7); save the edit and its GIF."""
+    model = read_model(folder / "model.h5")
+    video = f"{model.held_out[0]}_sadness"
+    out = folder / "edit-sadness-to-anger"
+    if out.exists():
+        shutil.rmtree(out)
+    mapping = swap_map("sadness=anger", 0.5)
+    with progress(total=1, desc="editing", unit="video") as bar:
+        edited = edit_video(f, video, model, mapping)
+        inputs, images = edited_images(f, video, edited.dense, edited.changed)
+        frames = strip(inputs, edited.dense, images, field_camera(f, video))
+        with GemFile(folder / "model.h5") as m, atomic_dir(out) as tmp:
+            write_edit(tmp / "edit.h5", edited, images, f, m.content_id, mapping, EditParams())
+            write_gif(tmp / "edit.gif", frames)
+        bar.update(1)
+    message(f"{video} edited to anger, input | edited mesh | edited image: {out / 'edit.gif'}")
+    return (
+        f"edited {video} (sadness -> anger, gamma 0.5): F fired on {int(edited.fired.sum())} of"
+        f" {len(edited.fired)} frames; GIF {out / 'edit.gif'}"
+    )
 
 
 def train_summary(f: GemFile, folder: Path) -> str:

@@ -249,6 +249,9 @@ def test_demo(tmp_path, monkeypatch):
     assert "trained" in result.stdout and "(S02 held out)" in result.stdout
     assert validate(tmp_path / "demo" / "model.h5") == []
     assert (tmp_path / "demo" / "manifold.png").stat().st_size > 10_000
+    assert "edited S02_sadness (sadness -> anger" in result.stdout
+    edit = tmp_path / "demo" / "edit-sadness-to-anger"
+    assert validate(edit / "edit.h5") == [] and (edit / "edit.gif").stat().st_size > 10_000
 
 
 def test_interrupted_curation_command_leaves_input_and_no_output(example, tmp_path, monkeypatch):
