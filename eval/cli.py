@@ -15,6 +15,7 @@ BENCHMARKS = {
     "capture": "gem3d.eval.bench_capture",
     "dataset": "gem3d.eval.bench_dataset",
     "embed": "gem3d.eval.bench_embed",
+    "recognize": "gem3d.eval.bench_recognize",
     "registration": "gem3d.eval.bench_registration",
     "render": "gem3d.eval.bench_render",
     "transfer": "gem3d.eval.bench_transfer",

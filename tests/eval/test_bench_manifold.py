@@ -19,3 +19,11 @@ def test_the_transfer_benchmark_names_its_solver_and_baseline(monkeypatch):
     assert {row["resolution"] for row in r["rows"]} == {"coarse", "dense"}
     assert all(row["solver"] in ("cholmod", "splu") and row["speedup"] > 1 for row in r["rows"])
     assert "refactorise" in bench_transfer.format_report(r)
+
+
+def test_the_recognition_benchmark_streams_what_the_batch_gives():
+    from gem3d.eval import bench_recognize
+
+    r = bench_recognize.run(repeat=1, videos=12)
+    assert r["training_points"] == 12 * bench_recognize.FRAMES and r["same_posterior"]
+    assert r["decision"] == "surprise" and "streaming" in bench_recognize.format_report(r)

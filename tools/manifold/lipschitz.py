@@ -7,7 +7,9 @@ point to its k nearest neighbours (edge weights Euclidean, as in Isomap). Each r
 set's distances come from one multi-source shortest-path run, never an all-pairs matrix. A
 new point is attached to its k nearest training points: ``d(o; A) = min_i |o - p_i| +
 d(p_i; A)``. The neighbour search may work in a PCA space (at most 50 dimensions here); the
-search is exact (brute force), so its recall against exact search is 1.
+out-of-sample search is exact (brute force in numpy: one matrix product per chunk of
+frames, with none of a search library's per-call overhead for a single streamed frame), so
+its recall against exact search is 1.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ import time
 import numpy as np
 from scipy.sparse.csgraph import connected_components, dijkstra
 from sklearn.decomposition import PCA
-from sklearn.neighbors import NearestNeighbors, kneighbors_graph
+from sklearn.neighbors import kneighbors_graph
 
 MAX_COMPONENTS = 50
 
@@ -46,6 +48,8 @@ class LipschitzEmbedding:
         The training points in the space the distances are taken in.
     embedding_ : ndarray of shape (n_points, n_reference_sets)
         ``F`` of every training point.
+    squared_norms_ : ndarray of shape (n_points,)
+        Of the training points, for the out-of-sample search.
     timings_ : dict
         Seconds of the projection and neighbour graph (``graph_s``) and of the shortest paths
         (``paths_s``).
@@ -103,7 +107,7 @@ class LipschitzEmbedding:
             [self.distances_to(np.flatnonzero(members)) for members in reference.T]
         )
         self.timings_ = {"graph_s": graph_s, "paths_s": time.perf_counter() - start}
-        self.search_ = NearestNeighbors(n_neighbors=self.n_neighbors).fit(self.points_)
+        self.squared_norms_ = (self.points_**2).sum(axis=1)
         return self
 
     def _fit_projection(self, X: np.ndarray) -> np.ndarray:
@@ -124,7 +128,21 @@ class LipschitzEmbedding:
         one multi-source shortest-path run."""
         return dijkstra(self.graph_, directed=False, indices=sources, min_only=True)
 
+    def nearest(self, points: np.ndarray, chunk: int = 512) -> tuple[np.ndarray, np.ndarray]:
+        """Exact k nearest training points of `points` (M, n_dims) in the projected space:
+        distances and indices (M, k), by brute force in chunks of rows."""
+        k = self.n_neighbors
+        distance, index = np.empty((len(points), k)), np.empty((len(points), k), np.int64)
+        for lo in range(0, len(points), chunk):
+            q = points[lo : lo + chunk]
+            d2 = self.squared_norms_[None] - 2 * q @ self.points_.T + (q**2).sum(1)[:, None]
+            near = np.argpartition(d2, k - 1, axis=1)[:, :k]
+            rows = np.arange(len(q))[:, None]
+            distance[lo : lo + len(q)] = np.sqrt(np.maximum(d2[rows, near], 0.0))
+            index[lo : lo + len(q)] = near
+        return distance, index
+
     def transform(self, X: np.ndarray) -> np.ndarray:
         """Embed new points out of sample, (M, n_features) -> (M, n_reference_sets)."""
-        distance, index = self.search_.kneighbors(self.project(X))
+        distance, index = self.nearest(self.project(X))
         return (distance[:, :, None] + self.embedding_[index]).min(axis=1)

@@ -10,7 +10,6 @@ from __future__ import annotations
 import os
 
 import numpy as np
-from sklearn.neighbors import NearestNeighbors
 
 from gem3d.dataset.reader import GemFile
 from gem3d.dataset.writer import create
@@ -85,7 +84,7 @@ def read_model(path: str | os.PathLike) -> TrainedManifold:
         emb.components_ = h5["manifold/pca_components"][()]
         emb.points_ = h5["manifold/points"][()]
         emb.embedding_ = h5["manifold/embedding"][()]
-        emb.search_ = NearestNeighbors(n_neighbors=emb.n_neighbors).fit(emb.points_)
+        emb.squared_norms_ = (emb.points_**2).sum(axis=1)
         em = ExpressionModel(
             n_clusters=params.n_clusters,
             delta=params.delta,
