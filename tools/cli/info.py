@@ -17,12 +17,37 @@ def info(file: str, as_json: bool) -> None:
     """Kind, content id, schema version, subjects x expressions x frames, sizes."""
     with GemFile(file) as f:
         s = summary(f)
+        s.update(trained_or_edited(f))
         table = frames_table(f)
     if as_json:
         s["frames_table"] = json.loads(table.to_json()) if not table.empty else {}
         click.echo(json.dumps(s, indent=2))
         return
     click.echo(render_summary(s, table))
+
+
+def trained_or_edited(f: GemFile) -> dict:
+    """What a model file was trained on, or what an edit file changed."""
+    if f.kind == "model":
+        t = f["training"]
+        return {
+            "trained_on": sorted(t["subjects"][()]),
+            "held_out": sorted(t["held_out"][()]),
+            "training_videos": len(t["videos"]),
+            "embedded_points": len(f["manifold/embedding"]),
+            "clusters": len(f["clusters/centres"]),
+            "database_content_id": t.attrs["database_content_id"],
+        }
+    if f.kind == "edit":
+        e = f["edit"]
+        return {
+            "edited_video": e.attrs["video"],
+            "fired_frames": int(e["fired"][()].sum()),
+            "changed_frames": int(e["changed"][()].sum()),
+            "frames": len(e["fired"]),
+            "database_content_id": e.attrs["database_content_id"],
+        }
+    return {}
 
 
 def render_summary(s: dict, table) -> str:
@@ -32,15 +57,34 @@ def render_summary(s: dict, table) -> str:
         f"schema          {s['schema_version']}",
         f"content id      {s['content_id']}",
         f"created         {s['created']} (gem3d {s['gem3d_version']})",
-        f"subjects        {s['subjects']}",
-        f"videos          {s['videos']}",
-        f"frames          {s['frames']}",
-        f"sessions        {s['sessions']}",
-        f"splits          {', '.join(s['splits']) or '-'}",
+    ]
+    if "trained_on" in s:
+        lines += [
+            f"trained on      {', '.join(s['trained_on'])} (held out: "
+            f"{', '.join(s['held_out']) or 'none'})",
+            f"manifold        {s['training_videos']} videos, {s['embedded_points']} embedded"
+            f" points, {s['clusters']} clusters",
+            f"database        {s['database_content_id']}",
+        ]
+    elif "edited_video" in s:
+        lines += [
+            f"edited video    {s['edited_video']}: F fired on {s['fired_frames']} of"
+            f" {s['frames']} frames, {s['changed_frames']} changed",
+            f"database        {s['database_content_id']}",
+        ]
+    else:
+        lines += [
+            f"subjects        {s['subjects']}",
+            f"videos          {s['videos']}",
+            f"frames          {s['frames']}",
+            f"sessions        {s['sessions']}",
+            f"splits          {', '.join(s['splits']) or '-'}",
+        ]
+    lines += [
         f"size            {human_bytes(s['file_bytes'])}"
         + "".join(
             f", {k} {human_bytes(v)}" for k, v in s["group_bytes"].items() if k != "specifications"
-        ),
+        )
     ]
     if s.get("neutrals"):
         lines.append("neutrals        " + ", ".join(f"{k} {n}" for k, n in s["neutrals"].items()))

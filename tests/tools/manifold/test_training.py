@@ -119,6 +119,8 @@ def test_train_and_plot_commands(direct_db, tmp_path):
     assert "training on 2 subjects" in result.stderr
     with GemFile(model) as m:
         assert list(m["training/subjects"][()]) == ["S01", "S02"]
+    described = run("info", model).stdout
+    assert "trained on      S01, S02 (held out: S03)" in described and "12 clusters" in described
     run("plot", "manifold", model, "-o", tmp_path / "manifold.png")
     assert (tmp_path / "manifold.png").stat().st_size > 10_000
     split = tmp_path / "split.h5"
