@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import click
 
 from gem3d.dataset.errors import GemFileError
@@ -117,7 +119,7 @@ def train_command(
     with GemFile(db, ("database",)) as f:
         subjects = training_subjects(f, split, fold, holdout)
         message(f"training on {len(subjects)} subjects: {', '.join(subjects)}")
-        bars: dict[str, object] = {}
+        bars: dict[str, Any] = {}
 
         def step(stage: str, done: int, total: int) -> None:
             if stage not in bars:
