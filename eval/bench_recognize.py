@@ -6,7 +6,8 @@ frames: 540 videos of 90 frames on six noisy, curved paths in the deformation sp
 coarse standard model, 50 principal components, 36 clusters) is built in the run, and a
 90-frame probe expression of a synthetic subject is recognised frame by frame, against the
 batch recognition of the same video (the baseline, in the same run). The neighbour search is
-exact (brute force), so its recall is 1. Run on one core with ``taskset -c 0`` for the
+brute force (float32 candidates ranked again in float64); its recall against an exact
+float64 search of the same frames is reported. Run on one core with ``taskset -c 0`` for the
 one-core figure.
 
 Usage::
@@ -91,7 +92,14 @@ def run(repeat: int = 3, seed: int = 0, videos: int = VIDEOS) -> dict:
         start = time.perf_counter()
         batch = ExpressionRecognizer(model).predict_proba(video, neutral)
         best_batch = min(best_batch, time.perf_counter() - start)
+    emb = model.embedding
+    probe_points = emb.project(model.deformation_vectors(recognizer.transfer_.transform(video)))
+    found = emb.nearest(probe_points)[1]
+    d2 = ((probe_points[:, None] - emb.points_[None]) ** 2).sum(axis=2)  # exact, float64
+    truth = np.argsort(d2, axis=1)[:, : emb.n_neighbors]
+    recall = np.mean([len(set(a) & set(b)) / len(b) for a, b in zip(found, truth, strict=True)])
     return {
+        "recall": float(recall),
         "training_points": len(model.embedding.embedding_),
         "frames": len(video),
         "stream_ms": 1000 * best_stream / len(video),
@@ -109,7 +117,8 @@ def format_report(r: dict) -> str:
     return "\n".join(
         [
             f"recognition benchmark: a model of {r['training_points']} training frames (built in"
-            f" {r['model_build_s']:.1f} s), a {r['frames']}-frame probe; exact neighbour search",
+            f" {r['model_build_s']:.1f} s), a {r['frames']}-frame probe; neighbour search:"
+            f" float32 candidates ranked in float64, recall {r['recall']:.3f} against exact",
             f"  baseline: batch recognition      {r['batch_ms']:7.2f} ms/frame",
             f"  streaming, frame by frame        {r['stream_ms']:7.2f} ms/frame (ratio"
             f" {r['ratio_to_batch']:.1f} x batch; target {r['target_ms']:.0f} ms: {verdict})",

@@ -26,4 +26,5 @@ def test_the_recognition_benchmark_streams_what_the_batch_gives():
 
     r = bench_recognize.run(repeat=1, videos=12)
     assert r["training_points"] == 12 * bench_recognize.FRAMES and r["same_posterior"]
+    assert r["recall"] == 1.0
     assert r["decision"] == "surprise" and "streaming" in bench_recognize.format_report(r)

@@ -7,9 +7,11 @@ point to its k nearest neighbours (edge weights Euclidean, as in Isomap). Each r
 set's distances come from one multi-source shortest-path run, never an all-pairs matrix. A
 new point is attached to its k nearest training points: ``d(o; A) = min_i |o - p_i| +
 d(p_i; A)``. The neighbour search may work in a PCA space (at most 50 dimensions here); the
-out-of-sample search is exact (brute force in numpy: one matrix product per chunk of
-frames, with none of a search library's per-call overhead for a single streamed frame), so
-its recall against exact search is 1.
+out-of-sample search is brute force in numpy (one matrix product per chunk of frames, with
+none of a search library's per-call overhead for a single streamed frame): candidates in
+float32, ranked again in float64, so it finds what an exact search finds unless float32
+rounding pushes a true neighbour below 8 others (`gem3d eval bench recognize` measures the
+recall).
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from sklearn.decomposition import PCA
 from sklearn.neighbors import kneighbors_graph
 
 MAX_COMPONENTS = 50
+CANDIDATES = 8  # extra float32 candidates ranked again in float64
 
 
 class DisconnectedGraphError(ValueError):
@@ -48,8 +51,9 @@ class LipschitzEmbedding:
         The training points in the space the distances are taken in.
     embedding_ : ndarray of shape (n_points, n_reference_sets)
         ``F`` of every training point.
-    squared_norms_ : ndarray of shape (n_points,)
-        Of the training points, for the out-of-sample search.
+    points32_, squared_norms32_ : ndarray of shape (n_points, n_dims), (n_points,)
+        The training points and their squared norms in float32, for the out-of-sample
+        search.
     timings_ : dict
         Seconds of the projection and neighbour graph (``graph_s``) and of the shortest paths
         (``paths_s``).
@@ -107,8 +111,13 @@ class LipschitzEmbedding:
             [self.distances_to(np.flatnonzero(members)) for members in reference.T]
         )
         self.timings_ = {"graph_s": graph_s, "paths_s": time.perf_counter() - start}
-        self.squared_norms_ = (self.points_**2).sum(axis=1)
+        self.index_for_search()
         return self
+
+    def index_for_search(self) -> None:
+        """The training points in float32 and their squared norms, for `nearest`."""
+        self.points32_ = self.points_.astype(np.float32)
+        self.squared_norms32_ = (self.points_**2).sum(axis=1).astype(np.float32)
 
     def _fit_projection(self, X: np.ndarray) -> np.ndarray:
         if self.n_components is None or self.n_components >= min(X.shape):
@@ -129,17 +138,24 @@ class LipschitzEmbedding:
         return dijkstra(self.graph_, directed=False, indices=sources, min_only=True)
 
     def nearest(self, points: np.ndarray, chunk: int = 512) -> tuple[np.ndarray, np.ndarray]:
-        """Exact k nearest training points of `points` (M, n_dims) in the projected space:
-        distances and indices (M, k), by brute force in chunks of rows."""
+        """The k nearest training points of `points` (M, n_dims) in the projected space:
+        distances and indices (M, k). Candidates are picked in float32 (k + 8 of them, a
+        third of the float64 time) and ranked again by their float64 distance."""
         k = self.n_neighbors
+        pool = min(len(self.points_), k + CANDIDATES)
         distance, index = np.empty((len(points), k)), np.empty((len(points), k), np.int64)
         for lo in range(0, len(points), chunk):
-            q = points[lo : lo + chunk]
-            d2 = self.squared_norms_[None] - 2 * q @ self.points_.T + (q**2).sum(1)[:, None]
-            near = np.argpartition(d2, k - 1, axis=1)[:, :k]
+            q = np.asarray(points[lo : lo + chunk], np.float64)
+            d2 = self.squared_norms32_[None] - 2 * (q.astype(np.float32) @ self.points32_.T)
+            if pool < d2.shape[1]:
+                cand = np.argpartition(d2, pool - 1, axis=1)[:, :pool]
+            else:
+                cand = np.broadcast_to(np.arange(d2.shape[1]), d2.shape)
+            exact = ((self.points_[cand] - q[:, None]) ** 2).sum(axis=2)
+            order = np.argsort(exact, axis=1)[:, :k]
             rows = np.arange(len(q))[:, None]
-            distance[lo : lo + len(q)] = np.sqrt(np.maximum(d2[rows, near], 0.0))
-            index[lo : lo + len(q)] = near
+            distance[lo : lo + len(q)] = np.sqrt(exact[rows, order])
+            index[lo : lo + len(q)] = cand[rows, order]
         return distance, index
 
     def transform(self, X: np.ndarray) -> np.ndarray:

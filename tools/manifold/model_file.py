@@ -84,7 +84,7 @@ def read_model(path: str | os.PathLike) -> TrainedManifold:
         emb.components_ = h5["manifold/pca_components"][()]
         emb.points_ = h5["manifold/points"][()]
         emb.embedding_ = h5["manifold/embedding"][()]
-        emb.squared_norms_ = (emb.points_**2).sum(axis=1)
+        emb.index_for_search()
         em = ExpressionModel(
             n_clusters=params.n_clusters,
             delta=params.delta,
