@@ -14,6 +14,7 @@ BENCHMARKS = {
     "build": "gem3d.eval.bench_build",
     "capture": "gem3d.eval.bench_capture",
     "dataset": "gem3d.eval.bench_dataset",
+    "edit": "gem3d.eval.bench_edit",
     "embed": "gem3d.eval.bench_embed",
     "recognize": "gem3d.eval.bench_recognize",
     "registration": "gem3d.eval.bench_registration",

@@ -28,3 +28,12 @@ def test_the_recognition_benchmark_streams_what_the_batch_gives():
     assert r["training_points"] == 12 * bench_recognize.FRAMES and r["same_posterior"]
     assert r["recall"] == 1.0
     assert r["decision"] == "surprise" and "streaming" in bench_recognize.format_report(r)
+
+
+def test_the_editing_benchmark_times_editing_and_rendering_apart():
+    from gem3d.eval import bench_edit
+
+    r = bench_edit.run(repeat=1)
+    assert r["fired"] > 0 and r["edit_ms"] > 0 and r["render_ms"] > 0
+    assert abs(r["total_ms"] - r["edit_ms"] - r["render_ms"]) < 1e-6
+    assert "editing + rendering" in bench_edit.format_report(r)

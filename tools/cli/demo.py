@@ -11,6 +11,7 @@ from gem3d.dataset.atomic import atomic_dir
 from gem3d.dataset.errors import Severity
 from gem3d.dataset.export import write_png
 from gem3d.dataset.reader import GemFile
+from gem3d.dataset.schema import EXPRESSIONS
 from gem3d.dataset.summary import frames_table, summary
 from gem3d.dataset.validate import validate_isolated
 from gem3d.tools.build.database import build
@@ -23,6 +24,7 @@ from gem3d.tools.face.overlay import depth_overlay
 from gem3d.tools.manifold.figure import manifold_image
 from gem3d.tools.manifold.model_file import read_model, write_model
 from gem3d.tools.manifold.training import train
+from gem3d.tools.recognize.recognizer import recognize_video
 from gem3d.tools.synth import population
 from gem3d.tools.synth.preview import contact_sheet
 from gem3d.tools.synth.stats import realism_report
@@ -71,7 +73,8 @@ def demo(out: str, seed: int) -> None:
     simulated scanner, decode the captures (texture with range points by depth), build the
     database from them (registration, two workers), validate and summarise it, and train the
     generalized expression manifold with one subject held out (model file, manifold plot),
-    and edit that subject's sadness video to anger (Eq. 7; an edit file and a GIF).
+    and edit the held-out video it recognises most surely to another expression (Eq. 7; an
+    edit file and a GIF).
 
     The evaluation stage joins when it lands.
     """
@@ -116,13 +119,23 @@ def demo(out: str, seed: int) -> None:
 
 
 def edit_summary(f: GemFile, folder: Path) -> str:
-    """Edit the held-out subject's sadness to anger (Eq. 7); save the edit and its GIF."""
+    """Edit the held-out subject's most confidently recognised basic video to another
+    expression (Eq. 7: its expression and the other swapped); save the edit and its GIF."""
     model = read_model(folder / "model.h5")
-    video = f"{model.held_out[0]}_sadness"
-    out = folder / "edit-sadness-to-anger"
+    held = [v for v in sorted(f.videos) if f.video(v).subject in model.held_out]
+    peaks = {}
+    for vid in held:
+        video = f.video(vid)
+        if video.attrs.get("kind") == "basic":
+            posterior, _ = recognize_video(f, vid, model)
+            peaks[vid] = float(posterior[:, EXPRESSIONS.index(video.expression)].max())
+    video = max(peaks, key=peaks.get)
+    source = f.video(video).expression
+    target = "sadness" if source == "anger" else "anger"
+    out = folder / "edit"
     if out.exists():
         shutil.rmtree(out)
-    mapping = swap_map("sadness=anger", 0.5)
+    mapping = swap_map(f"{source}={target}", 0.5)
     with progress(total=1, desc="editing", unit="video") as bar:
         edited = edit_video(f, video, model, mapping)
         inputs, images = edited_images(f, video, edited.dense, edited.changed)
@@ -131,9 +144,10 @@ def edit_summary(f: GemFile, folder: Path) -> str:
             write_edit(tmp / "edit.h5", edited, images, f, m.content_id, mapping, EditParams())
             write_gif(tmp / "edit.gif", frames)
         bar.update(1)
-    message(f"{video} edited to anger, input | edited mesh | edited image: {out / 'edit.gif'}")
+    message(f"{video} edited to {target}, input | edited mesh | edited image: {out / 'edit.gif'}")
     return (
-        f"edited {video} (sadness -> anger, gamma 0.5): F fired on {int(edited.fired.sum())} of"
+        f"edited {video} ({source} -> {target}, gamma 0.5; the held-out video recognised most"
+        f" surely, peak p({source}) {peaks[video]:.2f}): F fired on {int(edited.fired.sum())} of"
         f" {len(edited.fired)} frames; GIF {out / 'edit.gif'}"
     )
 

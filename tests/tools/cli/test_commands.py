@@ -249,8 +249,8 @@ def test_demo(tmp_path, monkeypatch):
     assert "trained" in result.stdout and "(S02 held out)" in result.stdout
     assert validate(tmp_path / "demo" / "model.h5") == []
     assert (tmp_path / "demo" / "manifold.png").stat().st_size > 10_000
-    assert "edited S02_sadness (sadness -> anger" in result.stdout
-    edit = tmp_path / "demo" / "edit-sadness-to-anger"
+    assert "edited S02_" in result.stdout and "F fired on" in result.stdout
+    edit = tmp_path / "demo" / "edit"
     assert validate(edit / "edit.h5") == [] and (edit / "edit.gif").stat().st_size > 10_000
 
 
