@@ -1,10 +1,13 @@
 """Benchmark of expression editing (paper Sec. 5.3): search, transfer back, blend, and
 rendering the edited faces, per frame.
 
-A small `--direct` database (the quick preset's durations, 3 subjects) is written in the run,
-a model trained with one subject held out, and that subject's sadness video edited to anger
-(Eq. 7, gamma 0.5). The editing and the rendering are timed apart, against recognising the
-same video (the baseline, in the same run: editing starts by recognising).
+A small `--direct` database (the quick preset's durations, 3 subjects) is written in the
+run, a model trained with one subject held out, and that subject's sadness video edited with
+the likelihoods of sadness and anger swapped wherever any expression's likelihood passes
+0.1, so F fires on every frame (the largest of six likelihoods is at least 1/6): the worst
+case, since Eq. 7 itself fires only where sadness is read. The editing and the rendering are
+timed apart, against recognising the same video (the baseline, in the same run: editing
+starts by recognising).
 
 Usage::
 
@@ -20,8 +23,9 @@ from dataclasses import replace
 from pathlib import Path
 
 from gem3d.dataset.reader import GemFile
+from gem3d.dataset.schema import EXPRESSIONS
 from gem3d.tools.edit.editor import edit_video
-from gem3d.tools.edit.mapping import swap_map
+from gem3d.tools.edit.mapping import ExpressionMap, swap_map
 from gem3d.tools.edit.render import edited_images
 from gem3d.tools.manifold.training import train
 from gem3d.tools.recognize.recognizer import recognize_video
@@ -51,7 +55,8 @@ def run(repeat: int = 3, seed: int = 0) -> dict:
         with GemFile(db) as f:
             model = train(f, ["S01", "S02"])
             video = "S03_sadness"
-            mapping = swap_map("sadness=anger", 0.5)
+            swap = swap_map("sadness=anger", 0.5)
+            mapping = ExpressionMap(swap.mix, EXPRESSIONS, 0.1)
             recognise_s, _ = _best(lambda: recognize_video(f, video, model), repeat)
             edit_s, edited = _best(lambda: edit_video(f, video, model, mapping), repeat)
             render_s, _ = _best(
@@ -74,8 +79,8 @@ def format_report(r: dict) -> str:
     verdict = "met" if r["total_ms"] <= r["target_ms"] else "MISSED"
     return "\n".join(
         [
-            f"editing benchmark: a {r['frames']}-frame sadness video edited to anger (F fired on"
-            f" {r['fired']} frames), model of two subjects",
+            f"editing benchmark: a {r['frames']}-frame sadness video, sadness and anger swapped"
+            f" (F fired on {r['fired']} frames), model of two subjects",
             f"  baseline: recognition alone      {r['recognise_ms']:7.2f} ms/frame",
             f"  editing (recognition included)   {r['edit_ms']:7.2f} ms/frame (ratio"
             f" {r['ratio_to_recognition']:.1f} x recognition)",
