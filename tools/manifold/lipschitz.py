@@ -147,10 +147,12 @@ class LipschitzEmbedding:
         for lo in range(0, len(points), chunk):
             q = np.asarray(points[lo : lo + chunk], np.float64)
             d2 = self.squared_norms32_[None] - 2 * (q.astype(np.float32) @ self.points32_.T)
-            if pool < d2.shape[1]:
-                cand = np.argpartition(d2, pool - 1, axis=1)[:, :pool]
-            else:
+            if pool >= d2.shape[1]:
                 cand = np.broadcast_to(np.arange(d2.shape[1]), d2.shape)
+            elif len(q) == 1:  # a streamed frame: partitioning values is faster than indices
+                cand = np.flatnonzero(d2[0] <= np.partition(d2[0], pool - 1)[pool - 1])[None]
+            else:
+                cand = np.argpartition(d2, pool - 1, axis=1)[:, :pool]
             exact = ((self.points_[cand] - q[:, None]) ** 2).sum(axis=2)
             order = np.argsort(exact, axis=1)[:, :k]
             rows = np.arange(len(q))[:, None]
