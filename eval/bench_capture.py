@@ -31,8 +31,8 @@ import numpy as np
 
 from gem3d.tools.capture.decode import Decoder
 from gem3d.tools.capture.field_sim import CaptureParams, simulate_fields, simulate_video
-from gem3d.tools.capture.rig import default_rig
-from gem3d.tools.face.render import Camera, render
+from gem3d.tools.capture.rig import default_rig, field_camera
+from gem3d.tools.face.render import render
 from gem3d.tools.synth import surfaces
 
 from .capture_scores import evaluate_video
@@ -179,7 +179,7 @@ def _speed(rig, shape: surfaces.Surface, repeat: int, seed: int) -> dict:
         out = decoder.decode(fields)
         times.append(time.perf_counter() - t0)
         points.append(len(out.points))
-    camera = _field_camera(rig)
+    camera = field_camera(rig)
     still = move.at(shape.vertices, 0.0)
     render_ms = _median_ms(lambda: render(still, shape.faces, camera, vertex_colors=albedo), repeat)
     graycode_ms = _graycode_decode_ms(rig, shape, albedo, seed)
@@ -196,11 +196,6 @@ def _speed(rig, shape: surfaces.Surface, repeat: int, seed: int) -> dict:
         "decode_ms": decode_ms,
         "decode_points": float(np.mean(points)),
     }
-
-
-def _field_camera(rig) -> Camera:
-    k = rig.camera_field(0)
-    return Camera(fx=k.fx, fy=k.fy, cx=k.cx, cy=k.cy, width=k.width, height=k.height)
 
 
 def _graycode_decode_ms(rig, shape: surfaces.Surface, albedo: np.ndarray, seed: int) -> float:

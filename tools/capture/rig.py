@@ -40,6 +40,8 @@ from typing import Any
 
 import numpy as np
 
+from gem3d.tools.face.render import Camera
+
 from .bcsl import BCSLCode, CodeWindow, bcsl_code
 
 __all__ = [
@@ -394,3 +396,9 @@ def default_rig() -> Rig:
     projector = PinholeIntrinsics(1792.0, 1792.0, 511.5, 383.5, 1024, 768)
     rotation = look_at_rotation(center, np.array([0.0, 0.0, 700.0]))
     return Rig(camera, projector, rotation, center)
+
+
+def field_camera(rig: Rig, parity: int = 0) -> Camera:
+    """The renderer's camera for one field of the rig's camera (distortion ignored)."""
+    k = rig.camera_field(parity)
+    return Camera(fx=k.fx, fy=k.fy, cx=k.cx, cy=k.cy, width=k.width, height=k.height)

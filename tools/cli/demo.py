@@ -19,7 +19,7 @@ from gem3d.tools.capture.captures_file import decode_video, simulate_captures
 from gem3d.tools.edit.edit_file import write_edit
 from gem3d.tools.edit.editor import EditParams, edit_video
 from gem3d.tools.edit.mapping import swap_map
-from gem3d.tools.edit.render import edited_images, field_camera, strip, write_gif
+from gem3d.tools.edit.render import edited_images, strip, video_camera, write_gif
 from gem3d.tools.face.overlay import depth_overlay
 from gem3d.tools.manifold.figure import manifold_image
 from gem3d.tools.manifold.model_file import read_model, write_model
@@ -139,7 +139,7 @@ def edit_summary(f: GemFile, folder: Path) -> str:
     with progress(total=1, desc="editing", unit="video") as bar:
         edited = edit_video(f, video, model, mapping)
         inputs, images = edited_images(f, video, edited.dense, edited.changed)
-        frames = strip(inputs, edited.dense, images, field_camera(f, video))
+        frames = strip(inputs, edited.dense, images, video_camera(f, video))
         with GemFile(folder / "model.h5") as m, atomic_dir(out) as tmp:
             write_edit(tmp / "edit.h5", edited, images, f, m.content_id, mapping, EditParams())
             write_gif(tmp / "edit.gif", frames)

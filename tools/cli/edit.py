@@ -12,7 +12,7 @@ from gem3d.dataset.reader import GemFile
 from gem3d.tools.edit.edit_file import write_edit
 from gem3d.tools.edit.editor import EditParams, edit_video
 from gem3d.tools.edit.mapping import ExpressionMap, MappingError, read_map, swap_map
-from gem3d.tools.edit.render import edited_images, field_camera, strip, write_gif
+from gem3d.tools.edit.render import edited_images, strip, video_camera, write_gif
 from gem3d.tools.manifold.model_file import read_model
 
 from .options import message, progress
@@ -83,7 +83,7 @@ def edit(
                 raise click.ClickException(f"{video_id}: nothing to edit (--allow-unchanged)")
         with progress(total=1, desc="rendering", unit="video"):
             inputs, images = edited_images(f, video_id, edited.dense, edited.changed)
-            frames = strip(inputs, edited.dense, images, field_camera(f, video_id))
+            frames = strip(inputs, edited.dense, images, video_camera(f, video_id))
         with atomic_dir(output) as tmp:
             write_edit(tmp / "edit.h5", edited, images, f, model_id, mapping, params)
             (tmp / "frames").mkdir()

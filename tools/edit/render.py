@@ -18,18 +18,17 @@ import numpy as np
 from gem3d.dataset.errors import GemFileError
 from gem3d.dataset.reader import GemFile
 from gem3d.tools.capture.captures_file import session_rig
+from gem3d.tools.capture.rig import field_camera
 from gem3d.tools.face.render import Camera, render
 from gem3d.tools.face.topology import generic_model
 
 
-def field_camera(f: GemFile, video_id: str) -> Camera:
+def video_camera(f: GemFile, video_id: str) -> Camera:
     """The renderer's camera of one field of the video's session (distortion ignored)."""
-    video = f.video(video_id)
-    session = video.attrs.get("session")
+    session = f.video(video_id).attrs.get("session")
     if session is None:
         raise GemFileError(f.path, "the video has no capture session: no camera to render with")
-    k = session_rig(f, session).camera_field(0)
-    return Camera(fx=k.fx, fy=k.fy, cx=k.cx, cy=k.cy, width=k.width, height=k.height)
+    return field_camera(session_rig(f, session))
 
 
 def neutral_texture(f: GemFile, subject: str, camera: Camera) -> tuple[np.ndarray, np.ndarray]:
@@ -61,7 +60,7 @@ def edited_images(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Input and edited images (T, H, W, 3) of a video whose dense meshes are `dense`."""
     video = f.video(video_id)
-    camera = field_camera(f, video_id)
+    camera = video_camera(f, video_id)
     image, uv = neutral_texture(f, video.subject, camera)
     has_texture = "texture" in video
     inputs, outputs = [], []

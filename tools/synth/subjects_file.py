@@ -17,7 +17,7 @@ import numpy as np
 from gem3d.dataset.schema import EXPRESSIONS
 from gem3d.dataset.splits import leave_one_subject_out
 from gem3d.dataset.writer import FileWriter, create
-from gem3d.tools.capture.rig import Rig, default_rig
+from gem3d.tools.capture.rig import Rig, default_rig, field_camera
 from gem3d.tools.capture.rig_file import add_simulated_session
 from gem3d.tools.face import scene
 from gem3d.tools.face.render import Camera, render
@@ -135,12 +135,6 @@ def write_subjects(
                 if progress:
                     progress(1)
     return out.content_id
-
-
-def field_camera(rig: Rig, parity: int = 0) -> Camera:
-    """The renderer's camera for one field of the rig's camera (distortion ignored)."""
-    k = rig.camera_field(parity)
-    return Camera(fx=k.fx, fy=k.fy, cx=k.cx, cy=k.cy, width=k.width, height=k.height)
 
 
 def render_texture(
