@@ -7,7 +7,6 @@ from pathlib import Path
 
 import click
 
-from gem3d.dataset.atomic import atomic_dir
 from gem3d.dataset.errors import Severity
 from gem3d.dataset.export import write_png
 from gem3d.dataset.reader import GemFile
@@ -16,10 +15,9 @@ from gem3d.dataset.summary import frames_table, summary
 from gem3d.dataset.validate import validate_isolated
 from gem3d.tools.build.database import build
 from gem3d.tools.capture.captures_file import decode_video, simulate_captures
-from gem3d.tools.edit.edit_file import write_edit
+from gem3d.tools.edit.edit_file import write_edit_folder
 from gem3d.tools.edit.editor import EditParams, edit_video
 from gem3d.tools.edit.mapping import swap_map
-from gem3d.tools.edit.render import edited_images, strip, video_camera, write_gif
 from gem3d.tools.face.overlay import depth_overlay
 from gem3d.tools.manifold.figure import manifold_image
 from gem3d.tools.manifold.model_file import read_model, write_model
@@ -138,11 +136,8 @@ def edit_summary(f: GemFile, folder: Path) -> str:
     mapping = swap_map(f"{source}={target}", 0.5)
     with progress(total=1, desc="editing", unit="video") as bar:
         edited = edit_video(f, video, model, mapping)
-        inputs, images = edited_images(f, video, edited.dense, edited.changed)
-        frames = strip(inputs, edited.dense, images, video_camera(f, video))
-        with GemFile(folder / "model.h5") as m, atomic_dir(out) as tmp:
-            write_edit(tmp / "edit.h5", edited, images, f, m.content_id, mapping, EditParams())
-            write_gif(tmp / "edit.gif", frames)
+        with GemFile(folder / "model.h5") as m:
+            write_edit_folder(out, edited, f, m.content_id, mapping, EditParams(), frames=False)
         bar.update(1)
     message(f"{video} edited to {target}, input | edited mesh | edited image: {out / 'edit.gif'}")
     return (

@@ -6,13 +6,10 @@ from pathlib import Path
 
 import click
 
-from gem3d.dataset.atomic import atomic_dir
-from gem3d.dataset.export import write_png
 from gem3d.dataset.reader import GemFile
-from gem3d.tools.edit.edit_file import write_edit
+from gem3d.tools.edit.edit_file import write_edit_folder
 from gem3d.tools.edit.editor import EditParams, edit_video
 from gem3d.tools.edit.mapping import ExpressionMap, MappingError, read_map, swap_map
-from gem3d.tools.edit.render import edited_images, strip, video_camera, write_gif
 from gem3d.tools.manifold.model_file import read_model
 
 from .options import message, progress
@@ -81,15 +78,9 @@ def edit(
             message(f"{video_id}: F never fired (no frame's trigger likelihood above gamma)")
             if not allow_unchanged:
                 raise click.ClickException(f"{video_id}: nothing to edit (--allow-unchanged)")
-        with progress(total=1, desc="rendering", unit="video"):
-            inputs, images = edited_images(f, video_id, edited.dense, edited.changed)
-            frames = strip(inputs, edited.dense, images, video_camera(f, video_id))
-        with atomic_dir(output) as tmp:
-            write_edit(tmp / "edit.h5", edited, images, f, model_id, mapping, params)
-            (tmp / "frames").mkdir()
-            for t, image in enumerate(images):
-                write_png(tmp / "frames" / f"{t:04d}.png", image)
-            write_gif(tmp / "edit.gif", frames)
+        with progress(total=1, desc="rendering", unit="video") as bar:
+            write_edit_folder(output, edited, f, model_id, mapping, params)
+            bar.update(1)
     fired = int(edited.fired.sum())
     click.echo(
         f"{video_id}: F fired on {fired} of {len(edited.fired)} frames, "

@@ -1,4 +1,5 @@
-"""The `edit` file: an edited video's meshes, images and provenance (no pickle)."""
+"""The `edit` file: an edited video's meshes, images and provenance (no pickle); and the
+folder an edit is published in: that file, its frames as PNG and a GIF."""
 
 from __future__ import annotations
 
@@ -8,11 +9,14 @@ from dataclasses import asdict
 
 import numpy as np
 
+from gem3d.dataset.atomic import atomic_dir
+from gem3d.dataset.export import write_png
 from gem3d.dataset.reader import GemFile
 from gem3d.dataset.writer import create
 
 from .editor import EditedVideo, EditParams
 from .mapping import ExpressionMap
+from .render import edited_images, strip, video_camera, write_gif
 
 
 def mapping_json(mapping: ExpressionMap) -> str:
@@ -61,3 +65,30 @@ def write_edit(
             [c for c in (database.content_id, model_content_id) if c], dtype=object
         )
     return out.content_id
+
+
+def write_edit_folder(
+    folder: str | os.PathLike,
+    edited: EditedVideo,
+    database: GemFile,
+    model_content_id: str,
+    mapping: ExpressionMap,
+    params: EditParams,
+    *,
+    frames: bool = True,
+) -> str:
+    """Render an edit and write the new `folder` atomically: ``edit.h5``, ``frames/NNNN.png``
+    (unless ``frames=False``) and ``edit.gif`` (input | edited mesh | edited image)."""
+    video = edited.video_id
+    inputs, images = edited_images(database, video, edited.dense, edited.changed)
+    strips = strip(inputs, edited.dense, images, video_camera(database, video))
+    with atomic_dir(folder) as tmp:
+        content_id = write_edit(
+            tmp / "edit.h5", edited, images, database, model_content_id, mapping, params
+        )
+        if frames:
+            (tmp / "frames").mkdir()
+            for t, image in enumerate(images):
+                write_png(tmp / "frames" / f"{t:04d}.png", image)
+        write_gif(tmp / "edit.gif", strips)
+    return content_id
