@@ -26,6 +26,8 @@ class ExpressionRecognizer:
     deformation_ : list of float
         Each frame's deformation on the standard model (mm, RMS over the vertices), the
         weight of its posterior in `decision`.
+    points_ : list of ndarray of shape (6,)
+        Each frame's embedding.
     """
 
     def __init__(self, model: TrainedManifold) -> None:
@@ -40,24 +42,30 @@ class ExpressionRecognizer:
         self.previous_ = self.transfer_.target_
         self.filter.reset()
         self.deformation_: list[float] = []
+        self.points_: list[np.ndarray] = []
         return self
 
     def update(self, local_coarse: np.ndarray) -> np.ndarray:
         """Take one frame's local coarse mesh (V, 3); return ``p(S_t | I_0:t)`` (6,)."""
         self.previous_ = self.transfer_.transfer(local_coarse, self.previous_)
         vector = self.model.deformation_vectors(self.previous_[None])
-        self.deformation_.append(float(np.sqrt((vector**2).reshape(-1, 3).sum(1).mean())))
-        return self.filter.update(self.model.embedding.transform(vector)[0])
+        self.deformation_ += rms_deformation(vector).tolist()
+        self.points_.append(self.model.embedding.transform(vector)[0])
+        return self.filter.update(self.points_[-1])
 
     def predict_proba(self, local_coarse: np.ndarray, neutral_coarse: np.ndarray) -> np.ndarray:
         """The posterior (T, 6) of a whole video's local coarse meshes (T, V, 3)."""
         self.start(neutral_coarse)
         moved = self.transfer_.transform(local_coarse)
         vectors = self.model.deformation_vectors(moved)
-        self.deformation_ = np.sqrt(
-            (vectors**2).reshape(len(vectors), -1, 3).sum(2).mean(1)
-        ).tolist()
-        return self.filter.run(self.model.embedding.transform(vectors))
+        self.deformation_ = rms_deformation(vectors).tolist()
+        self.points_ = list(self.model.embedding.transform(vectors))
+        return self.filter.run(np.array(self.points_))
+
+
+def rms_deformation(vectors: np.ndarray) -> np.ndarray:
+    """Each deformation vector's (T, 3V) RMS vertex displacement (T,), mm."""
+    return np.sqrt((vectors**2).reshape(len(vectors), -1, 3).sum(axis=2).mean(axis=1))
 
 
 def decision(posterior: np.ndarray, deformation: np.ndarray) -> str:
