@@ -111,6 +111,7 @@ class VideoWriter:
     def __init__(self, group: h5py.Group) -> None:
         self.group = group
         self.n_frames = 0
+        self._rows: dict[str, h5py.Dataset] = {}  # open handles: reopening flushes a chunk
 
     @property
     def id(self) -> str:
@@ -130,10 +131,11 @@ class VideoWriter:
         self.n_frames += 1
 
     def _append_row(self, key: str, value: np.ndarray) -> None:
-        ds = self.group.get(key)
+        ds = self._rows.get(key) or self.group.get(key)
         if ds is None:
             parent, name = self._parent(key)
             ds = create_dataset(parent, name, shape=(0, *value.shape))
+        self._rows[key] = ds
         if ds.shape[0] != self.n_frames:
             raise ValueError(
                 f"{ds.name}: has {ds.shape[0]} frames, appending frame {self.n_frames}"
