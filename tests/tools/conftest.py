@@ -23,6 +23,8 @@ SCAN_PRESET = replace(
 DIRECT = replace(
     population.PRESETS["quick"], name="small", n_subjects=3, texture_size=128, probes_per_subject=0
 )
+#: the paper's 6 subjects x 6 basic videos, smaller textures
+PAPER = replace(population.PRESETS["paper"], texture_size=128)
 #: A small scanner camera (320 x 240, 0.67 px per mm at the face) to keep the tests quick.
 SMALL_SCANNER = ScanParams(width=320, height=240, focal_px=500.0)
 SCAN_VIDEO = "S01_happiness"
@@ -105,4 +107,12 @@ def direct_db(tmp_path_factory):
     """A --direct database of the DIRECT preset, seed 5."""
     path = tmp_path_factory.mktemp("direct") / "direct.h5"
     write_direct_database(path, population.Plan(DIRECT, 5))
+    return path
+
+
+@pytest.fixture(scope="session")
+def paper_direct_db(tmp_path_factory):
+    """A --direct database of the paper preset (textures 128 px), seed 4."""
+    path = tmp_path_factory.mktemp("paper-direct") / "paper.h5"
+    write_direct_database(path, population.Plan(PAPER, 4))
     return path

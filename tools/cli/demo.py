@@ -139,7 +139,8 @@ def edit_summary(f: GemFile, folder: Path) -> str:
         with GemFile(folder / "model.h5") as m:
             write_edit_folder(out, edited, f, m.content_id, mapping, EditParams(), frames=False)
         bar.update(1)
-    message(f"{video} edited to {target}, input | edited mesh | edited image: {out / 'edit.gif'}")
+    side = ", ".join(str(out / n) for n in ("edit.gif", "edit.mp4") if (out / n).exists())
+    message(f"{video} edited to {target}, input | edited mesh | edited image: {side}")
     return (
         f"edited {video} ({source} -> {target}, gamma 0.5; the held-out video recognised most"
         f" surely, peak p({source}) {peaks[video]:.2f}): F fired on {int(edited.fired.sum())} of"

@@ -7,6 +7,7 @@ from pathlib import Path
 import click
 
 from gem3d.dataset.reader import GemFile
+from gem3d.tools.capture.video_camera import video_view
 from gem3d.tools.edit.edit_file import write_edit_folder
 from gem3d.tools.edit.editor import EditParams, edit_video
 from gem3d.tools.edit.mapping import ExpressionMap, MappingError, read_map, swap_map
@@ -45,7 +46,7 @@ def mapping_option(map_spec: str | None, map_file: str | None, gamma: float) -> 
 @click.option("--crossfade", type=int, default=EditParams().crossfade, show_default=True,
               help="Frames an edit fades in over, and out after it ends.")  # fmt: skip
 @click.option("-o", "--output", required=True, type=click.Path(file_okay=False),
-              help="Folder to write: edit.h5, frames/NNNN.png, edit.gif.")  # fmt: skip
+              help="Folder to write: edit.h5, frames/NNNN.png, edit.gif, edit.mp4.")  # fmt: skip
 @click.option("--allow-unchanged", is_flag=True, help="Exit 0 even when F never fires.")
 @click.option("--allow-other-db", is_flag=True, help="Use a model of another database.")
 @click.option("--allow-train-subject", is_flag=True, help="Edit a training subject's video.")
@@ -78,6 +79,8 @@ def edit(
             message(f"{video_id}: F never fired (no frame's trigger likelihood above gamma)")
             if not allow_unchanged:
                 raise click.ClickException(f"{video_id}: nothing to edit (--allow-unchanged)")
+        if video_view(f, video_id).default:
+            message(f"{video_id}: no camera in the database: drawn by a default one facing it")
         with progress(total=1, desc="rendering", unit="video") as bar:
             write_edit_folder(output, edited, f, model_id, mapping, params)
             bar.update(1)
@@ -87,4 +90,7 @@ def edit(
         f"{int(edited.changed.sum())} changed; training frames from "
         f"{', '.join(sorted({v for v in edited.source_video if v})) or 'none'}"
     )
-    message(f"edited video: {Path(output) / 'edit.h5'}; side by side: {Path(output) / 'edit.gif'}")
+    side = [Path(output) / n for n in ("edit.gif", "edit.mp4") if (Path(output) / n).exists()]
+    message(f"edited video: {Path(output) / 'edit.h5'}; side by side: {', '.join(map(str, side))}")
+    if len(side) == 1:
+        message("no MP4: ffmpeg not found (the imageio-ffmpeg package provides one)")

@@ -10,9 +10,9 @@ from gem3d.dataset.errors import GemFileError
 from gem3d.dataset.export import write_mesh, write_png
 from gem3d.dataset.reader import GemFile
 from gem3d.dataset.schema import current_schema
-from gem3d.tools.capture.captures_file import session_rig
 from gem3d.tools.capture.rig import PinholeIntrinsics
-from gem3d.tools.face.overlay import FIELD, SQUARE, TextureGeometry, facing_camera, fit_overlay
+from gem3d.tools.capture.video_camera import video_intrinsics
+from gem3d.tools.face.overlay import TextureGeometry, facing_camera, fit_overlay
 from gem3d.tools.register.annotations import annotations_in, write_annotations
 
 from .options import message, output_option
@@ -113,18 +113,11 @@ def texture(
 
 
 def _camera(f: GemFile, video: str) -> tuple[PinholeIntrinsics, TextureGeometry]:
-    """The camera a database video's texture, pixels and meshes refer to: a scanned video's
-    own, else its session's (one field of the scanner's camera)."""
-    v = f.video(video)
-    if "camera" in v:
-        width, height = (int(n) for n in v["camera/resolution"][()])
-        camera = PinholeIntrinsics.from_matrix(
-            v["camera/matrix"][()], width, height, v["camera/distortion"][()]
-        )
-        return camera, SQUARE
-    if ("range" in v and v["range"].attrs.get("no_camera", False)) or "texture" not in v:
+    """The camera a database video's texture, pixels and meshes refer to."""
+    found = video_intrinsics(f, video)
+    if found is None or "texture" not in f.video(video):
         raise GemFileError(f.path, "no camera or texture: nothing to draw on", f"/videos/{video}")
-    return session_rig(f, v.attrs.get("session", "")).camera_field(0), FIELD
+    return found
 
 
 def fit_picture(

@@ -13,10 +13,12 @@ from gem3d.dataset.atomic import atomic_dir
 from gem3d.dataset.export import write_png
 from gem3d.dataset.reader import GemFile
 from gem3d.dataset.writer import create
+from gem3d.tools.capture.video_camera import video_view
 
+from .animation import write_gif, write_mp4
 from .editor import EditedVideo, EditParams
 from .mapping import ExpressionMap
-from .render import edited_images, strip, video_camera, write_gif
+from .render import edited_images, strip
 
 
 def mapping_json(mapping: ExpressionMap) -> str:
@@ -78,10 +80,11 @@ def write_edit_folder(
     frames: bool = True,
 ) -> str:
     """Render an edit and write the new `folder` atomically: ``edit.h5``, ``frames/NNNN.png``
-    (unless ``frames=False``) and ``edit.gif`` (input | edited mesh | edited image)."""
+    (unless ``frames=False``), ``edit.gif`` and, where ffmpeg exists, ``edit.mp4`` (input |
+    edited mesh | edited image)."""
     video = edited.video_id
     inputs, images = edited_images(database, video, edited.dense, edited.changed)
-    strips = strip(inputs, edited.dense, images, video_camera(database, video))
+    strips = strip(inputs, edited.dense, images, video_view(database, video))
     with atomic_dir(folder) as tmp:
         content_id = write_edit(
             tmp / "edit.h5", edited, images, database, model_content_id, mapping, params
@@ -91,4 +94,5 @@ def write_edit_folder(
             for t, image in enumerate(images):
                 write_png(tmp / "frames" / f"{t:04d}.png", image)
         write_gif(tmp / "edit.gif", strips)
+        write_mp4(tmp / "edit.mp4", strips)
     return content_id
