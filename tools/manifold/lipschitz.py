@@ -12,6 +12,10 @@ none of a search library's per-call overhead for a single streamed frame): candi
 float32, ranked again in float64, so it finds what an exact search finds unless float32
 rounding pushes a true neighbour below 8 others (`gem3d eval bench recognize` measures the
 recall).
+
+``metric="euclidean"`` is the ablation that shows what the geodesic distance is worth: the
+distance to a reference set is then the straight-line distance to its nearest member, for
+training and new points alike.
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ from sklearn.decomposition import PCA
 from sklearn.neighbors import kneighbors_graph
 
 MAX_COMPONENTS = 50
+METRICS = ("geodesic", "euclidean")
 CANDIDATES = 8  # extra float32 candidates ranked again in float64
 
 
@@ -42,6 +47,8 @@ class LipschitzEmbedding:
         Dimensions of the PCA space the distances are taken in (None: the input space).
     seed : int, default 0
         Seed of the randomised PCA solver.
+    metric : {"geodesic", "euclidean"}, default "geodesic"
+        The distance to the reference sets (euclidean: the ablation without the graph).
 
     Attributes
     ----------
@@ -51,6 +58,8 @@ class LipschitzEmbedding:
         The training points in the space the distances are taken in.
     embedding_ : ndarray of shape (n_points, n_reference_sets)
         ``F`` of every training point.
+    reference_ : ndarray of shape (n_points, n_reference_sets), bool
+        The reference sets.
     points32_, squared_norms32_ : ndarray of shape (n_points, n_dims), (n_points,)
         The training points and their squared norms in float32, for the out-of-sample
         search.
@@ -60,11 +69,19 @@ class LipschitzEmbedding:
     """
 
     def __init__(
-        self, *, n_neighbors: int = 10, n_components: int | None = 50, seed: int = 0
+        self,
+        *,
+        n_neighbors: int = 10,
+        n_components: int | None = 50,
+        seed: int = 0,
+        metric: str = "geodesic",
     ) -> None:
+        if metric not in METRICS:
+            raise ValueError(f"metric must be one of {', '.join(METRICS)}, not {metric!r}")
         self.n_neighbors = n_neighbors
         self.n_components = n_components
         self.seed = seed
+        self.metric = metric
 
     def fit(self, X: np.ndarray, reference: np.ndarray) -> LipschitzEmbedding:
         """Learn the embedding of the training points.
@@ -96,16 +113,10 @@ class LipschitzEmbedding:
             raise ValueError(f"n_components must be 1..{MAX_COMPONENTS} or None")
         start = time.perf_counter()
         self.points_ = self._fit_projection(X)
-        self.graph_ = kneighbors_graph(self.points_, self.n_neighbors, mode="distance")
+        self.reference_ = reference
+        if self.metric == "geodesic":
+            self._fit_graph()
         graph_s = time.perf_counter() - start
-        n_parts, part = connected_components(self.graph_, directed=False)
-        if n_parts > 1:
-            sizes = np.bincount(part)
-            raise DisconnectedGraphError(
-                f"the {self.n_neighbors}-nearest-neighbour graph of {len(X)} points has "
-                f"{n_parts} separate parts (sizes {sorted(sizes.tolist(), reverse=True)[:5]}):"
-                " raise n_neighbors"
-            )
         start = time.perf_counter()
         self.embedding_ = np.column_stack(
             [self.distances_to(np.flatnonzero(members)) for members in reference.T]
@@ -113,6 +124,18 @@ class LipschitzEmbedding:
         self.timings_ = {"graph_s": graph_s, "paths_s": time.perf_counter() - start}
         self.index_for_search()
         return self
+
+    def _fit_graph(self) -> None:
+        """The k-nearest-neighbour graph, refused where it falls apart."""
+        self.graph_ = kneighbors_graph(self.points_, self.n_neighbors, mode="distance")
+        n_parts, part = connected_components(self.graph_, directed=False)
+        if n_parts > 1:
+            sizes = np.bincount(part)
+            raise DisconnectedGraphError(
+                f"the {self.n_neighbors}-nearest-neighbour graph of {len(self.points_)} points "
+                f"has {n_parts} separate parts (sizes "
+                f"{sorted(sizes.tolist(), reverse=True)[:5]}): raise n_neighbors"
+            )
 
     def index_for_search(self) -> None:
         """The training points in float32 and their squared norms, for `nearest`."""
@@ -134,7 +157,9 @@ class LipschitzEmbedding:
 
     def distances_to(self, sources: np.ndarray) -> np.ndarray:
         """Geodesic distance (n_points,) of every training point to the nearest of `sources`:
-        one multi-source shortest-path run."""
+        one multi-source shortest-path run (euclidean: the straight-line distance)."""
+        if self.metric == "euclidean":
+            return nearest_distance(self.points_, self.points_[sources])
         return dijkstra(self.graph_, directed=False, indices=sources, min_only=True)
 
     def nearest(self, points: np.ndarray, chunk: int = 512) -> tuple[np.ndarray, np.ndarray]:
@@ -162,5 +187,21 @@ class LipschitzEmbedding:
 
     def transform(self, X: np.ndarray) -> np.ndarray:
         """Embed new points out of sample, (M, n_features) -> (M, n_reference_sets)."""
+        if self.metric == "euclidean":
+            P = self.project(X)
+            return np.column_stack(
+                [nearest_distance(P, self.points_[m]) for m in self.reference_.T]
+            )
         distance, index = self.nearest(self.project(X))
         return (distance[:, :, None] + self.embedding_[index]).min(axis=1)
+
+
+def nearest_distance(points: np.ndarray, members: np.ndarray, chunk: int = 2048) -> np.ndarray:
+    """Euclidean distance (n,) of each point (n, d) to its nearest member (m, d)."""
+    out = np.empty(len(points))
+    squared = (members**2).sum(axis=1)
+    for lo in range(0, len(points), chunk):
+        p = points[lo : lo + chunk]
+        d2 = (p**2).sum(axis=1)[:, None] - 2 * p @ members.T + squared
+        out[lo : lo + chunk] = np.sqrt(np.maximum(d2.min(axis=1), 0.0))
+    return out

@@ -79,7 +79,9 @@ def read_model(path: str | os.PathLike) -> TrainedManifold:
             n_neighbors=int(h5["manifold"].attrs["n_neighbors"]),
             n_components=params.n_components,
             seed=params.seed,
+            metric=params.metric,
         )
+        emb.reference_ = h5["manifold/reference"][()].astype(bool)
         emb.mean_ = h5["manifold/pca_mean"][()]
         emb.components_ = h5["manifold/pca_components"][()]
         emb.points_ = h5["manifold/points"][()]

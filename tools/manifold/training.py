@@ -52,6 +52,8 @@ class TrainingParams:
     seed: int = 0  # K-means and the randomised PCA
     pinned: str = PINNED  # feature point held fixed by deformation transfer
     solver: str = "auto"  # sparse factorisation: auto, cholmod or splu
+    metric: str = "geodesic"  # of the embedding; euclidean is an ablation
+    transfer: bool = True  # False: each subject's own deformation (an ablation)
 
     def to_json(self) -> str:
         return json.dumps(asdict(self), sort_keys=True)
@@ -102,10 +104,30 @@ def pinned_vertices(name: str) -> tuple[int, int]:
     return coarse, int(model.coarse_to_dense[coarse])
 
 
+class OwnDeformation:
+    """The ablation without deformation transfer: a subject's own local deformation laid on
+    the target unchanged, ``target + (frame - neutral)``; the interface of a fitted
+    `DeformationTransfer`."""
+
+    solver_ = "none"
+
+    def __init__(self, neutral: np.ndarray, target: np.ndarray) -> None:
+        self.neutral, self.target_ = np.asarray(neutral, np.float64), np.asarray(target)
+
+    def transform(self, frames: np.ndarray) -> np.ndarray:
+        return self.target_ + (np.asarray(frames, np.float64) - self.neutral)
+
+    def transfer(self, frame: np.ndarray, previous: np.ndarray | None = None) -> np.ndarray:
+        return self.target_ + (np.asarray(frame, np.float64) - self.neutral)
+
+
 def coarse_transfer(
     source_neutral: np.ndarray, target: np.ndarray, params: TrainingParams
-) -> DeformationTransfer:
-    """The coarse transfer from a subject's neutral onto `target`, with the temporal weight."""
+) -> DeformationTransfer | OwnDeformation:
+    """The coarse transfer from a subject's neutral onto `target`, with the temporal weight
+    (the subject's own deformation where ``params.transfer`` is off)."""
+    if not params.transfer:
+        return OwnDeformation(source_neutral, target)
     pin = pinned_vertices(params.pinned)[0]
     transfer = DeformationTransfer(pinned=pin, sigma=params.sigma, solver=params.solver)
     return transfer.fit(source_neutral, target, generic_model().coarse_faces)
@@ -177,7 +199,10 @@ def train(
     reference[np.flatnonzero(apex), point_expression[apex]] = True
     step("embed", 0, 1)
     embedding = LipschitzEmbedding(
-        n_neighbors=params.n_neighbors, n_components=params.n_components, seed=params.seed
+        n_neighbors=params.n_neighbors,
+        n_components=params.n_components,
+        seed=params.seed,
+        metric=params.metric,
     ).fit(X, reference)
     step("embed", 1, 1)
     sequences = [embedding.transform(v) for v in native]

@@ -89,3 +89,19 @@ def test_bad_parameters_are_refused():
         LipschitzEmbedding().fit(X, np.zeros((50, 2), bool))
     with pytest.raises(ValueError, match="finite"):
         LipschitzEmbedding().fit(X * np.nan, ref)
+
+
+def test_the_euclidean_ablation_is_the_straight_line_distance_to_each_set():
+    X, ref = swiss_roll(), reference_sets(300)
+    emb = LipschitzEmbedding(n_neighbors=8, n_components=None, metric="euclidean").fit(X, ref)
+    euclid = np.column_stack(
+        [np.linalg.norm(X[:, None] - X[members][None], axis=2).min(axis=1) for members in ref.T]
+    )
+    np.testing.assert_allclose(emb.embedding_, euclid, atol=1e-6)
+    new = X[:7] + 0.3
+    expected = np.column_stack(
+        [np.linalg.norm(new[:, None] - X[members][None], axis=2).min(axis=1) for members in ref.T]
+    )
+    np.testing.assert_allclose(emb.transform(new), expected, atol=1e-6)
+    with pytest.raises(ValueError, match="metric"):
+        LipschitzEmbedding(metric="cosine")

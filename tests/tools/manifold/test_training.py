@@ -12,8 +12,9 @@ from click.testing import CliRunner
 from gem3d.dataset import GemFile, validate
 from gem3d.dataset.schema import EXPRESSIONS
 from gem3d.tools.cli.main import cli
+from gem3d.tools.manifold.local_deformation import local_meshes, neutral_meshes
 from gem3d.tools.manifold.model_file import read_model, write_model
-from gem3d.tools.manifold.training import TrainingParams, train
+from gem3d.tools.manifold.training import OwnDeformation, TrainingParams, coarse_transfer, train
 
 PARAMS = TrainingParams(length=20, n_clusters=12, n_components=20, n_neighbors=8)
 
@@ -155,3 +156,23 @@ def test_plot_refuses_unknown_axes(trained, direct_db, tmp_path):
     result = run("plot", "manifold", out, "-o", tmp_path / "p.png", "--axes", "anger,joy,fear",
                  code=2)  # fmt: skip
     assert "joy" in result.stderr and set(EXPRESSIONS) > {"anger"}
+
+
+def test_the_ablations_train_and_read_back(direct_db, tmp_path):
+    """Euclidean distance and no transfer (each subject's own deformation) are parameters."""
+    params = TrainingParams(length=20, n_clusters=12, n_components=20, n_neighbors=8,
+                            metric="euclidean", transfer=False)  # fmt: skip
+    with GemFile(direct_db) as f:
+        trained = train(f, ["S01", "S02"], params)
+        write_model(tmp_path / "m.h5", trained, f)
+        frames = local_meshes(f.video("S01_anger"), "coarse")
+        neutral = neutral_meshes(f, "S01")[0]
+    assert trained.solver == "none"
+    own = coarse_transfer(neutral, trained.standard_coarse, params)
+    assert isinstance(own, OwnDeformation)
+    np.testing.assert_allclose(own.transform(frames), trained.standard_coarse + frames - neutral)
+    back = read_model(tmp_path / "m.h5")
+    assert back.params == params and back.embedding.metric == "euclidean"
+    vectors = (frames - neutral).reshape(len(frames), -1)  # the feature: own deformation
+    np.testing.assert_allclose(back.embedding.transform(vectors),
+                               trained.embedding.transform(vectors), rtol=1e-10)  # fmt: skip
