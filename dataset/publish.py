@@ -100,6 +100,9 @@ def _answer_key(f: GemFile, videos: list[str]) -> dict:
         if "labels" in video:
             entry["intensity"] = np.round(video["labels/intensity"][()], 6).tolist()
             entry["apex_frame"] = video["labels"].attrs.get("apex_frame")
+            if "expression_weights" in video["labels"]:  # for the switch delay
+                weights = video["labels/expression_weights"][()]
+                entry["expression_weights"] = np.round(weights, 6).tolist()
         key[vid] = entry
     return key
 

@@ -11,7 +11,7 @@ from gem3d.tools.build.database import build
 from gem3d.tools.capture.captures_file import simulate_captures
 from gem3d.tools.synth import population
 from gem3d.tools.synth.scan_sim import ScanParams, simulate_scans
-from gem3d.tools.synth.subjects_file import write_direct_database, write_subjects
+from gem3d.tools.synth.subjects_file import write_subjects
 
 TINY = replace(
     population.PRESETS["quick"], name="tiny", n_subjects=1, texture_size=128, probes_per_subject=0
@@ -19,12 +19,6 @@ TINY = replace(
 SCAN_PRESET = replace(
     population.PRESETS["quick"], name="tiny", n_subjects=2, texture_size=128, probes_per_subject=0
 )
-#: 3 subjects, basic videos only, written straight from the truth (the method half's tests)
-DIRECT = replace(
-    population.PRESETS["quick"], name="small", n_subjects=3, texture_size=128, probes_per_subject=0
-)
-#: the paper's 6 subjects x 6 basic videos, smaller textures
-PAPER = replace(population.PRESETS["paper"], texture_size=128)
 #: A small scanner camera (320 x 240, 0.67 px per mm at the face) to keep the tests quick.
 SMALL_SCANNER = ScanParams(width=320, height=240, focal_px=500.0)
 SCAN_VIDEO = "S01_happiness"
@@ -100,19 +94,3 @@ def tiny_database(tiny_captures, tmp_path_factory):
     """A database registered from the tiny captures of one subject's anger and happiness."""
     captures = tiny_captures(3, ["S01_anger", "S01_happiness"]) / "captures.h5"
     return build(captures, tmp_path_factory.mktemp("tiny-db") / "db.h5").output
-
-
-@pytest.fixture(scope="session")
-def direct_db(tmp_path_factory):
-    """A --direct database of the DIRECT preset, seed 5."""
-    path = tmp_path_factory.mktemp("direct") / "direct.h5"
-    write_direct_database(path, population.Plan(DIRECT, 5))
-    return path
-
-
-@pytest.fixture(scope="session")
-def paper_direct_db(tmp_path_factory):
-    """A --direct database of the paper preset (textures 128 px), seed 4."""
-    path = tmp_path_factory.mktemp("paper-direct") / "paper.h5"
-    write_direct_database(path, population.Plan(PAPER, 4))
-    return path

@@ -26,8 +26,7 @@ import os
 import shutil
 import time
 from collections import Counter
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -188,21 +187,6 @@ def _partials(folder: Path, name: str = "*") -> list[Path]:
     return sorted(folder.glob(f".{name}.*.partial"))
 
 
-@contextmanager
-def _runner(
-    scheduler: str | None, workers_count: int, emit: Events
-) -> Iterator[Callable[..., Any]]:
-    """``run(fn, jobs)``: the jobs' results as they finish, on Dask, inline or in processes
-    (the same ones for every batch of the build)."""
-    if scheduler is not None:
-        yield lambda fn, jobs: workers.run_dask(fn, jobs, scheduler, emit)
-    elif workers_count == 1:
-        yield lambda fn, jobs: workers.run_inline(fn, jobs, emit)
-    else:
-        with workers.LocalPool(workers_count, emit) as pool:
-            yield pool.run
-
-
 def _agreed_neutrals(
     source: Path,
     folder: Path,
@@ -353,7 +337,7 @@ def build(
             for stale in _partials(output.parent, output.name):  # a killed assembly's temp file
                 stale.unlink()
         report = BuildReport(output, "", reused=[v for v in videos if v in done])
-        with _runner(scheduler, workers_count, emit) as run:
+        with workers.job_runner(scheduler, workers_count, emit) as run:
             neutrals: dict[str, np.ndarray] = {}
             if (folder / agreed.FILE).exists():  # resumed: what the first run agreed on
                 neutrals = agreed.read_consensus(folder / agreed.FILE)

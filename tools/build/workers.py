@@ -9,6 +9,7 @@ from __future__ import annotations
 import os
 import threading
 from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from typing import Any
 
 THREAD_VARIABLES = (
@@ -235,3 +236,19 @@ def run_dask(
             client.cancel(futures)
             if topic is not None:
                 client.unsubscribe_topic(topic)
+
+
+@contextmanager
+def job_runner(
+    scheduler: str | None, workers: int, on_event: Callable[[tuple], None]
+) -> Iterator[Callable[..., Iterator[Any]]]:
+    """``run(fn, jobs)``: the jobs' results as they finish, on the Dask cluster at
+    `scheduler`, inline (one worker) or in `workers` processes (the same ones for every batch
+    run within the context)."""
+    if scheduler is not None:
+        yield lambda fn, jobs: run_dask(fn, jobs, scheduler, on_event)
+    elif workers == 1:
+        yield lambda fn, jobs: run_inline(fn, jobs, on_event)
+    else:
+        with LocalPool(workers, on_event) as pool:
+            yield pool.run

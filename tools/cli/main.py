@@ -28,7 +28,7 @@ COMMANDS = {
     "plot": "gem3d.tools.cli.plot:plot",
     "recognize": "gem3d.tools.cli.recognize:recognize",
     "edit": "gem3d.tools.cli.edit:edit",
-    "eval": "gem3d.eval.cli:eval_group",
+    "eval": "gem3d.tools.cli.evaluate:eval_group",
 }
 
 

@@ -13,10 +13,10 @@ from __future__ import annotations
 import json
 import os
 from dataclasses import dataclass
-from importlib import resources
 
 import numpy as np
 
+from gem3d.dataset.json_schema import schema_error
 from gem3d.dataset.schema import EXPRESSIONS
 
 SCHEMA = "expression-map-1.json"
@@ -88,20 +88,14 @@ def swap_map(spec: str, gamma: float) -> ExpressionMap:
 
 def read_map(path: str | os.PathLike) -> ExpressionMap:
     """A general F from a JSON file (schemas/expression-map-1.json)."""
-    import jsonschema
-
     try:
         with open(path, encoding="utf-8") as fh:
             doc = json.load(fh)
     except (OSError, ValueError) as exc:
         raise MappingError(f"{path}: not a readable JSON file ({exc})") from None
-    schema = json.loads(resources.files("gem3d.schemas").joinpath(SCHEMA).read_text("utf-8"))
-    error = jsonschema.exceptions.best_match(
-        jsonschema.Draft202012Validator(schema).iter_errors(doc)
-    )
+    error = schema_error(doc, SCHEMA)
     if error is not None:
-        where = "/".join(str(p) for p in error.absolute_path) or "the top level"
-        raise MappingError(f"{path}: {where}: {error.message}")
+        raise MappingError(f"{path}: {error}")
     mix = doc["mix"]
     if isinstance(mix, dict):
         rows = np.eye(6)

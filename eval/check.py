@@ -1,0 +1,137 @@
+"""Checking and rescoring a submission: metrics are never taken on trust.
+
+A results file is checked against the database it names (schema, content id, the protocol
+drawn again by name, every held-out video present with one posterior per frame) and scored
+again from its posteriors. The truth comes from the database's labels, or, for a copy
+published with its test labels withheld (`gem3d publish --withhold-labels`), from the answer
+key the publication wrote beside it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from gem3d.dataset.reader import GemFile
+
+from .bootstrap import bootstrap_interval
+from .protocols import ProtocolError, protocol
+from .recognition_metrics import DEFAULT_PARAMS, MetricParams, Pair, VideoTruth, per_subject, score
+from .results_file import STORED_TOLERANCE, Results
+from .run import PredictionError, checked_posterior, held_out_videos
+
+#: the metrics given with a confidence interval over subjects
+INTERVAL_METRICS = ("frame_accuracy", "sequence_accuracy_apex", "sequence_accuracy_last_half")
+
+
+class AnswerKeyError(ValueError):
+    """An answer key that does not cover the videos it must (one line)."""
+
+
+def read_key(path: str | os.PathLike) -> dict[str, dict[str, Any]]:
+    """The videos of an answer key (`gem3d publish --key`)."""
+    try:
+        with open(path, encoding="utf-8") as fh:
+            return json.load(fh)["videos"]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise AnswerKeyError(f"{path}: not an answer key ({exc})") from None
+
+
+def video_truth(f: GemFile, video_id: str, key: dict[str, dict[str, Any]] | None) -> VideoTruth:
+    """A video's ground truth: its labels in the database, or its entry in the key where the
+    database withholds them."""
+    video = f.video(video_id)
+    a = video.attrs
+    if a.get("labels_withheld"):
+        if key is None or video_id not in key:
+            raise AnswerKeyError(f"{video_id}: labels withheld and not in the answer key (--key)")
+        entry = key[video_id]
+        expression, intensity = entry.get("expression"), entry["intensity"]
+        apex, weights = entry["apex_frame"], entry.get("expression_weights")
+    else:
+        expression, intensity = a.get("expression"), video["labels/intensity"][()]
+        apex = video["labels"].attrs["apex_frame"]
+        labels = video["labels"]
+        weights = labels["expression_weights"][()] if "expression_weights" in labels else None
+    return VideoTruth(
+        video_id=video_id,
+        subject=video.subject,
+        kind=a.get("kind", "basic"),
+        expression=expression if a.get("kind", "basic") == "basic" else None,
+        intensity=np.asarray(intensity, np.float64),
+        apex_frame=int(apex),
+        weights=None if weights is None else np.asarray(weights, np.float64),
+    )
+
+
+def problems(results: Results, f: GemFile) -> list[str]:
+    """Why `results` is not a complete submission on the open database `f` (empty: it is)."""
+    found = []
+    if results.protocol.database_content_id != (f.content_id or ""):
+        found.append(
+            f"made on database {results.protocol.database_content_id}, not on this one "
+            f"({f.content_id})"
+        )
+    try:
+        drawn = protocol(f, results.protocol.name)
+    except (ProtocolError, ValueError) as exc:
+        return [*found, str(exc)]
+    if drawn.folds != results.protocol.folds:
+        found.append(f"its folds are not protocol {drawn.name}'s on this database")
+    fold_of = drawn.test_subjects()
+    expected = set(held_out_videos(f, list(fold_of)))
+    missing, extra = sorted(expected - set(results.videos)), sorted(set(results.videos) - expected)
+    if missing:
+        found.append(f"{len(missing)} held-out videos missing (first {missing[0]})")
+    if extra:
+        found.append(f"{len(extra)} videos that are not held out (first {extra[0]})")
+    for vid in sorted(expected & set(results.videos)):
+        entry = results.videos[vid]
+        subject = f.video(vid).subject
+        if entry["subject"] != subject or entry["fold"] != fold_of[subject]:
+            found.append(f"{vid}: subject or fold differs from the protocol's")
+            continue
+        try:
+            checked_posterior(results.posterior(vid), f.video(vid).n_frames, vid, STORED_TOLERANCE)
+        except PredictionError as exc:
+            found.append(str(exc))
+    return found
+
+
+@dataclass
+class Scores:
+    """A submission scored again: overall, with intervals, and per subject."""
+
+    overall: dict[str, float]
+    intervals: dict[str, tuple[float, float]]
+    subjects: dict[str, dict[str, float]]
+
+
+def pairs_of(
+    results: Results, f: GemFile, key: dict[str, dict[str, Any]] | None = None
+) -> list[Pair]:
+    """(truth, posterior) of every video of a checked submission."""
+    return [
+        (video_truth(f, vid, key), _renormalised(results.posterior(vid)))
+        for vid in sorted(results.videos)
+    ]
+
+
+def _renormalised(posterior: np.ndarray) -> np.ndarray:
+    """A stored posterior's rows summing to 1 again (they were rounded)."""
+    return posterior / posterior.sum(axis=1, keepdims=True)
+
+
+def rescore(
+    pairs: list[Pair], params: MetricParams = DEFAULT_PARAMS, *, n_resamples: int = 1000
+) -> Scores:
+    """Every metric from the posteriors, with 95% bootstrap intervals over subjects."""
+    intervals = {}
+    for metric in INTERVAL_METRICS:
+        _, low, high = bootstrap_interval(pairs, metric, n_resamples=n_resamples, params=params)
+        intervals[metric] = (low, high)
+    return Scores(score(pairs, params), intervals, per_subject(pairs, params))

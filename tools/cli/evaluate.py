@@ -1,0 +1,172 @@
+"""`gem3d eval`: the stage benchmarks and accuracy reports (`gem3d.eval.cli`), and scoring
+methods on held-out subjects: `run`, `check`, `leaderboard`, `methods`."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+
+from gem3d.dataset.reader import GemFile
+from gem3d.eval.check import AnswerKeyError, pairs_of, problems, read_key, rescore
+from gem3d.eval.cli import eval_group
+from gem3d.eval.leaderboard import Entry, markdown, table
+from gem3d.eval.method import MethodError
+from gem3d.eval.methods import METHODS, method_class
+from gem3d.eval.protocols import ProtocolError, protocol
+from gem3d.eval.results_file import ResultsError, read_results
+from gem3d.eval.run import PredictionError, run_protocol
+from gem3d.tools.build.workers import ClusterError, require_dask
+
+from .options import message, progress
+
+
+def parse_parameters(pairs: tuple[str, ...]) -> dict:
+    """``--param key=value`` options as a dict, each value read as JSON where it parses."""
+    out = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or not key:
+            raise click.BadParameter(f"{pair!r} is not key=value", param_hint="--param")
+        try:
+            out[key] = json.loads(value)
+        except ValueError:
+            out[key] = value
+    return out
+
+
+@eval_group.command("methods")
+def methods_command() -> None:
+    """List the methods known by name, with their parameters' defaults."""
+    for name, cls in METHODS.items():
+        click.echo(f"{name:20s} {cls.summary}")
+        click.echo(f"{'':20s} {json.dumps(cls.defaults, sort_keys=True)}")
+
+
+@eval_group.command("run")
+@click.argument("db", type=click.Path(dir_okay=False))
+@click.option("--method", "spec", required=True,
+              help="A method's name (gem3d eval methods) or package.module:Class.")  # fmt: skip
+@click.option("--protocol", "protocol_name", default="loso", show_default=True,
+              help="loso, kfold-K, or split:NAME (a split stored in DB).")  # fmt: skip
+@click.option("--param", "params", multiple=True, metavar="KEY=VALUE",
+              help="Set one of the method's parameters (fixed for every fold).")  # fmt: skip
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
+              help="The results file to write (JSON, schemas/results-1.json).")  # fmt: skip
+@click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Folds run at once, in local processes (one BLAS thread each).")  # fmt: skip
+@click.option("--scheduler", metavar="ADDRESS", help="Run the folds on this Dask scheduler.")
+@click.option("--resume", is_flag=True, help="Finish a killed run: redo only unfinished folds.")
+def run_command(
+    db: str,
+    spec: str,
+    protocol_name: str,
+    params: tuple[str, ...],
+    output: str,
+    workers: int,
+    scheduler: str | None,
+    resume: bool,
+) -> None:
+    """Fit METHOD on each fold's training subjects of DB and predict every held-out video."""
+    if scheduler is not None and workers != 1:
+        raise click.UsageError("give either --workers or --scheduler, not both")
+    try:
+        method = method_class(spec)(**parse_parameters(params))
+    except (MethodError, ValueError, TypeError) as exc:
+        raise click.BadParameter(str(exc), param_hint="--method/--param") from None
+    with GemFile(db, ("database",)) as f:
+        try:
+            drawn = protocol(f, protocol_name)
+        except ProtocolError as exc:
+            raise click.BadParameter(str(exc), param_hint="--protocol") from None
+    bar = progress(total=len(drawn.folds), desc=f"{method.name} {drawn.name}", unit="fold")
+
+    def on_event(event: tuple) -> None:
+        if event[0] in ("done", "reused"):
+            bar.update(1)
+
+    try:
+        if scheduler is not None:
+            require_dask()
+        results = run_protocol(db, method, spec, drawn, output, workers_count=workers,
+                               scheduler=scheduler, resume=resume, on_event=on_event)  # fmt: skip
+    except (ClusterError, PredictionError) as exc:
+        raise click.ClickException(str(exc)) from None
+    finally:
+        bar.close()
+    fit = sum(t["fit_s"] for t in results.timing.values())
+    predict = sum(t["predict_s"] for t in results.timing.values())
+    click.echo(
+        f"{method.name} on {drawn.name} ({len(drawn.folds)} folds): {len(results.videos)} "
+        f"held-out videos; fitting {fit:.1f} s, predicting {predict:.1f} s (summed over folds)"
+    )
+    message(f"results: {Path(output)}")
+
+
+def _checked(path: str, f: GemFile, key: dict | None) -> Entry:
+    """A submission read, checked against the open database and rescored."""
+    results = read_results(path)
+    found = problems(results, f)
+    if found:
+        raise click.ClickException(f"{path}: {found[0]}" + (
+            f" (and {len(found) - 1} more problems)" if len(found) > 1 else ""))  # fmt: skip
+    return Entry(path, results, rescore(pairs_of(results, f, key)))
+
+
+def _open_key(key_path: str | None) -> dict | None:
+    try:
+        return None if key_path is None else read_key(key_path)
+    except AnswerKeyError as exc:
+        raise click.BadParameter(str(exc), param_hint="--key") from None
+
+
+@eval_group.command("check")
+@click.argument("results_file", type=click.Path(dir_okay=False))
+@click.option("--db", required=True, type=click.Path(dir_okay=False),
+              help="The database (or its published copy) the submission was made on.")  # fmt: skip
+@click.option("--key", "key_path", type=click.Path(dir_okay=False),
+              help="The answer key of a copy published with its test labels withheld.")  # fmt: skip
+@click.option("--json", "as_json", is_flag=True, help="The scores as JSON.")
+def check_command(results_file: str, db: str, key_path: str | None, as_json: bool) -> None:
+    """Validate a submission against DB and score it again from its posteriors."""
+    key = _open_key(key_path)
+    try:
+        with GemFile(db, ("database",)) as f:
+            entry = _checked(results_file, f, key)
+    except (ResultsError, AnswerKeyError) as exc:
+        raise click.ClickException(str(exc)) from None
+    s = entry.scores
+    if as_json:
+        click.echo(json.dumps({"overall": s.overall, "intervals": s.intervals,
+                               "subjects": s.subjects}, indent=2))  # fmt: skip
+        return
+    message(f"{results_file}: complete and consistent with {db}; rescored from its posteriors")
+    click.echo(markdown(table([entry])))
+
+
+@eval_group.command("leaderboard")
+@click.argument("results_files", nargs=-1, required=True, type=click.Path(dir_okay=False))
+@click.option("--db", required=True, type=click.Path(dir_okay=False),
+              help="The database every submission was made on.")  # fmt: skip
+@click.option("--key", "key_path", type=click.Path(dir_okay=False),
+              help="The answer key of a copy published with its test labels withheld.")  # fmt: skip
+@click.option("--csv", "as_csv", is_flag=True, help="The table as CSV.")
+def leaderboard_command(
+    results_files: tuple[str, ...], db: str, key_path: str | None, as_csv: bool
+) -> None:
+    """Rescore every submission on DB and print them ranked by frame accuracy."""
+    key = _open_key(key_path)
+    try:
+        with GemFile(db, ("database",)) as f:
+            entries = [_checked(p, f, key) for p in results_files]
+    except (ResultsError, AnswerKeyError) as exc:
+        raise click.ClickException(str(exc)) from None
+    protocols = {e.results.protocol.name for e in entries}
+    if len(protocols) > 1:
+        raise click.ClickException(
+            f"the submissions ran different protocols ({', '.join(sorted(protocols))}): "
+            "they are not comparable"
+        )
+    df = table(entries)
+    click.echo(df.to_csv(index=False) if as_csv else markdown(df))
