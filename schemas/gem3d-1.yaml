@@ -31,7 +31,7 @@
 #   a non-finite value where `finite` is set, a broken reference or an out-of-range index is
 #   an error; an item the schema does not know is a warning.
 name: gem3d
-version: 1.2.0
+version: 1.3.0
 doc: >-
   Files of the gem3d toolkit for 3D facial-expression video: generator ground truth,
   structured-light captures, the registered expression database, and (in later versions)
@@ -134,6 +134,7 @@ root:
     - {name: raw_companion, dtype: str, required: false, kinds: [database], doc: "file name (same folder) of the captures file holding this database's raw fields"}
     - {name: raw_companion_id, dtype: str, required: false, kinds: [database], doc: content id of the raw companion file}
     - {name: source_ids, dtype: str, shape: ["*"], required: false, doc: "content ids of the files this one was made from"}
+    - {name: synthetic_plan, dtype: str, required: false, kinds: [subjects, database], doc: "JSON of the generator's preset (every field) and seed, in a subjects file and a database written straight from it (--direct): what regenerates any subject's truth, such as the target expression an edit is scored against (1.3.0)"}
   groups:
     - name: specifications
       identity: false

@@ -3,6 +3,7 @@ import pytest
 
 from gem3d.dataset import GemFileError, migrate, open_file, validate
 from gem3d.dataset.curate import copy_tree
+from gem3d.dataset.schema import current_schema
 
 
 def test_old_major_is_refused_with_a_pointer_to_migration(example):
@@ -28,7 +29,7 @@ def test_registered_migration_upgrades_to_a_valid_file(example, tmp_path, monkey
     content_id = migrate.upgrade(p, new)
     assert validate(new) == []
     with open_file(new) as f:
-        assert f.schema_version == "1.2.0" and f.content_id == content_id
+        assert f.schema_version == current_schema().version and f.content_id == content_id
         assert len(f.videos) == 4
 
 

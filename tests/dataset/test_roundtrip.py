@@ -31,7 +31,7 @@ def instances(spec: GroupSpec, kind: str, path: str = ""):
     """Every dataset path a file of `kind` may hold, with wildcards filled in."""
     for ds in spec.datasets:
         if ds.applies_to(kind):
-            name = "1.2.0" if ds.name == "{version}" else ds.name.strip("{}")
+            name = current_schema().version if ds.name == "{version}" else ds.name.strip("{}")
             yield f"{path}/{name}", ds
     for g in spec.groups:
         if g.applies_to(kind) and g.name != "specifications":

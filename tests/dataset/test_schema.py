@@ -25,7 +25,7 @@ def walk(spec: GroupSpec):
 
 def test_current_schema_loads_and_round_trips_json():
     schema = current_schema()
-    assert schema.version == "1.2.0" and schema.major == 1
+    assert schema.version == "1.3.0" and schema.major == 1
     assert set(schema.kinds) == {"subjects", "captures", "database", "model", "edit"}
     again = Schema.from_json(schema.to_json())
     assert again.root == schema.root
@@ -63,7 +63,7 @@ def test_lookup_binds_wildcards():
 def test_ground_truth_and_specs_are_outside_the_content_id():
     schema = current_schema()
     assert not schema.in_identity("/videos/V/ground_truth/coarse")
-    assert not schema.in_identity("/specifications/gem3d/1.2.0")
+    assert not schema.in_identity("/specifications/gem3d/1.3.0")
     assert schema.in_identity("/videos/V/coarse")
 
 

@@ -2,6 +2,7 @@ from pathlib import Path
 
 from click.testing import CliRunner
 
+from gem3d.dataset.schema import current_schema
 from gem3d.dataset.schema_doc import schema_markdown
 from gem3d.tools.cli.main import cli
 
@@ -26,4 +27,4 @@ def test_reference_lists_every_dataset():
 
 def test_schema_of_a_file(example):
     result = CliRunner().invoke(cli, ["schema", str(example()), "--json"])
-    assert result.exit_code == 0 and '"version": "1.2.0"' in result.output
+    assert result.exit_code == 0 and f'"version": "{current_schema().version}"' in result.output

@@ -7,8 +7,9 @@ Everything random is drawn from generators spawned off one seed, per subject and
 
 from __future__ import annotations
 
+import json
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
@@ -203,20 +204,40 @@ class Plan:
         width = max(2, len(str(self.preset.n_subjects)))
         return [f"S{i + 1:0{width}d}" for i in range(self.preset.n_subjects)]
 
+    def to_json(self) -> str:
+        """The plan as a file records it (the root attribute `synthetic_plan`)."""
+        return json.dumps({"preset": asdict(self.preset), "seed": self.seed}, sort_keys=True)
+
+    @classmethod
+    def from_json(cls, text: str) -> Plan:
+        doc = json.loads(text)
+        p = dict(doc["preset"])
+        p["durations"] = timeline.Durations(**{k: tuple(v) for k, v in p["durations"].items()})
+        p["head_motion"] = timeline.HeadMotion(**{k: tuple(v) for k, v in p["head_motion"].items()})
+        return cls(Preset(**p), int(doc["seed"]))
+
 
 def subjects(
     plan: Plan, model: FaceModel | None = None
 ) -> Iterator[tuple[Subject, np.random.SeedSequence]]:
     """The plan's subjects, one at a time, each with the seed of its videos."""
     model = model or generic_model()
-    styles = plan.styles()
-    for i, (sid, seq) in enumerate(zip(plan.subject_ids(), plan.subject_seeds(), strict=True)):
-        subject_seq, video_seq = seq.spawn(2)
-        rng = np.random.default_rng(subject_seq)
-        subject = make_subject(
-            model, sid, plan.preset.sex(i), rng, plan.preset.texture_size, styles[i]
-        )
-        yield subject, video_seq
+    for sid, seq in zip(plan.subject_ids(), plan.subject_seeds(), strict=True):
+        yield subject(plan, sid, model), seq.spawn(2)[1]
+
+
+def subject(plan: Plan, subject_id: str, model: FaceModel | None = None) -> Subject:
+    """One subject of the plan, drawn alone (the same as `subjects` draws it)."""
+    ids = plan.subject_ids()
+    if subject_id not in ids:
+        raise KeyError(f"no subject {subject_id!r} in the plan")
+    i = ids.index(subject_id)
+    subject_seq = plan.subject_seeds()[i].spawn(2)[0]
+    rng = np.random.default_rng(subject_seq)
+    model = model or generic_model()
+    return make_subject(
+        model, subject_id, plan.preset.sex(i), rng, plan.preset.texture_size, plan.styles()[i]
+    )
 
 
 def videos(subject: Subject, seq: np.random.SeedSequence, preset: Preset) -> Iterator[Video]:

@@ -109,6 +109,7 @@ def write_subjects(
         "subjects",
         description=f"gem3d synthetic subjects, preset {plan.preset.name}, seed {plan.seed}",
     ) as out:
+        out.h5.attrs["synthetic_plan"] = plan.to_json()
         out.set_model(model_tree(model), name=MODEL_NAME)
         for subject, seq in population.subjects(plan, model):
             _write_subject_truth(out, model, subject)
@@ -163,6 +164,7 @@ def write_direct_database(
         "database",
         description=f"gem3d synthetic database (direct), {plan.preset.name}, seed {plan.seed}",
     ) as out:
+        out.h5.attrs["synthetic_plan"] = plan.to_json()
         out.set_model(model_tree(model), name=MODEL_NAME)
         add_simulated_session(out, SESSION, rig)
         ids = []

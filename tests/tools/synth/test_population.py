@@ -137,3 +137,15 @@ def test_synth_commands(tmp_path, monkeypatch):
     assert (tmp_path / "p.png").stat().st_size > 10_000
     bad = runner.invoke(cli, ["synth", "stats", str(tmp_path / "p.png")])
     assert bad.exit_code == 1 and "not an HDF5 file" in bad.output
+
+
+def test_a_plan_round_trips_through_json_and_draws_one_subject_alone():
+    plan = population.Plan(replace(population.PRESETS["quick"], texture_size=128), 7)
+    back = population.Plan.from_json(plan.to_json())
+    assert back == plan
+    every = {s.id: s for s, _ in population.subjects(plan)}
+    alone = population.subject(back, "S03")
+    np.testing.assert_array_equal(alone.neutral, every["S03"].neutral)
+    assert alone.performance.styles == every["S03"].performance.styles
+    with pytest.raises(KeyError, match="S09"):
+        population.subject(plan, "S09")
