@@ -77,8 +77,12 @@ class SmoothedClassifier(Recognizer):
         self.pipeline, self.classes, self.alpha = pipeline, classes, alpha
 
     def predict(self, f: GemFile, video_id: str) -> np.ndarray:
-        per_frame = np.zeros((f.video(video_id).n_frames, len(EXPRESSIONS)))
-        per_frame[:, self.classes] = self.pipeline.predict_proba(raw_deformation(f, video_id))
+        return self.predict_features(raw_deformation(f, video_id))
+
+    def predict_features(self, features: np.ndarray) -> np.ndarray:
+        """The posterior (T, 6) of a video's raw local deformation vectors (T, 3V)."""
+        per_frame = np.zeros((len(features), len(EXPRESSIONS)))
+        per_frame[:, self.classes] = self.pipeline.predict_proba(features)
         smoothed = np.empty_like(per_frame)
         state = per_frame[0]
         for t, p in enumerate(per_frame):  # exponential moving average, causal

@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import os
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -19,6 +20,8 @@ import numpy as np
 from gem3d.dataset.reader import GemFile
 
 from .bootstrap import bootstrap_interval
+from .editing import TRIGGER, edits_folder
+from .editing_metrics import NoGroundTruth, score_edits, summary
 from .protocols import ProtocolError, protocol
 from .recognition_metrics import DEFAULT_PARAMS, MetricParams, Pair, VideoTruth, per_subject, score
 from .results_file import STORED_TOLERANCE, Results
@@ -100,6 +103,36 @@ def problems(results: Results, f: GemFile) -> list[str]:
         except PredictionError as exc:
             found.append(str(exc))
     return found
+
+
+def edit_problems(results: Results, path: str | os.PathLike, f: GemFile) -> list[str]:
+    """Why the edits of a submission are incomplete (empty: every listed edit is there)."""
+    if results.edits is None:
+        return []
+    folder = edits_folder(path)
+    found = []
+    for vid, fired in sorted(results.edits["fired"].items()):
+        if vid not in results.videos:
+            found.append(f"an edit of {vid}, which is not a held-out video")
+        elif fired and not (folder / f"{vid}.h5").exists():
+            found.append(f"the edit of {vid} is missing from {folder}")
+    return found
+
+
+def editing_scores(results: Results, path: str | os.PathLike, f: GemFile) -> dict | None:
+    """The editing metrics of a submission that edits, where the database has the truth."""
+    if results.edits is None:
+        return None
+    try:
+        scores = score_edits(results, Path(path), f)
+    except NoGroundTruth:
+        return None
+    triggers = sum(
+        1
+        for vid in results.videos
+        if f.video(vid).attrs.get("kind") == "basic" and f.video(vid).expression == TRIGGER
+    )
+    return summary(scores, triggers)
 
 
 @dataclass

@@ -23,6 +23,13 @@ COLUMNS = (
     ("switch delay", "switch_delay", False),
 )
 RANKED_BY = "frame_accuracy"
+#: editing columns (metric key of `editing_metrics.summary`), shown where a submission edits
+EDIT_COLUMNS = (
+    ("edit error mm", "error_mm"),
+    ("no edit mm", "error_no_edit_mm"),
+    ("random apex mm", "error_random_apex_mm"),
+    ("target hit", "hit_rate"),
+)
 
 
 @dataclass
@@ -32,6 +39,7 @@ class Entry:
     path: str
     results: Results
     scores: Scores
+    editing: dict | None = None  # editing metrics, where it edits and the truth is known
 
 
 def table(entries: Sequence[Entry]) -> pd.DataFrame:
@@ -44,6 +52,9 @@ def table(entries: Sequence[Entry]) -> pd.DataFrame:
             if key in e.scores.intervals:
                 row[f"{key}_low"], row[f"{key}_high"] = e.scores.intervals[key]
         row["n_videos"] = e.scores.overall["n_videos"]
+        for _, key in EDIT_COLUMNS:
+            row[key] = (e.editing or {}).get(key, float("nan"))
+        row["edited_frames"] = (e.editing or {}).get("fired_frames", 0)
         rows.append(row)
     df = pd.DataFrame(rows).sort_values(RANKED_BY, ascending=False, kind="stable")
     df.insert(0, "rank", range(1, len(df) + 1))
@@ -64,9 +75,11 @@ def _cell(row: pd.Series, key: str) -> str:
 
 def markdown(df: pd.DataFrame) -> str:
     """The table as Markdown, with 95% intervals over subjects in brackets."""
-    header = ["rank", "method", *(name for name, _, _ in COLUMNS)]
+    edits = [(n, k) for n, k in EDIT_COLUMNS if df[k].notna().any()]
+    header = ["rank", "method", *(name for name, _, _ in COLUMNS), *(n for n, _ in edits)]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for _, row in df.iterrows():
         cells = [str(row["rank"]), row["method"], *(_cell(row, key) for _, key, _ in COLUMNS)]
+        cells += ["–" if math.isnan(row[k]) else f"{row[k]:.3f}" for _, k in edits]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)

@@ -17,6 +17,8 @@ from typing import Any, ClassVar
 import numpy as np
 
 from gem3d.dataset.reader import GemFile
+from gem3d.tools.edit.editor import EditedVideo, edit_video
+from gem3d.tools.edit.mapping import ExpressionMap
 from gem3d.tools.manifold.local_deformation import local_meshes, neutral_meshes
 from gem3d.tools.manifold.training import TrainedManifold, TrainingParams, train
 from gem3d.tools.recognize.recognizer import ExpressionRecognizer
@@ -29,8 +31,8 @@ TRAINING_DEFAULTS = asdict(TrainingParams())
 class ManifoldRecognizer(Recognizer):
     """A trained manifold and its filter (or the per-frame decision)."""
 
-    def __init__(self, model: TrainedManifold, filtered: bool) -> None:
-        self.model, self.filtered = model, filtered
+    def __init__(self, model: TrainedManifold, filtered: bool, edits: bool) -> None:
+        self.model, self.filtered, self.edits = model, filtered, edits
 
     def predict(self, f: GemFile, video_id: str) -> np.ndarray:
         video = f.video(video_id)
@@ -42,31 +44,39 @@ class ManifoldRecognizer(Recognizer):
         alone = recognizer.filter
         return np.array([alone.reset() or alone.update(p) for p in recognizer.points_])
 
+    def edit(self, f: GemFile, video_id: str, mapping: ExpressionMap) -> EditedVideo:
+        """The video edited with F (paper Sec. 5.3), by this fold's model."""
+        return edit_video(f, video_id, self.model, mapping)
+
 
 class ManifoldMethod(Method):
     name: ClassVar[str] = "gem3d"
     summary: ClassVar[str] = "the paper: generalized manifold (geodesic), transfer, filter"
     defaults: ClassVar[dict[str, Any]] = {**TRAINING_DEFAULTS, "filter": True}
+    edits: ClassVar[bool] = True  # the ablations are of recognition: only the paper's edits
 
     def fit(self, f: GemFile, subjects: Sequence[str]) -> ManifoldRecognizer:
         params = {k: v for k, v in self.parameters.items() if k != "filter"}
         model = train(f, subjects, TrainingParams(**params))
-        return ManifoldRecognizer(model, self.parameters["filter"])
+        return ManifoldRecognizer(model, self.parameters["filter"], self.edits)
 
 
 class EuclideanManifold(ManifoldMethod):
     name = "gem3d-euclidean"
     summary = "ablation: the manifold with Euclidean instead of geodesic distance"
     defaults = {**ManifoldMethod.defaults, "metric": "euclidean"}
+    edits = False
 
 
 class NoTransferManifold(ManifoldMethod):
     name = "gem3d-no-transfer"
     summary = "ablation: each subject's own deformation, no transfer to the standard model"
     defaults = {**ManifoldMethod.defaults, "transfer": False}
+    edits = False
 
 
 class UnfilteredManifold(ManifoldMethod):
     name = "gem3d-no-filter"
     summary = "ablation: each frame decided alone, without the temporal filter"
     defaults = {**ManifoldMethod.defaults, "filter": False}
+    edits = False

@@ -19,7 +19,11 @@ from gem3d.dataset.reader import GemFile
 
 
 class Recognizer(ABC):
-    """A method fitted on one fold's training subjects."""
+    """A method fitted on one fold's training subjects. One that can also edit sets
+    ``edits`` and implements ``edit(f, video_id, mapping) -> EditedVideo`` (Sec. 5.3); the
+    evaluation then scores its edits too."""
+
+    edits: bool = False
 
     @abstractmethod
     def predict(self, f: GemFile, video_id: str) -> np.ndarray:

@@ -35,6 +35,7 @@ class Results:
     protocol: Protocol
     videos: dict[str, dict[str, Any]]  # id -> fold, subject, posterior (T, 6)
     timing: dict[str, dict[str, float]] = field(default_factory=dict)
+    edits: dict[str, Any] | None = None  # mapping, folder, frames fired per video
     toolkit_version: str = field(default_factory=software_version)
     created: str = field(default_factory=lambda: datetime.now(UTC).isoformat(timespec="seconds"))
 
@@ -58,6 +59,7 @@ class Results:
             "created": self.created,
             "timing": self.timing,
             "videos": videos,
+            **({"edits": self.edits} if self.edits is not None else {}),
         }
 
 
@@ -86,6 +88,7 @@ def read_results(path: str | os.PathLike) -> Results:
         protocol=protocol,
         videos=doc["videos"],
         timing=doc.get("timing", {}),
+        edits=doc.get("edits"),
         toolkit_version=doc["toolkit_version"],
         created=doc["created"],
     )

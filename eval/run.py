@@ -24,7 +24,10 @@ from gem3d.dataset.errors import GemFileError
 from gem3d.dataset.reader import GemFile
 from gem3d.dataset.schema import EXPRESSIONS
 from gem3d.tools.build import workers
+from gem3d.tools.edit.edit_file import mapping_json, write_edit
+from gem3d.tools.edit.editor import EditParams
 
+from .editing import edits_folder, scored_mapping
 from .method import Method
 from .methods import method_class
 from .protocols import Protocol
@@ -87,12 +90,33 @@ def run_fold(job: FoldJob) -> str:
             videos[vid] = {"fold": job.fold, "subject": f.video(vid).subject,
                            "posterior": posterior.tolist()}  # fmt: skip
         predict_s = time.perf_counter() - start - fit_s
-    part = {**job.header, "fold": job.fold, "videos": videos,
-            "timing": {"fit_s": round(fit_s, 3), "predict_s": round(predict_s, 3)}}  # fmt: skip
+        edits = _edit_fold(f, fitted, sorted(videos), Path(job.part).parent / "edits")
+        edit_s = time.perf_counter() - start - fit_s - predict_s
+    timing = {"fit_s": round(fit_s, 3), "predict_s": round(predict_s, 3)}
+    if edits is not None:
+        timing["edit_s"] = round(edit_s, 3)
+    part = {**job.header, "fold": job.fold, "videos": videos, "edits": edits, "timing": timing}
     with atomic_path(job.part, overwrite=True) as tmp:
         tmp.write_text(json.dumps(part), "utf-8")
     workers.report(("done", job.fold))
     return job.part
+
+
+def _edit_fold(f: GemFile, fitted: Any, videos: list[str], folder: Path) -> dict | None:
+    """F applied to each held-out video by a recogniser that edits; the edit files of those
+    where it fired written to `folder`; {video: frames fired}, or None (no editing)."""
+    if not fitted.edits:
+        return None
+    mapping = scored_mapping()
+    folder.mkdir(exist_ok=True)
+    fired = {}
+    for vid in videos:
+        edited = fitted.edit(f, vid, mapping)
+        (folder / f"{vid}.h5").unlink(missing_ok=True)  # left by a killed run of this fold
+        if edited.fired.any():
+            write_edit(folder / f"{vid}.h5", edited, None, f, "", mapping, EditParams())
+        fired[vid] = int(edited.fired.sum())
+    return fired
 
 
 def parts_folder(output: Path) -> Path:
@@ -122,6 +146,15 @@ def _done_folds(folder: Path, header: dict[str, Any], resume: bool) -> set[str]:
             )
         done.add(doc["fold"])
     return done
+
+
+def _replace_folder(src: Path, dst: Path) -> None:
+    """Move `src` onto `dst`, the old `dst` removed only once `src` is beside it."""
+    old = dst.with_name(f".{dst.name}.old")
+    if dst.exists():
+        dst.rename(old)
+    src.rename(dst)
+    shutil.rmtree(old, ignore_errors=True)
 
 
 def run_protocol(
@@ -168,11 +201,17 @@ def run_protocol(
     with workers.job_runner(scheduler, workers_count, emit) as run:
         for _ in run(run_fold, jobs):
             pass
-    videos, timing = {}, {}
+    videos, timing, fired = {}, {}, {}
     for fold in protocol.folds:
         part = json.loads((folder / f"{fold}.json").read_text("utf-8"))
         videos.update(part["videos"])
         timing[fold] = part["timing"]
+        fired.update(part.get("edits") or {})
+    edits = None
+    if fired:
+        edits = {"mapping": json.loads(mapping_json(scored_mapping())),
+                 "folder": edits_folder(output).name, "fired": fired}  # fmt: skip
+        _replace_folder(folder / "edits", edits_folder(output))
     results = Results(
         method={
             "name": method.name,
@@ -183,6 +222,7 @@ def run_protocol(
         protocol=protocol,
         videos=videos,
         timing=timing,
+        edits=edits,
     )
     write_results(output, results)
     shutil.rmtree(folder)

@@ -268,9 +268,10 @@ root:
         - {name: model_content_id, dtype: str, doc: content id of the model file}
         - {name: mapping, dtype: str, doc: "the mapping function F as JSON (schemas/expression-map-1.json: mix, triggers, gamma)"}
         - {name: parameters, dtype: str, doc: "the editing parameters as JSON (blend, crossfade)"}
+        - {name: meshes_only, dtype: bool, required: false, doc: "the edit's meshes without its images (an evaluation's edits, scored on the meshes; 1.3.0)"}
       datasets:
         - {name: dense, dtype: float32, shape: [Te, Vd, 3], units: mm, frame: camera, finite: true, storage: mesh, doc: edited dense meshes; frames no edit changed are the input's}
-        - {name: image, dtype: uint8, shape: [Te, Hf, Wf, 3], frame: field_px, storage: image, doc: "edited images: the subject's texture on the edited mesh over the input image"}
+        - {name: image, dtype: uint8, shape: [Te, Hf, Wf, 3], frame: field_px, storage: image, optional_if: meshes_only, doc: "edited images: the subject's texture on the edited mesh over the input image"}
         - {name: fired, dtype: bool, shape: [Te], storage: small, doc: frames where F fired}
         - {name: changed, dtype: bool, shape: [Te], storage: small, doc: "frames that differ from the input (fired, or fading in or out)"}
         - {name: posterior, dtype: float64, shape: [Te, 6], finite: true, storage: small, doc: "p(S_t | I_0:t) of the input, fixed expression order"}

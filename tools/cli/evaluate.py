@@ -9,7 +9,15 @@ from pathlib import Path
 import click
 
 from gem3d.dataset.reader import GemFile
-from gem3d.eval.check import AnswerKeyError, pairs_of, problems, read_key, rescore
+from gem3d.eval.check import (
+    AnswerKeyError,
+    edit_problems,
+    editing_scores,
+    pairs_of,
+    problems,
+    read_key,
+    rescore,
+)
 from gem3d.eval.cli import eval_group
 from gem3d.eval.leaderboard import Entry, markdown, table
 from gem3d.eval.method import MethodError
@@ -107,11 +115,12 @@ def run_command(
 def _checked(path: str, f: GemFile, key: dict | None) -> Entry:
     """A submission read, checked against the open database and rescored."""
     results = read_results(path)
-    found = problems(results, f)
+    found = problems(results, f) + edit_problems(results, path, f)
     if found:
         raise click.ClickException(f"{path}: {found[0]}" + (
             f" (and {len(found) - 1} more problems)" if len(found) > 1 else ""))  # fmt: skip
-    return Entry(path, results, rescore(pairs_of(results, f, key)))
+    scores = rescore(pairs_of(results, f, key))
+    return Entry(path, results, scores, editing_scores(results, path, f))
 
 
 def _open_key(key_path: str | None) -> dict | None:
@@ -138,8 +147,9 @@ def check_command(results_file: str, db: str, key_path: str | None, as_json: boo
         raise click.ClickException(str(exc)) from None
     s = entry.scores
     if as_json:
-        click.echo(json.dumps({"overall": s.overall, "intervals": s.intervals,
-                               "subjects": s.subjects}, indent=2))  # fmt: skip
+        doc = {"overall": s.overall, "intervals": s.intervals, "subjects": s.subjects,
+               "editing": entry.editing}  # fmt: skip
+        click.echo(json.dumps(doc, indent=2))
         return
     message(f"{results_file}: complete and consistent with {db}; rescored from its posteriors")
     click.echo(markdown(table([entry])))

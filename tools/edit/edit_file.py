@@ -36,17 +36,19 @@ def mapping_json(mapping: ExpressionMap) -> str:
 def write_edit(
     path: str | os.PathLike,
     edited: EditedVideo,
-    images: np.ndarray,
+    images: np.ndarray | None,
     database: GemFile,
     model_content_id: str,
     mapping: ExpressionMap,
     params: EditParams,
 ) -> str:
-    """Write an edited video as an `edit` file; returns its content id."""
+    """Write an edited video as an `edit` file (its meshes alone where `images` is None);
+    returns its content id."""
     with create(path, "edit", description=f"gem3d edit of {edited.video_id}") as out:
         database.h5.copy(database.h5["model"], out.h5, name="model")
         out.write("/edit/dense", edited.dense)
-        out.write("/edit/image", images)
+        if images is not None:
+            out.write("/edit/image", images)
         out.write("/edit/fired", edited.fired)
         out.write("/edit/changed", edited.changed)
         out.write("/edit/posterior", edited.posterior)
@@ -62,6 +64,7 @@ def write_edit(
             model_content_id=model_content_id,
             mapping=mapping_json(mapping),
             parameters=json.dumps(asdict(params)),
+            **({"meshes_only": True} if images is None else {}),
         )
         out.h5.attrs["source_ids"] = np.array(
             [c for c in (database.content_id, model_content_id) if c], dtype=object

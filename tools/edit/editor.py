@@ -70,20 +70,21 @@ def nearest_member(model: TrainedManifold, cluster: int, point: np.ndarray, targ
     return int(members[np.argmin(d)])
 
 
-class _Transfers:
+class DenseTransfers:
     """Dense transfers, each factorised once: training subjects onto the standard model, and
-    the standard model back onto the probe subject."""
+    the standard model back onto the probe subject (sigma = 0)."""
 
-    def __init__(self, f: GemFile, model: TrainedManifold, probe_subject: str) -> None:
-        self.f, self.model = f, model
+    def __init__(
+        self, f: GemFile, standard_dense: np.ndarray, pinned: str, solver: str, probe_subject: str
+    ) -> None:
+        self.f, self.standard = f, standard_dense
         self.faces = generic_model().dense_faces
-        self.pin = pinned_vertices(model.params.pinned)[1]
+        self.pin, self.solver = pinned_vertices(pinned)[1], solver
         self.onto_standard: dict[str, DeformationTransfer] = {}
-        probe = neutral_meshes(f, probe_subject)[1]
-        self.back = self._fit(model.standard_dense, probe)
+        self.back = self._fit(standard_dense, neutral_meshes(f, probe_subject)[1])
 
     def _fit(self, source: np.ndarray, target: np.ndarray) -> DeformationTransfer:
-        transfer = DeformationTransfer(pinned=self.pin, solver=self.model.params.solver)
+        transfer = DeformationTransfer(pinned=self.pin, solver=self.solver)
         return transfer.fit(source, target, self.faces)
 
     def deformation(self, video_id: str, frame: int) -> np.ndarray:
@@ -92,10 +93,9 @@ class _Transfers:
         subject = video.subject
         if subject not in self.onto_standard:
             neutral = neutral_meshes(self.f, subject)[1]
-            self.onto_standard[subject] = self._fit(neutral, self.model.standard_dense)
+            self.onto_standard[subject] = self._fit(neutral, self.standard)
         local = local_meshes(video, "dense", slice(frame, frame + 1))[0]
-        standard = self.onto_standard[subject].transfer(local)
-        return self.back.transfer(standard)
+        return self.back.transfer(self.onto_standard[subject].transfer(local))
 
 
 def edit_video(
@@ -126,7 +126,10 @@ def edit_video(
     local_dense = local_meshes(video, "dense")
     rotation = np.asarray(video["pose/rotation"][()], np.float64)
     translation = np.asarray(video["pose/translation"][()], np.float64)
-    transfers = _Transfers(f, model, subject) if fired.any() else None
+    transfers = None
+    if fired.any():
+        p = model.params
+        transfers = DenseTransfers(f, model.standard_dense, p.pinned, p.solver, subject)
     displacement = np.zeros_like(local_dense)  # edited minus input, local frame
     weight = np.zeros(T)
     previous: np.ndarray | None = None
