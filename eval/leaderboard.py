@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import pandas as pd
 
+from . import html_page
 from .check import Scores
+from .html_page import cell, escape, page
 from .results_file import Results
 
 #: (column, metric key, higher is better), in the table's order
@@ -83,3 +86,53 @@ def markdown(df: pd.DataFrame) -> str:
         cells += ["–" if math.isnan(row[k]) else f"{row[k]:.3f}" for _, k in edits]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def _shown(row: pd.Series, key: str) -> tuple[float, str]:
+    return row[key], _cell(row, key)
+
+
+def html_table(df: pd.DataFrame) -> str:
+    """The ranked table as a sortable HTML table."""
+    edits = [(n, k) for n, k in EDIT_COLUMNS if df[k].notna().any()]
+    headers = ["rank", "method", "protocol", *(n for n, _, _ in COLUMNS), *(n for n, _ in edits)]
+    rows = []
+    for _, row in df.iterrows():
+        cells = [cell(int(row["rank"])), cell(row["method"]), cell(row["protocol"])]
+        cells += [cell(*_shown(row, key)) for _, key, _ in COLUMNS]
+        cells += [cell(row[k], "–" if math.isnan(row[k]) else f"{row[k]:.3f}") for _, k in edits]
+        rows.append(cells)
+    return html_page.table(headers, rows, "leaderboard", text=(1, 2))
+
+
+def method_details(entries: Sequence[Entry]) -> str:
+    """Each submission's method, parameters, protocol, database and timing, folded."""
+    parts = []
+    for e in entries:
+        r = e.results
+        timing = {k: sum(t.get(k, 0.0) for t in r.timing.values()) for k in ("fit_s", "predict_s")}
+        doc = {
+            "method": r.method,
+            "protocol": r.protocol.name,
+            "folds": len(r.protocol.folds),
+            "database_content_id": r.protocol.database_content_id,
+            "toolkit_version": r.toolkit_version,
+            "created": r.created,
+            "seconds (summed over folds)": timing,
+        }
+        parts.append(
+            f"<details><summary>{escape(r.name)} ({escape(e.path)})</summary>"
+            f"<pre>{escape(json.dumps(doc, indent=2))}</pre></details>"
+        )
+    return "\n".join(parts)
+
+
+def leaderboard_page(entries: Sequence[Entry], df: pd.DataFrame, database: str) -> str:
+    """The static leaderboard page: the ranked table (click a header to sort) and details."""
+    body = (
+        f"<p class='note'>Database {escape(database)}; every submission rescored from its "
+        "per-frame posteriors. Brackets: 95% bootstrap intervals over subjects. Frame accuracy "
+        "counts frames whose ground-truth intensity is at least 0.3 (neutral frames are left "
+        "out).</p>\n" + html_table(df) + "\n<h2>Methods</h2>\n" + method_details(entries)
+    )
+    return page("gem3d leaderboard", body)

@@ -41,3 +41,25 @@ def registered_video():
     model posed and deforming, its fit off by `error_mm` per coordinate; with `unseen_far`
     the range points cover only half the vertices."""
     return _registered_video
+
+
+@pytest.fixture(scope="session")
+def loso_runs(direct_db, tmp_path_factory):
+    """The paper's method (small parameters; it edits) and nn-raw run leave-one-subject-out
+    on the direct database: {name: results path}."""
+    from gem3d.dataset import GemFile
+    from gem3d.eval.baselines import NearestNeighbour
+    from gem3d.eval.manifold_methods import ManifoldMethod
+    from gem3d.eval.protocols import protocol
+    from gem3d.eval.run import run_protocol
+
+    folder = tmp_path_factory.mktemp("loso-runs")
+    with GemFile(direct_db) as f:
+        drawn = protocol(f, "loso")
+    small = {"length": 20, "n_clusters": 12, "n_components": 20, "n_neighbors": 8}
+    runs = {"gem3d": (ManifoldMethod(**small), "gem3d"), "nn-raw": (NearestNeighbour(), "nn-raw")}
+    paths = {}
+    for name, (method, spec) in runs.items():
+        paths[name] = folder / f"{name}.json"
+        run_protocol(direct_db, method, spec, drawn, paths[name])
+    return paths

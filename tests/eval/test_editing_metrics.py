@@ -16,13 +16,8 @@ from gem3d.eval.editing_metrics import (
     summary,
     target_meshes,
 )
-from gem3d.eval.manifold_methods import ManifoldMethod
-from gem3d.eval.protocols import protocol
 from gem3d.eval.results_file import read_results
-from gem3d.eval.run import run_protocol
 from gem3d.tools.synth import population
-
-SMALL = {"length": 20, "n_clusters": 12, "n_components": 20, "n_neighbors": 8}
 
 
 def test_segments_and_the_closest_style_per_segment():
@@ -53,12 +48,8 @@ def test_the_truth_of_a_videos_own_expression_is_its_mesh(direct_db):
 
 
 @pytest.fixture(scope="module")
-def edited_run(direct_db, tmp_path_factory):
-    out = tmp_path_factory.mktemp("edits") / "gem3d.json"
-    with GemFile(direct_db) as f:
-        drawn = protocol(f, "loso")
-    run_protocol(direct_db, ManifoldMethod(**SMALL), "gem3d", drawn, out)
-    return out
+def edited_run(loso_runs):
+    return loso_runs["gem3d"]
 
 
 def test_the_papers_edits_are_kept_and_scored_against_both_baselines(direct_db, edited_run):

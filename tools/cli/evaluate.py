@@ -8,6 +8,7 @@ from pathlib import Path
 
 import click
 
+from gem3d.dataset.atomic import atomic_path
 from gem3d.dataset.reader import GemFile
 from gem3d.eval.check import (
     AnswerKeyError,
@@ -19,13 +20,15 @@ from gem3d.eval.check import (
     rescore,
 )
 from gem3d.eval.cli import eval_group
-from gem3d.eval.leaderboard import Entry, markdown, table
+from gem3d.eval.leaderboard import Entry, leaderboard_page, markdown, table
 from gem3d.eval.method import MethodError
 from gem3d.eval.methods import METHODS, method_class
 from gem3d.eval.protocols import ProtocolError, protocol
+from gem3d.eval.report import write_report
 from gem3d.eval.results_file import ResultsError, read_results
 from gem3d.eval.run import PredictionError, run_protocol
 from gem3d.tools.build.workers import ClusterError, require_dask
+from gem3d.tools.manifold.model_file import read_model
 
 from .options import message, progress
 
@@ -162,9 +165,12 @@ def check_command(results_file: str, db: str, key_path: str | None, as_json: boo
 @click.option("--key", "key_path", type=click.Path(dir_okay=False),
               help="The answer key of a copy published with its test labels withheld.")  # fmt: skip
 @click.option("--csv", "as_csv", is_flag=True, help="The table as CSV.")
+@click.option("--html", "html_path", type=click.Path(dir_okay=False),
+              help="Also write the leaderboard as an HTML page (columns sort).")  # fmt: skip
 def leaderboard_command(
-    results_files: tuple[str, ...], db: str, key_path: str | None, as_csv: bool
-) -> None:
+    results_files: tuple[str, ...], db: str, key_path: str | None, as_csv: bool,
+    html_path: str | None,
+) -> None:  # fmt: skip
     """Rescore every submission on DB and print them ranked by frame accuracy."""
     key = _open_key(key_path)
     try:
@@ -180,3 +186,40 @@ def leaderboard_command(
         )
     df = table(entries)
     click.echo(df.to_csv(index=False) if as_csv else markdown(df))
+    if html_path is not None:
+        with atomic_path(html_path, overwrite=True) as tmp:
+            tmp.write_text(leaderboard_page(entries, df, db), "utf-8")
+        message(f"leaderboard page: {html_path}")
+
+
+@eval_group.command("report")
+@click.argument("results_files", nargs=-1, required=True, type=click.Path(dir_okay=False))
+@click.option("--db", required=True, type=click.Path(dir_okay=False),
+              help="The database every submission was made on.")  # fmt: skip
+@click.option("--key", "key_path", type=click.Path(dir_okay=False),
+              help="The answer key of a copy published with its test labels withheld.")  # fmt: skip
+@click.option("--model", "model_path", type=click.Path(dir_okay=False),
+              help="A model file (gem3d train) to draw the manifold of.")  # fmt: skip
+@click.option("--examples", type=click.IntRange(min=1), default=3, show_default=True,
+              help="Videos shown per featured method.")  # fmt: skip
+@click.option("-o", "--output", required=True, type=click.Path(file_okay=False),
+              help="The report's folder (index.html and its pictures).")  # fmt: skip
+def report_command(
+    results_files: tuple[str, ...], db: str, key_path: str | None, model_path: str | None,
+    examples: int, output: str,
+) -> None:  # fmt: skip
+    """Write an HTML report of the rescored submissions: leaderboard, plots, edits."""
+    key = _open_key(key_path)
+    model = read_model(model_path) if model_path else None
+    try:
+        with GemFile(db, ("database",)) as f:
+            with progress(total=len(results_files) + 1, desc="report", unit="step") as bar:
+                entries = []
+                for p in results_files:
+                    entries.append(_checked(p, f, key))
+                    bar.update(1)
+                index = write_report(output, entries, f, model=model, examples=examples)
+                bar.update(1)
+    except (ResultsError, AnswerKeyError) as exc:
+        raise click.ClickException(str(exc)) from None
+    click.echo(str(index))

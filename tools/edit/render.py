@@ -58,9 +58,10 @@ def drawn(
 
 
 def edited_images(
-    f: GemFile, video_id: str, dense: np.ndarray, changed: np.ndarray
+    f: GemFile, video_id: str, dense: np.ndarray, changed: np.ndarray, first: int = 0
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Input and edited images (T, H, W, 3) of a video whose dense meshes are `dense`."""
+    """Input and edited images (T, H, W, 3) of a video whose dense meshes are `dense`, from
+    its frame `first` on."""
     video = f.video(video_id)
     view = video_view(f, video_id)
     texture = neutral_texture(f, video.subject, view)
@@ -68,9 +69,9 @@ def edited_images(
     inputs, outputs = [], []
     for t in range(len(dense)):
         if has_images:
-            frame = np.asarray(video["texture"][t])
+            frame = np.asarray(video["texture"][first + t])
         else:
-            frame = drawn(np.asarray(video["dense"][t]), view, texture)[0]
+            frame = drawn(np.asarray(video["dense"][first + t]), view, texture)[0]
         inputs.append(frame)
         if changed[t]:
             image, mask = drawn(dense[t], view, texture)
