@@ -99,7 +99,12 @@ def problems(results: Results, f: GemFile) -> list[str]:
             found.append(f"{vid}: subject or fold differs from the protocol's")
             continue
         try:
-            checked_posterior(results.posterior(vid), f.video(vid).n_frames, vid, STORED_TOLERANCE)
+            posterior = results.posterior(vid)
+        except (ValueError, TypeError):
+            found.append(f"{vid}: posterior is not a table of numbers")
+            continue
+        try:
+            checked_posterior(posterior, f.video(vid).n_frames, vid, STORED_TOLERANCE)
         except PredictionError as exc:
             found.append(str(exc))
     return found
@@ -145,13 +150,20 @@ class Scores:
 
 
 def pairs_of(
-    results: Results, f: GemFile, key: dict[str, dict[str, Any]] | None = None
+    results: Results,
+    f: GemFile,
+    key: dict[str, dict[str, Any]] | None = None,
+    cache: dict[str, VideoTruth] | None = None,
 ) -> list[Pair]:
-    """(truth, posterior) of every video of a checked submission."""
-    return [
-        (video_truth(f, vid, key), _renormalised(results.posterior(vid)))
-        for vid in sorted(results.videos)
-    ]
+    """(truth, posterior) of every video of a checked submission; the truths read once
+    into `cache` where one is given (several submissions on one database)."""
+    cache = {} if cache is None else cache
+    pairs = []
+    for vid in sorted(results.videos):
+        if vid not in cache:
+            cache[vid] = video_truth(f, vid, key)
+        pairs.append((cache[vid], _renormalised(results.posterior(vid))))
+    return pairs
 
 
 def _renormalised(posterior: np.ndarray) -> np.ndarray:

@@ -5,13 +5,15 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import pandas as pd
 
 from . import html_page
+from .bootstrap import paired_bootstrap
 from .check import Scores
 from .html_page import cell, escape, page
+from .recognition_metrics import Pair
 from .results_file import Results
 
 #: (column, metric key, higher is better), in the table's order
@@ -43,6 +45,7 @@ class Entry:
     results: Results
     scores: Scores
     editing: dict | None = None  # editing metrics, where it edits and the truth is known
+    pairs: list[Pair] = field(default_factory=list)  # (truth, posterior) of every video
 
 
 def table(entries: Sequence[Entry]) -> pd.DataFrame:
@@ -127,7 +130,9 @@ def method_details(entries: Sequence[Entry]) -> str:
     return "\n".join(parts)
 
 
-def leaderboard_page(entries: Sequence[Entry], df: pd.DataFrame, database: str) -> str:
+def leaderboard_page(
+    entries: Sequence[Entry], df: pd.DataFrame, database: str, paired: list[dict] | None = None
+) -> str:
     """The static leaderboard page: the ranked table (click a header to sort) and details."""
     body = (
         f"<p class='note'>Database {escape(database)}; every submission rescored from its "
@@ -136,3 +141,67 @@ def leaderboard_page(entries: Sequence[Entry], df: pd.DataFrame, database: str) 
         "out).</p>\n" + html_table(df) + "\n<h2>Methods</h2>\n" + method_details(entries)
     )
     return page("gem3d leaderboard", body)
+
+
+#: the metrics compared between methods by a paired bootstrap over subjects
+PAIRED = (("frame acc.", "frame_accuracy"), ("apex acc.", "sequence_accuracy_apex"))
+REFERENCE = "gem3d"  # the paper's method, which every other is compared with
+
+
+def paired_rows(entries: Sequence[Entry], n_resamples: int = 1000) -> list[dict]:
+    """Each method against the reference (the paper's method where present, else the best
+    ranked): the difference reference - method, its 95% interval and p, per metric, from one
+    paired bootstrap over subjects."""
+    names = [e.results.name for e in entries]
+    ref = entries[names.index(REFERENCE)] if REFERENCE in names else entries[0]
+    rows = []
+    for e in entries:
+        if e is ref:
+            continue
+        row = {"reference": ref.results.name, "method": e.results.name}
+        for _, key in PAIRED:
+            test = paired_bootstrap(ref.pairs, e.pairs, key, n_resamples=n_resamples)
+            row[key] = test
+        rows.append(row)
+    return rows
+
+
+def paired_markdown(rows: list[dict]) -> str:
+    """The paired comparisons as Markdown."""
+    if not rows:
+        return ""
+    ref = rows[0]["reference"]
+    header = ["method", *(f"{ref} - method, {name}" for name, _ in PAIRED)]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for row in rows:
+        cells = [row["method"]]
+        for _, key in PAIRED:
+            t = row[key]
+            cells.append(
+                f"{t['difference']:+.3f} [{t['low']:+.3f}, {t['high']:+.3f}] p={t['p_value']:.3f}"
+            )
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def paired_html(rows: list[dict]) -> str:
+    """The paired comparisons as a sortable HTML table."""
+    if not rows:
+        return ""
+    ref = rows[0]["reference"]
+    headers = ["method", *(f"{ref} - method, {name}" for name, _ in PAIRED),
+               *(f"p, {name}" for name, _ in PAIRED)]  # fmt: skip
+    body = []
+    for row in rows:
+        cells = [cell(row["method"])]
+        for _, key in PAIRED:
+            t = row[key]
+            cells.append(cell(t["difference"], f"{t['difference']:+.3f} "
+                                               f"[{t['low']:+.3f}, {t['high']:+.3f}]"))  # fmt: skip
+        cells += [cell(row[key]["p_value"], f"{row[key]['p_value']:.3f}") for _, key in PAIRED]
+        body.append(cells)
+    return (
+        "<h2>Paired bootstrap over subjects</h2><p class='note'>The reference minus each "
+        "method, 95% intervals from one resampling of subjects shared by both.</p>"
+        + html_page.table(headers, body, "paired", text=(0,))
+    )

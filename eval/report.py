@@ -25,7 +25,7 @@ from gem3d.tools.manifold.training import TrainedManifold
 from .check import pairs_of
 from .editing import TARGET, TRIGGER, edits_folder
 from .html_page import escape, page
-from .leaderboard import Entry, html_table, method_details, table
+from .leaderboard import Entry, html_table, method_details, paired_html, paired_rows, table
 from .recognition_metrics import Pair, confusion, frame_accuracy
 from .report_figures import (
     chosen_examples,
@@ -168,11 +168,15 @@ def write_report(
     """Write the report into the new `folder` (index.html and its pictures); its path."""
     df = table(entries)
     ranked = [next(e for e in entries if e.path == p) for p in df["file"]]
-    pairs = {e.path: pairs_of(e.results, f) for e in ranked}
+    pairs = {e.path: e.pairs or pairs_of(e.results, f) for e in ranked}
+    for e in ranked:
+        e.pairs = pairs[e.path]
     with atomic_dir(folder) as tmp:
         body = [f"<p class='note'>Database {escape(f.path.name)} ({escape(f.content_id)}), "
                 f"protocol {escape(ranked[0].results.protocol.name)}.</p>",
-                "<h2>Leaderboard</h2>", html_table(df), method_details(ranked)]  # fmt: skip
+                "<h2>Leaderboard</h2>", html_table(df),
+                paired_html(paired_rows(ranked)) if len(ranked) > 1 else "",
+                method_details(ranked)]  # fmt: skip
         body.append("<h2>Confusion matrices (frames)</h2>")
         matrices = {e.results.name: confusion(pairs[e.path]) for e in ranked}
         body.append(_figure(tmp, "confusion.png", confusion_image(matrices),

@@ -62,6 +62,8 @@ def tampered(path, tmp_path, change) -> object:
         (lambda d: d["protocol"].update(database_content_id="sha256:0"), "made on database"),
         (lambda d: d["videos"]["S03_fear"]["posterior"].pop(), "posterior of shape"),
         (lambda d: d["videos"]["S03_fear"].update(fold="fold9"), "fold differs"),
+        (lambda d: d["videos"]["S03_fear"]["posterior"][0].append("x"), "not a table of numbers"),
+        (lambda d: d["videos"]["S03_fear"]["posterior"][1].__setitem__(0, 2.0), "outside [0, 1]"),
         (
             lambda d: d["protocol"]["folds"]["fold0"].update(train=["S01", "S03"], test=["S02"]),
             "not protocol",

@@ -99,7 +99,8 @@ def test_run_check_and_leaderboard_commands(direct_db, tmp_path):
     checked = run("eval", "check", nn, "--db", direct_db, "--json").stdout
     assert 0 <= json.loads(checked)["overall"]["frame_accuracy"] <= 1
     board = run("eval", "leaderboard", nn, pca, "--db", direct_db).stdout.splitlines()
-    assert board[0].startswith("| rank | method | frame acc.") and len(board) == 4
+    assert board[0].startswith("| rank | method | frame acc.") and len(board[:4]) == 4
+    assert "Paired bootstrap over subjects (95% intervals):" in board
     csv = run("eval", "leaderboard", nn, pca, "--db", direct_db, "--csv").stdout
     assert csv.startswith("rank,method,protocol")
 

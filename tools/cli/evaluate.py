@@ -20,7 +20,14 @@ from gem3d.eval.check import (
     rescore,
 )
 from gem3d.eval.cli import eval_group
-from gem3d.eval.leaderboard import Entry, leaderboard_page, markdown, table
+from gem3d.eval.leaderboard import (
+    Entry,
+    leaderboard_page,
+    markdown,
+    paired_markdown,
+    paired_rows,
+    table,
+)
 from gem3d.eval.method import MethodError
 from gem3d.eval.methods import METHODS, method_class
 from gem3d.eval.protocols import ProtocolError, protocol
@@ -115,15 +122,16 @@ def run_command(
     message(f"results: {Path(output)}")
 
 
-def _checked(path: str, f: GemFile, key: dict | None) -> Entry:
-    """A submission read, checked against the open database and rescored."""
+def _checked(path: str, f: GemFile, key: dict | None, cache: dict | None = None) -> Entry:
+    """A submission read, checked against the open database and rescored (the truths read
+    once into `cache`, where given)."""
     results = read_results(path)
     found = problems(results, f) + edit_problems(results, path, f)
     if found:
         raise click.ClickException(f"{path}: {found[0]}" + (
             f" (and {len(found) - 1} more problems)" if len(found) > 1 else ""))  # fmt: skip
-    scores = rescore(pairs_of(results, f, key))
-    return Entry(path, results, scores, editing_scores(results, path, f))
+    pairs = pairs_of(results, f, key, cache)
+    return Entry(path, results, rescore(pairs), editing_scores(results, path, f), pairs)
 
 
 def _open_key(key_path: str | None) -> dict | None:
@@ -175,7 +183,8 @@ def leaderboard_command(
     key = _open_key(key_path)
     try:
         with GemFile(db, ("database",)) as f:
-            entries = [_checked(p, f, key) for p in results_files]
+            cache: dict = {}
+            entries = [_checked(p, f, key, cache) for p in results_files]
     except (ResultsError, AnswerKeyError) as exc:
         raise click.ClickException(str(exc)) from None
     protocols = {e.results.protocol.name for e in entries}
@@ -186,9 +195,13 @@ def leaderboard_command(
         )
     df = table(entries)
     click.echo(df.to_csv(index=False) if as_csv else markdown(df))
+    paired = paired_rows(entries) if len(entries) > 1 else []
+    if paired and not as_csv:
+        click.echo("\nPaired bootstrap over subjects (95% intervals):\n")
+        click.echo(paired_markdown(paired))
     if html_path is not None:
         with atomic_path(html_path, overwrite=True) as tmp:
-            tmp.write_text(leaderboard_page(entries, df, db), "utf-8")
+            tmp.write_text(leaderboard_page(entries, df, db, paired), "utf-8")
         message(f"leaderboard page: {html_path}")
 
 
@@ -214,9 +227,9 @@ def report_command(
     try:
         with GemFile(db, ("database",)) as f:
             with progress(total=len(results_files) + 1, desc="report", unit="step") as bar:
-                entries = []
+                entries, cache = [], {}
                 for p in results_files:
-                    entries.append(_checked(p, f, key))
+                    entries.append(_checked(p, f, key, cache))
                     bar.update(1)
                 index = write_report(output, entries, f, model=model, examples=examples)
                 bar.update(1)
