@@ -9,6 +9,8 @@ a method is rebuilt in a worker from its class and parameters alone.
 from __future__ import annotations
 
 import importlib
+import os
+import sys
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from typing import Any, ClassVar
@@ -57,7 +59,8 @@ class MethodError(ValueError):
 
 
 def load_method(spec: str, registry: dict[str, type[Method]]) -> type[Method]:
-    """A method class by registered name, or by import path ``package.module:Class``."""
+    """A method class by registered name, or by import path ``package.module:Class`` (the
+    working folder is searched too)."""
     if spec in registry:
         return registry[spec]
     if ":" not in spec:
@@ -66,6 +69,8 @@ def load_method(spec: str, registry: dict[str, type[Method]]) -> type[Method]:
             "or an import path package.module:Class"
         )
     module_name, _, attr = spec.partition(":")
+    if os.getcwd() not in sys.path:  # a user's module in the working folder, as `python -m`
+        sys.path.append(os.getcwd())
     try:
         cls = getattr(importlib.import_module(module_name), attr)
     except (ImportError, AttributeError) as exc:

@@ -7,12 +7,18 @@ from pathlib import Path
 
 import click
 
+from gem3d.dataset.atomic import atomic_path
 from gem3d.dataset.errors import Severity
 from gem3d.dataset.export import write_png
 from gem3d.dataset.reader import GemFile
 from gem3d.dataset.schema import EXPRESSIONS
 from gem3d.dataset.summary import frames_table, summary
 from gem3d.dataset.validate import validate_isolated
+from gem3d.eval.leaderboard import leaderboard_page, markdown, paired_markdown, paired_rows, table
+from gem3d.eval.methods import METHODS
+from gem3d.eval.protocols import protocol
+from gem3d.eval.report import write_report
+from gem3d.eval.run import run_protocol
 from gem3d.tools.build.database import build
 from gem3d.tools.capture.captures_file import decode_video, simulate_captures
 from gem3d.tools.edit.edit_file import write_edit_folder
@@ -30,6 +36,7 @@ from gem3d.tools.synth.subjects_file import write_subjects
 
 from .build import Bars
 from .build import summary as build_summary
+from .evaluate import check_submission
 from .export import fit_picture
 from .info import render_summary
 from .options import message, progress, seed_option
@@ -65,20 +72,21 @@ def decode_summary(captures: Path, overlay: Path) -> str:
 
 @click.command()
 @click.option("--out", type=click.Path(file_okay=False), default="demo-output", show_default=True)
+@click.option("--preset", type=click.Choice(["quick", "paper"]), default="quick", show_default=True,
+              help="quick: 4 subjects, short videos; paper: the paper's 6 subjects.")  # fmt: skip
 @seed_option
-def demo(out: str, seed: int) -> None:
+def demo(out: str, preset: str, seed: int) -> None:
     """Synthesise the quick preset (contact sheet, realism figures), film it with the
     simulated scanner, decode the captures (texture with range points by depth), build the
     database from them (registration, two workers), validate and summarise it, and train the
     generalized expression manifold with one subject held out (model file, manifold plot),
     and edit the held-out video it recognises most surely to another expression (Eq. 7; an
-    edit file and a GIF).
-
-    The evaluation stage joins when it lands.
+    edit file and a GIF); then score the paper's method, its ablations and the baselines
+    leave-one-subject-out, print the leaderboard and write its page and the report.
     """
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
-    plan = population.Plan(population.PRESETS["quick"], seed)
+    plan = population.Plan(population.PRESETS[preset], seed)
     subjects, captures = folder / "subjects.h5", folder / "captures.h5"
     database, sheet = folder / "database.h5", folder / "contact-sheet.png"
     for path in (subjects, captures, database):
@@ -114,6 +122,48 @@ def demo(out: str, seed: int) -> None:
         click.echo("")
         click.echo(train_summary(f, folder))
         click.echo(edit_summary(f, folder))
+    click.echo("")
+    click.echo(evaluation_summary(database, folder))
+
+
+def evaluation_summary(database: Path, folder: Path) -> str:
+    """Leave-one-subject-out: every registered method run (two workers), rescored, ranked;
+    the leaderboard page and the report written. Returns the leaderboard."""
+    results = folder / "results"
+    if results.exists():
+        shutil.rmtree(results)
+    with GemFile(database) as f:
+        drawn = protocol(f, "loso")
+    paths = []
+    for name, cls in METHODS.items():
+        with progress(total=len(drawn.folds), desc=f"eval {name}", unit="fold") as bar:
+            paths.append(results / f"{name}.json")
+
+            def on_event(event: tuple) -> None:
+                if event[0] in ("done", "reused"):
+                    bar.update(1)
+
+            run_protocol(database, cls(), name, drawn, paths[-1], workers_count=2,
+                         on_event=on_event)  # fmt: skip
+    report, page = folder / "report", folder / "leaderboard.html"
+    if report.exists():
+        shutil.rmtree(report)
+    with GemFile(database) as f:
+        cache: dict = {}
+        entries = [check_submission(str(p), f, None, cache) for p in paths]
+        df = table(entries)
+        paired = paired_rows(entries)
+        with atomic_path(page, overwrite=True) as tmp:
+            tmp.write_text(leaderboard_page(entries, df, str(database), paired), "utf-8")
+        with progress(total=1, desc="report", unit="page") as bar:
+            index = write_report(report, entries, f, model=read_model(folder / "model.h5"))
+            bar.update(1)
+    message(f"leaderboard page: {page}")
+    message(f"report: {index}")
+    return (
+        f"Leaderboard, leave-one-subject-out on {database} ({len(drawn.folds)} folds):\n\n"
+        f"{markdown(df)}\n\n{paired_markdown(paired)}\n\nreport: {index}"
+    )
 
 
 def edit_summary(f: GemFile, folder: Path) -> str:

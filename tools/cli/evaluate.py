@@ -122,7 +122,7 @@ def run_command(
     message(f"results: {Path(output)}")
 
 
-def _checked(path: str, f: GemFile, key: dict | None, cache: dict | None = None) -> Entry:
+def check_submission(path: str, f: GemFile, key: dict | None, cache: dict | None = None) -> Entry:
     """A submission read, checked against the open database and rescored (the truths read
     once into `cache`, where given)."""
     results = read_results(path)
@@ -153,7 +153,7 @@ def check_command(results_file: str, db: str, key_path: str | None, as_json: boo
     key = _open_key(key_path)
     try:
         with GemFile(db, ("database",)) as f:
-            entry = _checked(results_file, f, key)
+            entry = check_submission(results_file, f, key)
     except (ResultsError, AnswerKeyError) as exc:
         raise click.ClickException(str(exc)) from None
     s = entry.scores
@@ -184,7 +184,7 @@ def leaderboard_command(
     try:
         with GemFile(db, ("database",)) as f:
             cache: dict = {}
-            entries = [_checked(p, f, key, cache) for p in results_files]
+            entries = [check_submission(p, f, key, cache) for p in results_files]
     except (ResultsError, AnswerKeyError) as exc:
         raise click.ClickException(str(exc)) from None
     protocols = {e.results.protocol.name for e in entries}
@@ -229,7 +229,7 @@ def report_command(
             with progress(total=len(results_files) + 1, desc="report", unit="step") as bar:
                 entries, cache = [], {}
                 for p in results_files:
-                    entries.append(_checked(p, f, key, cache))
+                    entries.append(check_submission(p, f, key, cache))
                     bar.update(1)
                 index = write_report(output, entries, f, model=model, examples=examples)
                 bar.update(1)
