@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from functools import cache
 from importlib import resources
 from typing import Any
@@ -26,3 +27,21 @@ def schema_error(doc: Any, schema: str) -> str | None:
         return None
     where = "/".join(str(p) for p in error.absolute_path) or "the top level"
     return f"{where}: {error.message}"
+
+
+class JsonDocumentError(ValueError):
+    """A JSON file that cannot be read or breaks its schema (one line naming the file)."""
+
+
+def read_checked(path: str | os.PathLike, schema: str, what: str) -> Any:
+    """The JSON document at `path`, checked against the shipped `schema`; `what` names
+    the kind of document in the message of a file that is not one."""
+    try:
+        with open(path, encoding="utf-8") as fh:
+            doc = json.load(fh)
+    except (OSError, ValueError) as exc:
+        raise JsonDocumentError(f"{path}: not a readable JSON file ({exc})") from None
+    error = schema_error(doc, schema)
+    if error is not None:
+        raise JsonDocumentError(f"{path}: not {what}: {error}")
+    return doc

@@ -166,8 +166,40 @@ def memory_growth(r: dict) -> dict:
     }
 
 
+def speedup_met(r: dict) -> bool:
+    """Whether two workers beat one by the target speed-up."""
+    return r["speedup"] >= r["targets"]["speedup"]
+
+
+def memory_bounded(g: dict) -> bool:
+    """Whether neither peak (of :func:`memory_growth`) grew by more than allowed."""
+    return max(g["build_process_mb"], g["worker_mb"]) <= g["allowed_mb"]
+
+
+def headline(r: dict) -> list[dict]:
+    """The 2-worker build time (its speed-up on 1 worker) and the peak memory's growth."""
+    g = memory_growth(r)
+    return [
+        {
+            "figure": "build, 2 workers",
+            "value": f"{r['two_workers_s']:.1f} s",
+            "target": f"speed-up >= {r['targets']['speedup']:g}x",
+            "ratio": f"speed-up {r['speedup']:.2f}x vs 1 worker",
+            "met": speedup_met(r),
+        },
+        {
+            "figure": "peak memory growth, 2 workers",
+            "value": f"{max(g['build_process_mb'], g['worker_mb']):+.1f} MB",
+            "target": f"<= {g['allowed_mb']:.1f} MB ({r['targets']['memory_growth']:g} largest"
+            " video)",
+            "ratio": f"for a {g['database_ratio']:.1f}x larger database than 1 subject's",
+            "met": memory_bounded(g),
+        },
+    ]
+
+
 def format_report(r: dict) -> str:
-    ok = "met" if r["speedup"] >= r["targets"]["speedup"] else "MISSED"
+    ok = "met" if speedup_met(r) else "MISSED"
     lines = [
         f"build benchmark: {r['preset']} preset, {r['videos']} videos, {r['frames']} frames"
         " from raw fields",
@@ -186,11 +218,10 @@ def format_report(r: dict) -> str:
             f"  {m['build_process_mb']:16.1f}  {m['worker_mb']:17.1f}"
         )
     g = memory_growth(r)
-    bounded = max(g["build_process_mb"], g["worker_mb"]) <= g["allowed_mb"]
     lines.append(
         f"  growth for a {g['database_ratio']:.1f}x larger database: build process "
         f"{g['build_process_mb']:+.1f} MB, worker {g['worker_mb']:+.1f} MB (target <= "
         f"{r['targets']['memory_growth']:g} largest video, {g['allowed_mb']:.1f} MB: "
-        f"{'met' if bounded else 'MISSED'})"
+        f"{'met' if memory_bounded(g) else 'MISSED'})"
     )
     return "\n".join(lines)

@@ -210,11 +210,72 @@ def _graycode_decode_ms(rig, shape: surfaces.Surface, albedo: np.ndarray, seed: 
 
 
 def _passes(summary: dict) -> bool:
-    return (
+    return bool(
         summary["wrong_share"] <= TARGETS["wrong_share"]
         and summary["correct_share"] >= TARGETS["correct_share"]
         and summary["depth_rms_mm"] <= TARGETS["depth_rms_mm"]
     )
+
+
+def speed_met(result: dict, step: str) -> bool:
+    """Whether one frame's `step` ("simulate" or "decode") is within its time target."""
+    return bool(result["speed"][f"{step}_ms"] <= result["speed_targets_ms"][step])
+
+
+def _verdict(met: bool) -> str:
+    return "met" if met else "MISSED"
+
+
+def _accuracy_targets() -> str:
+    return (
+        f"wrong <= {100 * TARGETS['wrong_share']:.1f}%, correct >= "
+        f"{100 * TARGETS['correct_share']:.0f}%, depth RMS <= {TARGETS['depth_rms_mm']} mm"
+    )
+
+
+def _scores(s: dict) -> str:
+    return (
+        f"correct {100 * s['correct_share']:.2f}%, wrong {100 * s['wrong_share']:.2f}%, "
+        f"depth RMS {s['depth_rms_mm']:.3f} mm"
+    )
+
+
+def headline(result: dict) -> list[dict]:
+    """Simulating and decoding one frame (against rendering once and the Gray-code peer), the
+    moving bumpy dome's accuracy, and how many of the default cases meet the accuracy targets."""
+    sp, tgt = result["speed"], result["speed_targets_ms"]
+    cases = result["cases"]
+    passed = sum(_passes(c) for c in cases.values())
+    return [
+        {
+            "figure": "simulate one frame",
+            "value": f"{sp['simulate_ms']:.1f} ms/frame",
+            "target": f"<= {tgt['simulate']:.0f} ms/frame",
+            "ratio": f"{sp['simulate_over_render']:.1f}x vs rendering once",
+            "met": speed_met(result, "simulate"),
+        },
+        {
+            "figure": "decode one frame",
+            "value": f"{sp['decode_ms']:.2f} ms/frame",
+            "target": f"<= {tgt['decode']:.0f} ms/frame",
+            "ratio": f"peer/ours {sp['graycode_over_bcsl_decode']:.0f}x (OpenCV Gray code)",
+            "met": speed_met(result, "decode"),
+        },
+        {
+            "figure": "accuracy, bumpy dome moving",
+            "value": _scores(cases["bumpy_moving"]),
+            "target": _accuracy_targets(),
+            "ratio": "",
+            "met": _passes(cases["bumpy_moving"]),
+        },
+        {
+            "figure": "accuracy, cases within targets",
+            "value": f"{passed}/{len(cases)} cases",
+            "target": f"{len(cases)}/{len(cases)}",
+            "ratio": "",
+            "met": passed == len(cases),
+        },
+    ]
 
 
 def _line(label: str, s: dict) -> str:
@@ -244,17 +305,17 @@ def format_report(result: dict) -> str:
     lines = [
         f"capture benchmark: median of {result['repeat']}, {result['threads']}",
         f"  simulate one frame ({sp['vertices']} vertices)        {sp['simulate_ms']:7.1f} ms"
-        f"  (target {tgt['simulate']:.0f})",
+        f"  (target {tgt['simulate']:.0f}: {_verdict(speed_met(result, 'simulate'))})",
         f"  simulate one frame with ground truth         {sp['simulate_truth_ms']:7.1f} ms",
         f"  baseline: render the same mesh once           {sp['render_ms']:7.1f} ms"
         f"  (simulate/render ratio {sp['simulate_over_render']:.1f})",
         f"  decode one frame ({sp['decode_points']:.0f} points)            "
-        f"{sp['decode_ms']:7.2f} ms  (target {tgt['decode']:.0f})",
+        f"{sp['decode_ms']:7.2f} ms  (target {tgt['decode']:.0f}: "
+        f"{_verdict(speed_met(result, 'decode'))})",
         f"  peer: OpenCV Gray-code decode of one reconstruction {sp['graycode_decode_ms']:7.0f} ms"
         f"  (peer/ours ratio {sp['graycode_over_bcsl_decode']:.0f})",
         f"accuracy over interior visible boundaries, {result['frames'] - 1} scored frames "
-        f"per video (targets: wrong <= {100 * TARGETS['wrong_share']:.1f}%, correct >= "
-        f"{100 * TARGETS['correct_share']:.0f}%, depth RMS <= {TARGETS['depth_rms_mm']} mm)",
+        f"per video (targets: {_accuracy_targets()})",
     ]
     lines += [_line(name, s) for name, s in result["cases"].items()]
     lines.append("noise sweep (bumpy dome, 100 mm/s + 30 deg/s; noise sd x scale)")

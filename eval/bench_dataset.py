@@ -113,6 +113,21 @@ def run(repeat: int = 5, n_frames: int = 72, seed: int = 0) -> dict:
     return result
 
 
+def headline(r: dict) -> list[dict]:
+    """Writing and reading a frame through gem3d, against bare h5py (no targets)."""
+    ms = 1000 / r["frames"]
+    return [
+        {
+            "figure": f"{step} a frame, gem3d",
+            "value": f"{r[f'{step}_gem3d_s'] * ms:.2f} ms/frame",
+            "target": "",
+            "ratio": f"{r[f'{step}_ratio']:.2f}x vs bare h5py",
+            "met": None,
+        }
+        for step in ("write", "read")
+    ]
+
+
 def format_report(r: dict) -> str:
     ms = 1000 / r["frames"]
     return "\n".join(

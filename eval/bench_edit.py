@@ -75,8 +75,33 @@ def run(repeat: int = 3, seed: int = 0) -> dict:
     }
 
 
+def target_met(r: dict) -> bool:
+    """Whether editing and rendering a frame fit in the target time."""
+    return r["total_ms"] <= r["target_ms"]
+
+
+def headline(r: dict) -> list[dict]:
+    """Editing a frame (against recognising it alone), and editing plus rendering it."""
+    return [
+        {
+            "figure": "editing (recognition included)",
+            "value": f"{r['edit_ms']:.2f} ms/frame",
+            "target": "",
+            "ratio": f"{r['ratio_to_recognition']:.1f}x vs recognition alone",
+            "met": None,
+        },
+        {
+            "figure": "editing + rendering",
+            "value": f"{r['total_ms']:.2f} ms/frame",
+            "target": f"<= {r['target_ms']:.0f} ms/frame",
+            "ratio": "",
+            "met": target_met(r),
+        },
+    ]
+
+
 def format_report(r: dict) -> str:
-    verdict = "met" if r["total_ms"] <= r["target_ms"] else "MISSED"
+    verdict = "met" if target_met(r) else "MISSED"
     return "\n".join(
         [
             f"editing benchmark: a {r['frames']}-frame sadness video, sadness and anger swapped"

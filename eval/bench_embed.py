@@ -70,10 +70,46 @@ def run(repeat: int = 1, seed: int = 0, small: int = 5_000, large: int = 100_000
     }
 
 
+def large_total_s(r: dict) -> float:
+    """Seconds of the large embedding: the neighbour graph and the six runs."""
+    return r["graph_s"] + r["paths_s"]
+
+
+def verdicts(r: dict) -> dict[str, bool]:
+    """Whether the six runs beat all-pairs by the target ("speedup"), and whether the large
+    embedding fits in its time ("large")."""
+    return {
+        "speedup": r["speedup"] >= r["target_speedup"],
+        "large": large_total_s(r) <= r["target_large_s"],
+    }
+
+
+def headline(r: dict) -> list[dict]:
+    """The six multi-source runs against all-pairs, and the large embedding's seconds."""
+    ok = verdicts(r)
+    return [
+        {
+            "figure": f"six multi-source runs, {r['small']} points",
+            "value": f"{r['six_runs_s'] * 1000:.1f} ms",
+            "target": f"speed-up >= {r['target_speedup']:.0f}x",
+            "ratio": f"speed-up {r['speedup']:.0f}x vs all-pairs",
+            "met": ok["speedup"],
+        },
+        {
+            "figure": f"embedding, {r['large']} points",
+            "value": f"{large_total_s(r):.1f} s",
+            "target": f"<= {r['target_large_s']:.0f} s",
+            "ratio": "",
+            "met": ok["large"],
+        },
+    ]
+
+
 def format_report(r: dict) -> str:
-    fast = "met" if r["speedup"] >= r["target_speedup"] else "MISSED"
-    total = r["graph_s"] + r["paths_s"]
-    big = "met" if total <= r["target_large_s"] else "MISSED"
+    ok = verdicts(r)
+    fast = "met" if ok["speedup"] else "MISSED"
+    total = large_total_s(r)
+    big = "met" if ok["large"] else "MISSED"
     return "\n".join(
         [
             f"embedding benchmark: points on six paths in {DIMS} dimensions, k = 10",

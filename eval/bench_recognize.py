@@ -112,8 +112,26 @@ def run(repeat: int = 3, seed: int = 0, videos: int = VIDEOS) -> dict:
     }
 
 
+def target_met(r: dict) -> bool:
+    """Whether streaming recognition keeps within the target time per frame."""
+    return r["stream_ms"] <= r["target_ms"]
+
+
+def headline(r: dict) -> list[dict]:
+    """Streaming recognition per frame, against batch recognition of the same video."""
+    return [
+        {
+            "figure": "streaming recognition",
+            "value": f"{r['stream_ms']:.2f} ms/frame",
+            "target": f"<= {r['target_ms']:.0f} ms/frame",
+            "ratio": f"{r['ratio_to_batch']:.1f}x vs batch recognition",
+            "met": target_met(r),
+        }
+    ]
+
+
 def format_report(r: dict) -> str:
-    verdict = "met" if r["stream_ms"] <= r["target_ms"] else "MISSED"
+    verdict = "met" if target_met(r) else "MISSED"
     return "\n".join(
         [
             f"recognition benchmark: a model of {r['training_points']} training frames (built in"

@@ -9,6 +9,8 @@ from __future__ import annotations
 import os
 import tempfile
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager, nullcontext
 from dataclasses import replace
 from pathlib import Path
 
@@ -31,22 +33,30 @@ def _captures(folder: Path, seed: int, videos: int) -> tuple[Path, list[str]]:
     return captures, chosen
 
 
-def _one_core() -> None:
-    """Pin this process to one CPU and its BLAS/OpenMP pools to one thread."""
-    if hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+@contextmanager
+def _one_core() -> Iterator[None]:
+    """Pin this process to one CPU and its BLAS/OpenMP pools to one thread for the block, then
+    restore both (so that benchmarks run after this one in the same process are not confined)."""
+    pinned = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
+    if pinned is not None:
+        os.sched_setaffinity(0, {min(pinned)})
     try:
         from threadpoolctl import threadpool_limits
 
-        threadpool_limits(1)
+        limits = threadpool_limits(1)
     except ImportError:
-        pass
+        limits = nullcontext()
+    try:
+        with limits:
+            yield
+    finally:
+        if pinned is not None:
+            os.sched_setaffinity(0, pinned)
 
 
 def run(repeat: int = 1, seed: int = 0, videos: int = 4) -> dict:
     """Milliseconds per frame on one core: decoding alone, and the whole registration."""
-    _one_core()
-    with tempfile.TemporaryDirectory() as tmp:
+    with _one_core(), tempfile.TemporaryDirectory() as tmp:
         captures, chosen = _captures(Path(tmp), seed, videos)
         with GemFile(captures) as f:
             frames = sum(f.video(v).n_frames for v in chosen)
@@ -73,8 +83,33 @@ def run(repeat: int = 1, seed: int = 0, videos: int = 4) -> dict:
     }
 
 
+def target_met(r: dict) -> bool:
+    """Whether registration alone (decoding taken off) keeps within the target per frame."""
+    return r["registration_only_ms"] <= r["target_ms"]
+
+
+def headline(r: dict) -> list[dict]:
+    """Decoding plus registration (against decoding alone), and registration alone, per frame."""
+    return [
+        {
+            "figure": "decoding + registration",
+            "value": f"{r['registration_ms']:.1f} ms/frame",
+            "target": "",
+            "ratio": f"{r['ratio_to_decoding']:.1f}x vs decoding alone",
+            "met": None,
+        },
+        {
+            "figure": "registration (smoothing, tracking, fits)",
+            "value": f"{r['registration_only_ms']:.1f} ms/frame",
+            "target": f"<= {r['target_ms']:.0f} ms/frame",
+            "ratio": "",
+            "met": target_met(r),
+        },
+    ]
+
+
 def format_report(r: dict) -> str:
-    verdict = "met" if r["registration_only_ms"] <= r["target_ms"] else "MISSED"
+    verdict = "met" if target_met(r) else "MISSED"
     return "\n".join(
         [
             f"registration benchmark: {r['videos']} quick-preset videos, {r['frames']} frames,"

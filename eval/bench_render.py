@@ -222,6 +222,35 @@ def _version(dist: str, module: object) -> str:
         return str(getattr(module, "__version__", "unknown"))
 
 
+def _peer_ratios(result: dict) -> str:
+    if not result.get("peer"):
+        return "peer: embreex not installed"
+    return (
+        f"Embree peer/ours {result['ratio_cast']:.1f}x cast only, "
+        f"{result['ratio_build_cast']:.1f}x BVH build + cast"
+    )
+
+
+def headline(result: dict) -> list[dict]:
+    """Our rasteriser against Embree ray casting, and the full textured render (no targets)."""
+    return [
+        {
+            "figure": "rasterize (depth+triangle+bary)",
+            "value": f"{result['ours_ms']:.2f} ms/frame",
+            "target": "",
+            "ratio": _peer_ratios(result),
+            "met": None,
+        },
+        {
+            "figure": "render (textured, shaded)",
+            "value": f"{result['ours_render_ms']:.2f} ms/frame",
+            "target": "",
+            "ratio": "",
+            "met": None,
+        },
+    ]
+
+
 def format_report(result: dict) -> str:
     """A short human-readable report of :func:`run`'s result.
 

@@ -91,6 +91,30 @@ def run(repeat: int = 3, seed: int = 0) -> dict:
     return {"frames": FRAMES, "rows": rows, "target_speedup": TARGET_SPEEDUP}
 
 
+def row_met(row: dict, target_speedup: float) -> bool:
+    """Whether a row beats refactorising by the target speed-up, and keeps within its time
+    target where it has one."""
+    checks = [row["speedup"] >= target_speedup]
+    if row["target_ms"]:
+        checks.append(row["frame_ms"] <= row["target_ms"])
+    return all(checks)
+
+
+def headline(r: dict) -> list[dict]:
+    """One transferred frame per resolution and solver, against refactorising every frame."""
+    return [
+        {
+            "figure": f"{row['resolution']} transfer, {row['solver']}",
+            "value": f"{row['frame_ms']:.2f} ms/frame",
+            "target": (f"<= {row['target_ms']:.0f} ms/frame, " if row["target_ms"] else "")
+            + f"speed-up >= {r['target_speedup']:.0f}x",
+            "ratio": f"speed-up {row['speedup']:.1f}x vs refactorising",
+            "met": row_met(row, r["target_speedup"]),
+        }
+        for row in r["rows"]
+    ]
+
+
 def format_report(r: dict) -> str:
     lines = [
         f"deformation transfer benchmark: {r['frames']} frames of a noisy expression, source"
@@ -99,11 +123,8 @@ def format_report(r: dict) -> str:
         "  verdict",
     ]
     for row in r["rows"]:
-        checks = [row["speedup"] >= r["target_speedup"]]
         target = f"<= {row['target_ms']:.0f} ms, " if row["target_ms"] else ""
-        if row["target_ms"]:
-            checks.append(row["frame_ms"] <= row["target_ms"])
-        verdict = "met" if all(checks) else "MISSED"
+        verdict = "met" if row_met(row, r["target_speedup"]) else "MISSED"
         lines.append(
             f"  {row['resolution']:6s} {row['solver']:8s} {row['frame_ms']:9.2f} "
             f"{row['refactorise_ms']:12.2f} {row['speedup']:8.1f}x  ({target}>= "

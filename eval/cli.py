@@ -5,11 +5,13 @@ from __future__ import annotations
 import importlib
 import inspect
 import json
+import time
 from pathlib import Path
 
 import click
 
-# stage -> module with `run(**options) -> dict` and `format_report(result) -> str`
+# stage -> module with `run(**options) -> dict`, `format_report(result) -> str` and
+# `headline(result) -> list[dict]` (rows of figure, value, target, ratio, met)
 BENCHMARKS = {
     "build": "gem3d.eval.bench_build",
     "capture": "gem3d.eval.bench_capture",
@@ -21,6 +23,8 @@ BENCHMARKS = {
     "render": "gem3d.eval.bench_render",
     "transfer": "gem3d.eval.bench_transfer",
 }
+TABLE_COLUMNS = ("stage", "figure", "value", "target", "ratio", "met")
+DEFAULT_REPEAT = 3  # timed repetitions of a single stage's benchmark
 ACCURACY = {
     "capture": "gem3d.eval.accuracy_capture",
     "registration": "gem3d.eval.accuracy_registration",
@@ -34,18 +38,94 @@ def _run(table: dict[str, str], stage: str, as_json: bool, **options) -> None:
     click.echo(json.dumps(result, indent=2) if as_json else module.format_report(result))
 
 
+def _one_line(exc: BaseException) -> str:
+    """An exception as one line: its type, and its message's first and last lines (a failed
+    subprocess's message ends with the error it died of)."""
+    lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
+    if not lines:
+        return type(exc).__name__
+    text = lines[0] if len(lines) == 1 else f"{lines[0]} ... {lines[-1]}"
+    return f"{type(exc).__name__}: {text}"
+
+
+def stage_rows(stage: str, options: dict) -> list[dict]:
+    """One stage's headline rows, each with "stage"; if its benchmark (or its headline) raises,
+    one row saying so, with "error" set, so that the other stages still run."""
+    try:
+        module = importlib.import_module(BENCHMARKS[stage])
+        rows = module.headline(module.run(**options))
+    except Exception as exc:  # noqa: BLE001 - any failure of one stage is reported, not raised
+        message = _one_line(exc)
+        rows = [{"figure": "benchmark", "value": f"failed: {message}", "target": "",
+                 "ratio": "", "met": None, "error": message}]  # fmt: skip
+    return [{"stage": stage, **row} for row in rows]
+
+
+def _cell(row: dict, column: str) -> str:
+    value = row[column]
+    if column == "met":
+        value = {True: "met", False: "MISSED", None: ""}[value]
+    return " ".join(str(value).split()).replace("|", "\\|")
+
+
+def markdown_table(rows: list[dict]) -> str:
+    """The rows as a Markdown table: stage | figure | value | target | ratio | met."""
+    lines = ["| " + " | ".join(TABLE_COLUMNS) + " |", "|" + "---|" * len(TABLE_COLUMNS)]
+    lines += ["| " + " | ".join(_cell(row, c) for c in TABLE_COLUMNS) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def bench_all(options: dict) -> tuple[list[dict], float]:
+    """Every stage's headline rows, in BENCHMARKS' order, and the seconds the whole run took;
+    progress on stderr."""
+    start = time.perf_counter()
+    rows: list[dict] = []
+    for k, stage in enumerate(BENCHMARKS, 1):
+        click.echo(f"[{k}/{len(BENCHMARKS)}] {stage} benchmark ...", err=True)
+        began = time.perf_counter()
+        found = stage_rows(stage, options)
+        status = "failed" if any("error" in row for row in found) else "done"
+        click.echo(f"[{k}/{len(BENCHMARKS)}] {stage}: {status} in "
+                   f"{time.perf_counter() - began:.1f} s", err=True)  # fmt: skip
+        rows += found
+    return rows, time.perf_counter() - start
+
+
 @click.group("eval")
 def eval_group() -> None:
     """Score the pipeline's stages: accuracy against ground truth, and speed."""
 
 
 @eval_group.command()
-@click.argument("stage", type=click.Choice(sorted(BENCHMARKS)))
-@click.option("--repeat", type=int, default=3, show_default=True, help="Timed repetitions.")
+@click.argument("stage", required=False, type=click.Choice(sorted(BENCHMARKS)))
+@click.option(
+    "--repeat",
+    type=int,
+    help=f"Timed repetitions [default: {DEFAULT_REPEAT} for one STAGE; for all, each "
+    "benchmark's own].",
+)
 @click.option("--json", "as_json", is_flag=True, help="Results as JSON.")
-def bench(stage: str, repeat: int, as_json: bool) -> None:
-    """Time STAGE and report the ratio against a baseline measured in the same run."""
-    _run(BENCHMARKS, stage, as_json, repeat=repeat)
+@click.pass_context
+def bench(ctx: click.Context, stage: str | None, repeat: int | None, as_json: bool) -> None:
+    """Time STAGE and report the ratio against a baseline measured in the same run.
+
+    Without STAGE, run every stage's benchmark and print one table of their headline figures
+    (value, target, ratio to the baseline, whether the target is met); exits 1 if any failed.
+    """
+    if stage is not None:
+        _run(BENCHMARKS, stage, as_json, repeat=DEFAULT_REPEAT if repeat is None else repeat)
+        return
+    rows, seconds = bench_all({} if repeat is None else {"repeat": repeat})
+    if as_json:
+        click.echo(json.dumps(rows, indent=2))
+        click.echo(f"total: {seconds:.1f} s", err=True)
+    else:
+        click.echo(markdown_table(rows))
+        click.echo(f"\ntotal: {seconds:.1f} s for {len(BENCHMARKS)} stages")
+    failed = sorted({row["stage"] for row in rows if "error" in row})
+    if failed:
+        click.echo(f"failed: {', '.join(failed)}", err=True)
+        ctx.exit(1)
 
 
 @eval_group.command()

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from gem3d.dataset.atomic import atomic_path
-from gem3d.dataset.json_schema import schema_error
+from gem3d.dataset.json_schema import JsonDocumentError, read_checked
 from gem3d.dataset.writer import software_version
 
 from .protocols import Protocol
@@ -72,13 +72,9 @@ def write_results(path: str | os.PathLike, results: Results) -> None:
 def read_results(path: str | os.PathLike) -> Results:
     """A results file, checked against its schema."""
     try:
-        with open(path, encoding="utf-8") as fh:
-            doc = json.load(fh)
-    except (OSError, ValueError) as exc:
-        raise ResultsError(f"{path}: not a readable JSON file ({exc})") from None
-    error = schema_error(doc, SCHEMA)
-    if error is not None:
-        raise ResultsError(f"{path}: not a gem3d results file: {error}")
+        doc = read_checked(path, SCHEMA, "a gem3d results file")
+    except JsonDocumentError as exc:
+        raise ResultsError(str(exc)) from None
     try:
         protocol = Protocol.from_dict(doc["protocol"])
     except ValueError as exc:

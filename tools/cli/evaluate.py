@@ -141,12 +141,21 @@ def _open_key(key_path: str | None) -> dict | None:
         raise click.BadParameter(str(exc), param_hint="--key") from None
 
 
+def database_options(command):
+    """--db DB (the database submissions were made on) and --key (its answer key)."""
+    command = click.option(
+        "--key", "key_path", type=click.Path(dir_okay=False),
+        help="The answer key of a copy published with its test labels withheld.",
+    )(command)  # fmt: skip
+    return click.option(
+        "--db", required=True, type=click.Path(dir_okay=False),
+        help="The database (or its published copy) the submissions were made on.",
+    )(command)  # fmt: skip
+
+
 @eval_group.command("check")
 @click.argument("results_file", type=click.Path(dir_okay=False))
-@click.option("--db", required=True, type=click.Path(dir_okay=False),
-              help="The database (or its published copy) the submission was made on.")  # fmt: skip
-@click.option("--key", "key_path", type=click.Path(dir_okay=False),
-              help="The answer key of a copy published with its test labels withheld.")  # fmt: skip
+@database_options
 @click.option("--json", "as_json", is_flag=True, help="The scores as JSON.")
 def check_command(results_file: str, db: str, key_path: str | None, as_json: bool) -> None:
     """Validate a submission against DB and score it again from its posteriors."""
@@ -168,10 +177,7 @@ def check_command(results_file: str, db: str, key_path: str | None, as_json: boo
 
 @eval_group.command("leaderboard")
 @click.argument("results_files", nargs=-1, required=True, type=click.Path(dir_okay=False))
-@click.option("--db", required=True, type=click.Path(dir_okay=False),
-              help="The database every submission was made on.")  # fmt: skip
-@click.option("--key", "key_path", type=click.Path(dir_okay=False),
-              help="The answer key of a copy published with its test labels withheld.")  # fmt: skip
+@database_options
 @click.option("--csv", "as_csv", is_flag=True, help="The table as CSV.")
 @click.option("--html", "html_path", type=click.Path(dir_okay=False),
               help="Also write the leaderboard as an HTML page (columns sort).")  # fmt: skip
@@ -207,10 +213,7 @@ def leaderboard_command(
 
 @eval_group.command("report")
 @click.argument("results_files", nargs=-1, required=True, type=click.Path(dir_okay=False))
-@click.option("--db", required=True, type=click.Path(dir_okay=False),
-              help="The database every submission was made on.")  # fmt: skip
-@click.option("--key", "key_path", type=click.Path(dir_okay=False),
-              help="The answer key of a copy published with its test labels withheld.")  # fmt: skip
+@database_options
 @click.option("--model", "model_path", type=click.Path(dir_okay=False),
               help="A model file (gem3d train) to draw the manifold of.")  # fmt: skip
 @click.option("--examples", type=click.IntRange(min=1), default=3, show_default=True,

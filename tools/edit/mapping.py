@@ -10,13 +10,12 @@ evaluated as code.
 
 from __future__ import annotations
 
-import json
 import os
 from dataclasses import dataclass
 
 import numpy as np
 
-from gem3d.dataset.json_schema import schema_error
+from gem3d.dataset.json_schema import JsonDocumentError, read_checked
 from gem3d.dataset.schema import EXPRESSIONS
 
 SCHEMA = "expression-map-1.json"
@@ -89,13 +88,9 @@ def swap_map(spec: str, gamma: float) -> ExpressionMap:
 def read_map(path: str | os.PathLike) -> ExpressionMap:
     """A general F from a JSON file (schemas/expression-map-1.json)."""
     try:
-        with open(path, encoding="utf-8") as fh:
-            doc = json.load(fh)
-    except (OSError, ValueError) as exc:
-        raise MappingError(f"{path}: not a readable JSON file ({exc})") from None
-    error = schema_error(doc, SCHEMA)
-    if error is not None:
-        raise MappingError(f"{path}: {error}")
+        doc = read_checked(path, SCHEMA, "a mapping function")
+    except JsonDocumentError as exc:
+        raise MappingError(str(exc)) from None
     mix = doc["mix"]
     if isinstance(mix, dict):
         rows = np.eye(6)
