@@ -44,9 +44,13 @@ def read_key(path: str | os.PathLike) -> dict[str, dict[str, Any]]:
         raise AnswerKeyError(f"{path}: not an answer key ({exc})") from None
 
 
-def video_truth(f: GemFile, video_id: str, key: dict[str, dict[str, Any]] | None) -> VideoTruth:
+def video_truth(
+    f: GemFile, video_id: str, key: dict[str, dict[str, Any]] | None
+) -> VideoTruth | None:
     """A video's ground truth: its labels in the database, or its entry in the key where the
-    database withholds them."""
+    database withholds them; None for a transition or blend without per-frame expression
+    weights (labels derived from a built database's fits say how intense a frame is, not
+    which of the two expressions it shows), which is not scored."""
     video = f.video(video_id)
     a = video.attrs
     if a.get("labels_withheld"):
@@ -60,6 +64,8 @@ def video_truth(f: GemFile, video_id: str, key: dict[str, dict[str, Any]] | None
         apex = video["labels"].attrs["apex_frame"]
         labels = video["labels"]
         weights = labels["expression_weights"][()] if "expression_weights" in labels else None
+    if a.get("kind", "basic") != "basic" and weights is None:
+        return None
     return VideoTruth(
         video_id=video_id,
         subject=video.subject,
@@ -155,14 +161,15 @@ def pairs_of(
     key: dict[str, dict[str, Any]] | None = None,
     cache: dict[str, VideoTruth] | None = None,
 ) -> list[Pair]:
-    """(truth, posterior) of every video of a checked submission; the truths read once
-    into `cache` where one is given (several submissions on one database)."""
+    """(truth, posterior) of every scored video of a checked submission; the truths read
+    once into `cache` where one is given (several submissions on one database)."""
     cache = {} if cache is None else cache
     pairs = []
     for vid in sorted(results.videos):
         if vid not in cache:
             cache[vid] = video_truth(f, vid, key)
-        pairs.append((cache[vid], _renormalised(results.posterior(vid))))
+        if cache[vid] is not None:
+            pairs.append((cache[vid], _renormalised(results.posterior(vid))))
     return pairs
 
 

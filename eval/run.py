@@ -40,6 +40,10 @@ class PredictionError(ValueError):
     """A method gave a posterior that is not one (one line naming the video)."""
 
 
+class FoldError(ValueError):
+    """A method could not fit or predict one fold (one line naming the fold and why)."""
+
+
 @dataclass(frozen=True)
 class FoldJob:
     """What a worker needs to run one fold (picklable: paths and plain values)."""
@@ -82,7 +86,12 @@ def run_fold(job: FoldJob) -> str:
     with GemFile(job.database, ("database",)) as f:
         workers.report(("fit", job.fold))
         start = time.perf_counter()
-        fitted = method.fit(f, list(job.train))
+        try:
+            fitted = method.fit(f, list(job.train))
+        except ValueError as exc:  # the method's own refusal (e.g. a disconnected graph)
+            raise FoldError(
+                f"{job.method}, {job.fold} (tests {', '.join(job.test)}): {exc}"
+            ) from None
         fit_s = time.perf_counter() - start
         videos = {}
         for vid in held_out_videos(f, job.test):

@@ -18,7 +18,7 @@ from gem3d.eval.leaderboard import leaderboard_page, markdown, paired_markdown, 
 from gem3d.eval.methods import METHODS
 from gem3d.eval.protocols import protocol
 from gem3d.eval.report import write_report
-from gem3d.eval.run import run_protocol
+from gem3d.eval.run import FoldError, parts_folder, run_protocol
 from gem3d.tools.build.database import build
 from gem3d.tools.capture.captures_file import decode_video, simulate_captures
 from gem3d.tools.edit.edit_file import write_edit_folder
@@ -143,8 +143,14 @@ def evaluation_summary(database: Path, folder: Path) -> str:
                 if event[0] in ("done", "reused"):
                     bar.update(1)
 
-            run_protocol(database, cls(), name, drawn, paths[-1], workers_count=2,
-                         on_event=on_event)  # fmt: skip
+            try:
+                run_protocol(database, cls(), name, drawn, paths[-1], workers_count=2,
+                             on_event=on_event)  # fmt: skip
+            except FoldError as exc:
+                message(f"not on the leaderboard: {exc}")
+                shutil.rmtree(parts_folder(paths.pop()), ignore_errors=True)
+    if not paths:
+        return "no method ran through the protocol: nothing to rank"
     report, page = folder / "report", folder / "leaderboard.html"
     if report.exists():
         shutil.rmtree(report)

@@ -33,7 +33,7 @@ from gem3d.eval.methods import METHODS, method_class
 from gem3d.eval.protocols import ProtocolError, protocol
 from gem3d.eval.report import write_report
 from gem3d.eval.results_file import ResultsError, read_results
-from gem3d.eval.run import PredictionError, run_protocol
+from gem3d.eval.run import FoldError, PredictionError, run_protocol
 from gem3d.tools.build.workers import ClusterError, require_dask
 from gem3d.tools.manifold.model_file import read_model
 
@@ -109,7 +109,7 @@ def run_command(
             require_dask()
         results = run_protocol(db, method, spec, drawn, output, workers_count=workers,
                                scheduler=scheduler, resume=resume, on_event=on_event)  # fmt: skip
-    except (ClusterError, PredictionError) as exc:
+    except (ClusterError, PredictionError, FoldError) as exc:
         raise click.ClickException(str(exc)) from None
     finally:
         bar.close()

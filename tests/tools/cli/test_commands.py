@@ -252,6 +252,10 @@ def test_demo(tmp_path, monkeypatch):
     assert "edited S02_" in result.stdout and "F fired on" in result.stdout
     edit = tmp_path / "demo" / "edit"
     assert validate(edit / "edit.h5") == [] and (edit / "edit.gif").stat().st_size > 10_000
+    # the evaluation: every method that could fit two one-subject folds, ranked, and a report
+    assert "Leaderboard, leave-one-subject-out" in result.stdout and "| nn-raw |" in result.stdout
+    assert (tmp_path / "demo" / "report" / "index.html").exists()
+    assert (tmp_path / "demo" / "leaderboard.html").exists()
 
 
 def test_interrupted_curation_command_leaves_input_and_no_output(example, tmp_path, monkeypatch):
