@@ -118,3 +118,17 @@ def test_bad_runs_are_one_line_and_write_nothing(direct_db, tmp_path, args, mess
     result = run("eval", "run", direct_db, *args, "-o", out, code=2)
     errors = [line for line in result.stderr.splitlines() if line.startswith("Error")]
     assert len(errors) == 1 and message in errors[0] and not out.exists()
+
+
+def test_folds_on_a_dask_cluster_give_the_same_results(direct_db, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    local, remote = tmp_path / "local.json", tmp_path / "dask.json"
+    run_protocol(direct_db, NearestNeighbour(), "nn-raw", loso(direct_db), local)
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0"
+    ) as cluster:
+        events = []
+        run_protocol(direct_db, NearestNeighbour(), "nn-raw", loso(direct_db), remote,
+                     scheduler=cluster.scheduler_address, on_event=events.append)  # fmt: skip
+    assert json.loads(local.read_text())["videos"] == json.loads(remote.read_text())["videos"]
+    assert sorted(e[1] for e in events if e[0] == "done") == ["fold0", "fold1", "fold2"]
