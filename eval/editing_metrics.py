@@ -18,7 +18,8 @@ is the input, bit for bit.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -106,7 +107,6 @@ class EditScore:
     rigid_motion: float  # mm, rigid vertices moved from the input
     outside_identical: bool
     random_apex_video: str = ""
-    details: dict[str, Any] = field(default_factory=dict)
 
 
 def plan_of(f: GemFile) -> population.Plan:
@@ -119,6 +119,7 @@ def plan_of(f: GemFile) -> population.Plan:
 
 def score_edit(
     f: GemFile, edit_path: Path, plan: population.Plan, train: list[str], classifier: Any,
+    standard: np.ndarray,
 ) -> EditScore:  # fmt: skip
     """Score the edit file of one held-out video against the truth."""
     with GemFile(edit_path, ("edit",)) as e:
@@ -141,7 +142,7 @@ def score_edit(
     error, styles = closest_style(errors, local_runs)
     no_edit, _ = closest_style({s: mean_distance(inputs[idx], m) for s, m in targets.items()},
                                local_runs)  # fmt: skip
-    pasted, source = random_apex(f, vid, train, TARGET, idx)
+    pasted, source = random_apex(f, vid, train, TARGET, idx, standard)
     apex_error, _ = closest_style({s: mean_distance(pasted, m) for s, m in targets.items()},
                                   local_runs)  # fmt: skip
     R = np.asarray(video["pose/rotation"][()], np.float64)[idx]
@@ -169,19 +170,25 @@ def score_edit(
     )
 
 
+def standard_dense(f: GemFile, train: Sequence[str]) -> np.ndarray:
+    """The training subjects' standard dense model."""
+    neutrals = [neutral_meshes(f, s) for s in sorted(train)]
+    model = StandardModel().fit(np.stack([n[0] for n in neutrals]),
+                                np.stack([n[1] for n in neutrals]))  # fmt: skip
+    return model.dense_
+
+
 def random_apex(
-    f: GemFile, video_id: str, train: list[str], expression: str, frames: np.ndarray
-) -> tuple[np.ndarray, str]:
+    f: GemFile, video_id: str, train: list[str], expression: str, frames: np.ndarray,
+    standard: np.ndarray,
+) -> tuple[np.ndarray, str]:  # fmt: skip
     """A random training apex of `expression`, transferred onto the video's subject (through
     the training subjects' standard model) and posed as the input at `frames`."""
     candidates = [v for v in training_videos(f, train) if f.video(v).expression == expression]
     rng = np.random.default_rng([RANDOM_APEX_SEED, *map(ord, video_id)])
     source = candidates[int(rng.integers(len(candidates)))]
-    neutrals = [neutral_meshes(f, s) for s in sorted(train)]
-    standard = StandardModel().fit(np.stack([n[0] for n in neutrals]),
-                                   np.stack([n[1] for n in neutrals]))  # fmt: skip
     params = TrainingParams()
-    transfers = DenseTransfers(f, standard.dense_, params.pinned, params.solver,
+    transfers = DenseTransfers(f, standard, params.pinned, params.solver,
                                f.video(video_id).subject)  # fmt: skip
     apex = int(f.video(source)["labels"].attrs["apex_frame"])
     local = transfers.deformation(source, apex)
@@ -198,18 +205,21 @@ def score_edits(results: Results, results_path: Path, f: GemFile) -> list[EditSc
     plan = plan_of(f)
     folder = edits_folder(results_path)
     folds = results.protocol.folds
-    classifiers: dict[str, Any] = {}
+    scored = [
+        vid
+        for vid, n in results.edits["fired"].items()
+        if n and f.video(vid).attrs.get("kind") == "basic" and f.video(vid).expression == TRIGGER
+    ]
     scores = []
-    for vid, n in sorted(results.edits["fired"].items()):
-        video = f.video(vid)
-        if n == 0 or video.attrs.get("kind") != "basic" or video.expression != TRIGGER:
+    for fold, (train, _) in folds.items():
+        videos = sorted(v for v in scored if results.videos[v]["fold"] == fold)
+        if not videos:
             continue
-        fold = results.videos[vid]["fold"]
-        train = folds[fold][0]
-        if fold not in classifiers:  # independent of the method under test
-            classifiers[fold] = PcaLinear(alpha=1.0).fit(f, train)
-        scores.append(score_edit(f, folder / f"{vid}.h5", plan, train, classifiers[fold]))
-    return scores
+        classifier = PcaLinear(alpha=1.0).fit(f, train)  # independent of the method under test
+        standard = standard_dense(f, train)
+        scores += [score_edit(f, folder / f"{v}.h5", plan, train, classifier, standard)
+                   for v in videos]  # fmt: skip
+    return sorted(scores, key=lambda s: s.video)
 
 
 def summary(scores: list[EditScore], n_trigger_videos: int) -> dict[str, float]:
