@@ -177,8 +177,11 @@ def run_protocol(
     scheduler: str | None = None,
     resume: bool = False,
     on_event: Events | None = None,
+    runner: Callable[..., Any] | None = None,
 ) -> Results:
-    """Run `method` (loadable as `spec`) through `protocol` on `database`; write `output`."""
+    """Run `method` (loadable as `spec`) through `protocol` on `database`; write `output`.
+    `runner`, a ``run(fn, jobs)`` of `workers.job_runner` kept open by the caller, runs
+    the folds instead of a pool of this call's own (its events go to its own listener)."""
     output = Path(output)
     header = {
         "method": spec,
@@ -207,9 +210,13 @@ def run_protocol(
     emit = on_event or (lambda event: None)
     for fold in sorted(done):
         emit(("reused", fold))
-    with workers.job_runner(scheduler, workers_count, emit) as run:
-        for _ in run(run_fold, jobs):
+    if runner is not None:  # a pool the caller keeps for several runs
+        for _ in runner(run_fold, jobs):
             pass
+    else:
+        with workers.job_runner(scheduler, workers_count, emit) as run:
+            for _ in run(run_fold, jobs):
+                pass
     videos, timing, fired = {}, {}, {}
     for fold in protocol.folds:
         part = json.loads((folder / f"{fold}.json").read_text("utf-8"))

@@ -20,6 +20,7 @@ from gem3d.eval.protocols import protocol
 from gem3d.eval.report import write_report
 from gem3d.eval.run import FoldError, parts_folder, run_protocol
 from gem3d.tools.build.database import build
+from gem3d.tools.build.workers import job_runner
 from gem3d.tools.capture.captures_file import decode_video, simulate_captures
 from gem3d.tools.edit.edit_file import write_edit_folder
 from gem3d.tools.edit.editor import EditParams, edit_video
@@ -134,21 +135,23 @@ def evaluation_summary(database: Path, folder: Path) -> str:
         shutil.rmtree(results)
     with GemFile(database) as f:
         drawn = protocol(f, "loso")
-    paths = []
-    for name, cls in METHODS.items():
-        with progress(total=len(drawn.folds), desc=f"eval {name}", unit="fold") as bar:
+    paths: list[Path] = []
+    bar = None
+
+    def on_event(event: tuple) -> None:
+        if event[0] in ("done", "reused") and bar is not None:
+            bar.update(1)
+
+    with job_runner(None, 2, on_event) as run:  # one pool of two workers for every method
+        for name, cls in METHODS.items():
             paths.append(results / f"{name}.json")
-
-            def on_event(event: tuple) -> None:
-                if event[0] in ("done", "reused"):
-                    bar.update(1)
-
-            try:
-                run_protocol(database, cls(), name, drawn, paths[-1], workers_count=2,
-                             on_event=on_event)  # fmt: skip
-            except FoldError as exc:
-                message(f"not on the leaderboard: {exc}")
-                shutil.rmtree(parts_folder(paths.pop()), ignore_errors=True)
+            with progress(total=len(drawn.folds), desc=f"eval {name}", unit="fold") as bar:
+                try:
+                    run_protocol(database, cls(), name, drawn, paths[-1], runner=run,
+                                 on_event=on_event)  # fmt: skip
+                except FoldError as exc:
+                    message(f"not on the leaderboard: {exc}")
+                    shutil.rmtree(parts_folder(paths.pop()), ignore_errors=True)
     if not paths:
         return "no method ran through the protocol: nothing to rank"
     report, page = folder / "report", folder / "leaderboard.html"
