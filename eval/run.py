@@ -99,7 +99,7 @@ def run_fold(job: FoldJob) -> str:
             videos[vid] = {"fold": job.fold, "subject": f.video(vid).subject,
                            "posterior": posterior.tolist()}  # fmt: skip
         predict_s = time.perf_counter() - start - fit_s
-        edits = _edit_fold(f, fitted, sorted(videos), Path(job.part).parent / "edits")
+        edits = _edit_fold(f, fitted, videos, Path(job.part).parent / "edits")
         edit_s = time.perf_counter() - start - fit_s - predict_s
     timing = {"fit_s": round(fit_s, 3), "predict_s": round(predict_s, 3)}
     if edits is not None:
@@ -111,17 +111,22 @@ def run_fold(job: FoldJob) -> str:
     return job.part
 
 
-def _edit_fold(f: GemFile, fitted: Any, videos: list[str], folder: Path) -> dict | None:
+def _edit_fold(f: GemFile, fitted: Any, videos: dict, folder: Path) -> dict | None:
     """F applied to each held-out video by a recogniser that edits; the edit files of those
-    where it fired written to `folder`; {video: frames fired}, or None (no editing)."""
+    where it fired written to `folder`; {video: frames fired}, or None (no editing). F reads
+    the posterior the fold already predicted, so a video on which it never fires is not
+    recognised again by the editor."""
     if not fitted.edits:
         return None
     mapping = scored_mapping()
     folder.mkdir(exist_ok=True)
     fired = {}
-    for vid in videos:
-        edited = fitted.edit(f, vid, mapping)
+    for vid in sorted(videos):
         (folder / f"{vid}.h5").unlink(missing_ok=True)  # left by a killed run of this fold
+        fired[vid] = 0
+        if not any(mapping.fires(p) for p in np.asarray(videos[vid]["posterior"])):
+            continue
+        edited = fitted.edit(f, vid, mapping)
         if edited.fired.any():
             write_edit(folder / f"{vid}.h5", edited, None, f, "", mapping, EditParams())
         fired[vid] = int(edited.fired.sum())
