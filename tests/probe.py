@@ -1,0 +1,93 @@
+"""A fault probe: run `gem3d` as a user would (a subprocess), and see what it left.
+
+The fault-injection tests of every layer share it: each asserts the probe's exit code, that
+it printed one line and no traceback, that no file was left behind in the output folder, and
+that the inputs are unchanged.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+#: the installed `gem3d` script of the interpreter running the tests
+GEM3D = [str(Path(sys.executable).with_name("gem3d"))]
+
+
+@dataclass
+class Probe:
+    """What one run of `gem3d` did."""
+
+    code: int
+    stdout: str
+    stderr: str
+    before: set[str]
+    after: set[str]
+
+    @property
+    def lines(self) -> list[str]:
+        """The non-empty lines of stderr (where messages go)."""
+        return [line for line in self.stderr.splitlines() if line.strip()]
+
+    @property
+    def left_behind(self) -> set[str]:
+        """Files in the watched folder that were not there before and are not outputs."""
+        return self.after - self.before
+
+    def assert_clean_failure(self, code: int | None = None, *, new: set[str] = frozenset()) -> None:
+        """A non-zero exit (or `code`), one line, no traceback, nothing new but `new`."""
+        assert self.code != 0 if code is None else self.code == code, (self.code, self.stderr)
+        assert "Traceback" not in self.stderr, self.stderr
+        assert len(self.lines) == 1, self.stderr
+        assert self.left_behind <= set(new), self.left_behind
+
+
+def listing(folder: Path) -> set[str]:
+    """Every path under `folder`, relative, hidden files included."""
+    return {str(p.relative_to(folder)) for p in folder.rglob("*")} if folder.exists() else set()
+
+
+def digest(path: Path) -> str:
+    """A file's SHA-256, to show an input unchanged."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def run(args: list[str], watch: Path, *, cwd: Path | None = None, timeout: float = 600) -> Probe:
+    """Run `gem3d ARGS` to the end, watching the folder `watch` for leftovers."""
+    before = listing(watch)
+    done = subprocess.run(
+        [*GEM3D, *map(str, args)], capture_output=True, text=True, cwd=cwd, timeout=timeout,
+        env={**os.environ, "COLUMNS": "200"},
+    )  # fmt: skip
+    return Probe(done.returncode, done.stdout, done.stderr, before, listing(watch))
+
+
+def interrupt(
+    args: list[str], watch: Path, *, when: Path | float, sig: int = signal.SIGINT,
+    cwd: Path | None = None, timeout: float = 600,
+) -> Probe:  # fmt: skip
+    """Run `gem3d ARGS` and send `sig` once the file `when` exists (or after `when` seconds)."""
+    before = listing(watch)
+    proc = subprocess.Popen(
+        [*GEM3D, *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        cwd=cwd, env={**os.environ, "COLUMNS": "200"},
+    )  # fmt: skip
+    deadline = time.monotonic() + timeout
+    if isinstance(when, Path):
+        while not any(when.parent.glob(when.name)) and proc.poll() is None:
+            if time.monotonic() > deadline:
+                proc.kill()
+                raise TimeoutError(f"{when} never appeared")
+            time.sleep(0.05)
+    else:
+        time.sleep(when)
+    if proc.poll() is None:
+        proc.send_signal(sig)
+    out, err = proc.communicate(timeout=timeout)
+    return Probe(proc.returncode, out, err, before, listing(watch))
