@@ -1,13 +1,14 @@
 """Writing gem3d files: datasets laid out as the schema says, videos streamed frame by frame.
 
 A `FileWriter` writes into a temporary file beside the destination and renames it into place
-only when closed without error, after writing the cached schema and the content id.
+only when closed without error, after writing the cached schema and the content id. On any
+failure (an exception, a full disk, an interrupt) the temporary file is removed and the error
+names the destination; a file whose write failed is never closed (see `h5failures`).
 """
 
 from __future__ import annotations
 
 import os
-import tempfile
 from collections.abc import Mapping
 from datetime import UTC, datetime
 from importlib import metadata
@@ -17,6 +18,7 @@ from typing import Any
 import h5py
 import numpy as np
 
+from . import atomic, h5failures
 from .content_id import compute_content_id
 from .errors import GemFileError
 from .h5file import LIBVER
@@ -110,6 +112,7 @@ class VideoWriter:
 
     def __init__(self, group: h5py.Group) -> None:
         self.group = group
+        self.filename = group.file.filename
         self.n_frames = 0
         self._rows: dict[str, h5py.Dataset] = {}  # open handles: reopening flushes a chunk
 
@@ -129,6 +132,7 @@ class VideoWriter:
             else:
                 self._append_row(key, np.asarray(value))
         self.n_frames += 1
+        h5failures.check(self.filename)  # a full disk h5py could only print: stop here
 
     def _append_row(self, key: str, value: np.ndarray) -> None:
         ds = self._rows.get(key) or self.group.get(key)
@@ -172,6 +176,7 @@ class VideoWriter:
         parent, name = self._parent(key)
         ds = create_dataset(parent, name, data)
         set_attrs(ds, attrs)
+        h5failures.check(self.filename)
         return ds
 
     def set_attrs(self, key: str = "", **attrs: Any) -> None:
@@ -199,34 +204,62 @@ class FileWriter:
         if self.path.exists() and not overwrite:
             raise GemFileError(self.path, "already exists (choose another output or remove it)")
         self.kind, self.description = kind, description
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(
-            prefix=f".{self.path.name}.", suffix=".partial", dir=self.path.parent
-        )
-        os.close(fd)
-        self.tmp = Path(tmp)
-        self.h5 = h5py.File(self.tmp, "w", libver=LIBVER)
+        self.tmp = atomic.reserve(self.path)
+        try:
+            self.h5 = h5py.File(self.tmp, "w", libver=LIBVER)
+        except BaseException as exc:
+            atomic.discard(self.tmp)
+            if isinstance(exc, OSError):
+                raise atomic.output_error(self.path, exc) from None
+            raise
         self.content_id: str | None = None
+        self._videos: list[VideoWriter] = []  # their open datasets, kept with a failed file
 
     # -- lifecycle -------------------------------------------------------------------------
     def __enter__(self) -> FileWriter:
         return self
 
-    def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
-        if exc_type is None:
+    def __exit__(self, exc_type: object, exc: BaseException | None, tb: object) -> None:
+        if exc is None:
             self.close()
-        else:
-            self.abort()
+            return
+        self.abort(exc)
+        if self._is_output_failure(exc):
+            raise atomic.output_error(self.path, exc) from None
 
-    def abort(self) -> None:
-        """Drop everything written; the destination stays as it was."""
-        if self.h5.id.valid:
-            self.h5.close()
-        self.tmp.unlink(missing_ok=True)
+    def _is_output_failure(self, exc: BaseException) -> bool:
+        """Whether `exc` is a failure to write this file (not, say, a bad input)."""
+        return isinstance(exc, OSError | RuntimeError) and (
+            h5failures.is_write_failure(exc)
+            or h5failures.failure(self.tmp) is not None
+            or atomic.concerns(exc, self.tmp)
+        )
+
+    def abort(self, exc: BaseException | None = None) -> None:
+        """Drop everything written; the destination stays as it was.
+
+        The HDF5 file is closed only if no write to it failed: after a failed write HDF5
+        crashes closing it, so it is kept open (never flushed) and its temporary removed.
+        """
+        try:
+            sound = h5failures.failure(self.tmp) is None and not (
+                exc is not None and h5failures.is_write_failure(exc)
+            )
+            if self.h5.id.valid:
+                if sound:
+                    try:
+                        self.h5.close()
+                    except Exception:  # closing failed: HDF5's state is unknown, keep it
+                        h5failures.keep(self)
+                else:
+                    h5failures.keep(self)
+        finally:
+            atomic.discard(self.tmp)
 
     def close(self) -> str:
         """Finish the file (root attributes, cached schema, content id), move it into place."""
         try:
+            h5failures.check(self.tmp)
             schema = current_schema()
             set_attrs(
                 self.h5,
@@ -246,10 +279,13 @@ class FileWriter:
             self.content_id = compute_content_id(self.h5, schema)
             self.h5.attrs["content_id"] = self.content_id
             self.h5.close()
-            os.replace(self.tmp, self.path)
-        except BaseException:
-            self.abort()
+            h5failures.check(self.tmp)
+        except BaseException as exc:
+            self.abort(exc)
+            if self._is_output_failure(exc):
+                raise atomic.output_error(self.path, exc) from None
             raise
+        atomic.publish(self.tmp, self.path)
         return self.content_id
 
     # -- generic ---------------------------------------------------------------------------
@@ -258,6 +294,7 @@ class FileWriter:
         head, _, name = path.rpartition("/")
         ds = create_dataset(self.h5.require_group(head or "/"), name, data)
         set_attrs(ds, attrs)
+        h5failures.check(self.tmp)
         return ds
 
     def set_attrs(self, path: str, **attrs: Any) -> None:
@@ -334,7 +371,8 @@ class FileWriter:
             group,
             {"subject": subject, "expression": expression, "kind": kind, "fps": float(fps)} | attrs,
         )
-        return VideoWriter(group)
+        self._videos.append(VideoWriter(group))
+        return self._videos[-1]
 
     def add_split(
         self, name: str, split_type: str, folds: Mapping[str, tuple], **attrs: Any

@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import importlib
+import traceback
+from typing import NoReturn
 
 import click
 
+from gem3d.dataset import atomic, h5failures, interrupts
 from gem3d.dataset.errors import GemFileError
 from gem3d.dataset.writer import software_version
 
@@ -33,7 +36,8 @@ COMMANDS = {
 
 
 class LazyGroup(click.Group):
-    """Loads each subcommand's module only when it is listed or run; bad input becomes one line."""
+    """Loads each subcommand's module only when it is listed or run; bad input, I/O failures
+    and interrupts become one line."""
 
     def list_commands(self, ctx: click.Context) -> list[str]:
         return sorted(COMMANDS)
@@ -45,10 +49,39 @@ class LazyGroup(click.Group):
         return getattr(importlib.import_module(module), attr)
 
     def invoke(self, ctx: click.Context) -> object:
+        interrupts.install()
         try:
-            return super().invoke(ctx)
-        except (GemFileError, OSError) as exc:  # bad input and I/O failures: one line
-            raise click.ClickException(str(exc)) from None
+            result = super().invoke(ctx)
+        except BaseException as exc:  # noqa: B036 - every way out removes the temporaries
+            interrupts.settle()
+            atomic.discard_all()
+            stop(exc)
+        interrupts.settle()
+        return result
+
+
+def stop(exc: BaseException) -> NoReturn:
+    """End a failed or interrupted command: one line on stderr and its exit code.
+
+    SIGINT and SIGTERM end it with 130 and 143 whatever exception they caused on the way
+    out; bad input and I/O failures with 1. A process holding an HDF5 file whose write failed
+    ends without HDF5's shutdown, which would crash on it (`gem3d.dataset.h5failures`).
+    """
+    signum = interrupts.received()
+    if signum is not None:
+        note = exc.note if isinstance(exc, interrupts.Interrupted) else None
+        line, code = note or "interrupted; nothing written", 128 + signum
+    elif isinstance(exc, GemFileError | OSError):
+        line, code = f"Error: {exc}", 1
+    else:
+        if h5failures.kept():  # a bug, with a file HDF5 cannot close: its traceback, then out
+            traceback.print_exception(exc)
+            h5failures.exit_now(1)
+        raise exc  # click's own exits and usage errors; a bug keeps its traceback
+    click.echo(line, err=True)
+    if h5failures.kept():
+        h5failures.exit_now(code)
+    raise click.exceptions.Exit(code)
 
 
 @click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
