@@ -1,64 +1,21 @@
-"""Stopping on SIGINT and SIGTERM without leaving anything behind.
+"""SIGINT and SIGTERM in a worker process: end at once, cleanly, leaving nothing behind.
 
-In a command's process (`install`), the first SIGINT or SIGTERM raises `Interrupted` (a
-KeyboardInterrupt) where the program is, so that every writer on the way out removes its
-temporary file; signals after the first are ignored while it unwinds. A worker process
-(`install_worker`) ignores SIGINT, which a terminal's Ctrl-C sends it along with its parent
-(the parent stops it), and on SIGTERM removes its temporary files and ends at once: no
-traceback, no HDF5 shutdown on a file it was writing.
+A worker ignores SIGINT: a terminal's Ctrl-C reaches every process of the command, and the
+parent decides (it stops its workers). On SIGTERM a worker removes the temporary files it
+was writing and ends with 143: no traceback, and no HDF5 shutdown that could flush (or crash
+on) a file it was half-way through (`gem3d.dataset.h5failures`).
 """
 
 from __future__ import annotations
 
 import signal
-import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 from types import FrameType
 
 from . import h5failures
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
-_received: int | None = None
-
-
-class Interrupted(KeyboardInterrupt):
-    """The command was stopped by a signal; `note` is the line to tell the user."""
-
-    def __init__(self, signum: int, note: str = "interrupted; nothing written") -> None:
-        super().__init__(note)
-        self.signum, self.note = signum, note
-
-    @property
-    def exit_code(self) -> int:
-        """128 + the signal number, as a shell reports a process a signal ended (130, 143)."""
-        return 128 + self.signum
-
-
-def received() -> int | None:
-    """The first SIGINT or SIGTERM this process received since `install`, if any."""
-    return _received
-
-
-def _raise(signum: int, frame: FrameType | None) -> None:
-    global _received
-    if _received is None:
-        _received = signum
-        raise Interrupted(signum)
-
-
-def install() -> None:
-    """Make SIGINT and SIGTERM raise `Interrupted` (once) in this process's main thread."""
-    global _received
-    _received = None
-    if threading.current_thread() is threading.main_thread():
-        for signum in SIGNALS:
-            signal.signal(signum, _raise)
-
-
-def settle() -> None:
-    """Ignore SIGINT and SIGTERM from now on: the command has finished or is reporting."""
-    if threading.current_thread() is threading.main_thread():
-        for signum in SIGNALS:
-            signal.signal(signum, signal.SIG_IGN)
 
 
 def _end_worker(signum: int, frame: FrameType | None) -> None:
@@ -66,6 +23,20 @@ def _end_worker(signum: int, frame: FrameType | None) -> None:
 
 
 def install_worker() -> None:
-    """A worker process: ignore SIGINT (the parent decides), end cleanly on SIGTERM."""
+    """Make this process a worker: ignore SIGINT, end cleanly on SIGTERM (then let through
+    the signals `spawning` held back while it started)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, _end_worker)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, SIGNALS)
+
+
+@contextmanager
+def spawning() -> Iterator[None]:
+    """Hold SIGINT and SIGTERM back while worker processes start: a child inherits the mask,
+    so a Ctrl-C during its start-up waits for `install_worker` (which ignores it) instead of
+    a KeyboardInterrupt traceback from its imports; this process gets it right after."""
+    held = signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, held)

@@ -70,13 +70,17 @@ def run(args: list[str], watch: Path, *, cwd: Path | None = None, timeout: float
 
 def interrupt(
     args: list[str], watch: Path, *, when: Path | float, sig: int = signal.SIGINT,
-    cwd: Path | None = None, timeout: float = 600,
+    cwd: Path | None = None, timeout: float = 600, group: bool = False,
 ) -> Probe:  # fmt: skip
-    """Run `gem3d ARGS` and send `sig` once the file `when` exists (or after `when` seconds)."""
+    """Run `gem3d ARGS` and send `sig` once the file `when` exists (or after `when` seconds).
+
+    `group=True` sends it to the command's whole process group, workers included, as a
+    terminal's Ctrl-C does (the command runs in a session of its own).
+    """
     before = listing(watch)
     proc = subprocess.Popen(
         [*GEM3D, *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        cwd=cwd, env={**os.environ, "COLUMNS": "200"},
+        cwd=cwd, env={**os.environ, "COLUMNS": "200"}, start_new_session=group,
     )  # fmt: skip
     deadline = time.monotonic() + timeout
     if isinstance(when, Path):
@@ -88,6 +92,9 @@ def interrupt(
     else:
         time.sleep(when)
     if proc.poll() is None:
-        proc.send_signal(sig)
+        if group:
+            os.killpg(proc.pid, sig)
+        else:
+            proc.send_signal(sig)
     out, err = proc.communicate(timeout=timeout)
     return Probe(proc.returncode, out, err, before, listing(watch))

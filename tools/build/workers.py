@@ -51,6 +51,15 @@ def pin_threads(queue: Any = None) -> None:
     _QUEUE = queue
 
 
+def local_worker(queue: Any) -> None:
+    """A local pool's initializer: `pin_threads`, and stop cleanly on signals (the parent
+    stops its workers: SIGINT ignored, SIGTERM ends at once, leaving no temporary file)."""
+    pin_threads(queue)
+    from gem3d.dataset import interrupts
+
+    interrupts.install_worker()
+
+
 _QUEUE: Any = None
 _LOCAL = threading.local()  # a Dask job's channel: its worker runs jobs in threads
 
@@ -100,12 +109,15 @@ class LocalPool:
         self._saved = {name: os.environ.get(name) for name in THREAD_VARIABLES}
         os.environ.update({name: "1" for name in THREAD_VARIABLES})  # inherited by workers
         self._pool = ProcessPoolExecutor(
-            self.workers, mp_context=ctx, initializer=pin_threads, initargs=(self._events,)
+            self.workers, mp_context=ctx, initializer=local_worker, initargs=(self._events,)
         )
         return self
 
     def __exit__(self, *exc: object) -> None:
         try:
+            if exc[0] is not None:  # interrupted or failed: stop the videos still running
+                for process in list(getattr(self._pool, "_processes", {}).values()):
+                    process.terminate()
             self._pool.shutdown(wait=True, cancel_futures=True)
         finally:
             for name, value in self._saved.items():
@@ -121,7 +133,10 @@ class LocalPool:
         import queue as queue_module
         from concurrent.futures import FIRST_COMPLETED, wait
 
-        pending = {self._pool.submit(fn, *job) for job in jobs}
+        from gem3d.dataset import interrupts
+
+        with interrupts.spawning():  # submitting starts the workers
+            pending = {self._pool.submit(fn, *job) for job in jobs}
         try:
             while pending:
                 done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)

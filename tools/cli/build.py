@@ -3,13 +3,17 @@ write a complete database."""
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import click
 
+from gem3d.dataset.atomic import OutputError
 from gem3d.tools.build.database import BuildReport, VideoOutcome, build
+from gem3d.tools.build.shards import shard_folder
 from gem3d.tools.build.workers import ClusterError, require_dask
 
+from . import signals
 from .options import is_quiet, message, output_option, progress
 
 
@@ -72,6 +76,31 @@ class Bars:
             bar.close()
         if self.overall is not None:
             self.overall.close()
+
+
+def kept_shards(output: str) -> str | None:
+    """What a stopped build leaves for --resume ("N videos kept, ..."), or None when it
+    leaves nothing (its empty shards folder is removed)."""
+    folder = shard_folder(output)
+    if not folder.is_dir():
+        return None
+    entries = [p for p in folder.iterdir() if not p.name.endswith(".partial")]
+    if not entries:
+        folder.rmdir()
+        return None
+    n = sum(1 for p in entries if p.suffix == ".h5")
+    return f"{n} video{'' if n == 1 else 's'} kept, continue with --resume"
+
+
+def stopped(output: str, exc: BaseException) -> BaseException:
+    """An interrupt or a full disk as one line naming OUTPUT and what was kept."""
+    if signals.received() is not None:
+        kept = kept_shards(output)
+        note = f"interrupted; {kept}" if kept else signals.NOTHING_WRITTEN
+        return signals.Interrupted(signals.received(), note)
+    assert isinstance(exc, OutputError)
+    kept = kept_shards(output)
+    return OutputError(Path(output), exc.reason + (f"; {kept}" if kept else ""), code=exc.errno)
 
 
 def summary(report: BuildReport) -> list[str]:
@@ -162,6 +191,10 @@ def build_command(
         )  # fmt: skip
     except ClusterError as exc:
         raise click.ClickException(str(exc)) from None
+    except BaseException as exc:
+        if signals.received() is None and not (isinstance(exc, OutputError) and exc.no_space):
+            raise
+        raise stopped(output, exc) from None
     finally:
         bars.close()
     for line in summary(report):

@@ -4,14 +4,11 @@ from __future__ import annotations
 
 import importlib
 import traceback
-from typing import NoReturn
+from typing import Any, NoReturn
 
 import click
 
-from gem3d.dataset import atomic, h5failures, interrupts
-from gem3d.dataset.errors import GemFileError
-from gem3d.dataset.writer import software_version
-
+from . import signals
 from .options import quiet_option
 
 # name -> "module:attribute"; each module holds one command or command group.
@@ -48,15 +45,17 @@ class LazyGroup(click.Group):
         module, attr = COMMANDS[name].split(":")
         return getattr(importlib.import_module(module), attr)
 
+    def main(self, *args: Any, **kwargs: Any) -> Any:
+        with signals.handled():  # before the subcommand's module (numpy, h5py) loads
+            return super().main(*args, **kwargs)
+
     def invoke(self, ctx: click.Context) -> object:
-        interrupts.install()
         try:
             result = super().invoke(ctx)
         except BaseException as exc:  # noqa: B036 - every way out removes the temporaries
-            interrupts.settle()
-            atomic.discard_all()
+            signals.settle()
             stop(exc)
-        interrupts.settle()
+        signals.settle()
         return result
 
 
@@ -67,10 +66,14 @@ def stop(exc: BaseException) -> NoReturn:
     out; bad input and I/O failures with 1. A process holding an HDF5 file whose write failed
     ends without HDF5's shutdown, which would crash on it (`gem3d.dataset.h5failures`).
     """
-    signum = interrupts.received()
+    from gem3d.dataset import atomic, h5failures
+    from gem3d.dataset.errors import GemFileError
+
+    atomic.discard_all()  # the temporaries an exception skipped past
+    signum = signals.received()
     if signum is not None:
-        note = exc.note if isinstance(exc, interrupts.Interrupted) else None
-        line, code = note or "interrupted; nothing written", 128 + signum
+        note = exc.note if isinstance(exc, signals.Interrupted) else None
+        line, code = note or signals.NOTHING_WRITTEN, 128 + signum
     elif isinstance(exc, GemFileError | OSError):
         line, code = f"Error: {exc}", 1
     else:
@@ -85,7 +88,7 @@ def stop(exc: BaseException) -> NoReturn:
 
 
 @click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
-@click.version_option(software_version(), prog_name="gem3d")
+@click.version_option(package_name="gem3d", prog_name="gem3d")
 @quiet_option
 @click.pass_context
 def cli(ctx: click.Context, quiet: bool) -> None:
