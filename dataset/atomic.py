@@ -93,6 +93,8 @@ def concerns(exc: BaseException, tmp: Path) -> bool:
 def _make_folder(dst: Path) -> None:
     try:
         dst.parent.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:  # a file where a folder should be
+        raise OutputError(dst, REASONS[errno.ENOTDIR], code=errno.ENOTDIR) from None
     except OSError as exc:
         raise output_error(dst, exc) from None
 

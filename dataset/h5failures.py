@@ -66,10 +66,15 @@ def kept() -> bool:
     return bool(_KEPT) or bool(_FAILED)
 
 
-def exit_now(code: int) -> None:
+def exit_now(code: int, *, cleanup: bool = True) -> None:
     """End the process with `code`, skipping HDF5's shutdown: remove the temporaries left,
-    flush stdout and stderr, exit."""
+    run the exit functions (`cleanup`: multiprocessing's, ...; not in a signal handler of a
+    worker, whose parent may no longer read its queues), flush stdout and stderr, exit."""
+    global _exiting
+    _exiting = True
     atomic.discard_all()
+    if cleanup:
+        atexit._run_exitfuncs()
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()
@@ -106,8 +111,11 @@ def _on_printed(kind: type, exc: BaseException, tb: types.TracebackType | None) 
     _excepthook(kind, exc, tb)
 
 
+_exiting = False
+
+
 def _at_exit() -> None:
-    if kept():
+    if kept() and not _exiting:
         exit_now(1)
 
 

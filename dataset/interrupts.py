@@ -19,7 +19,7 @@ SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 def _end_worker(signum: int, frame: FrameType | None) -> None:
-    h5failures.exit_now(128 + signum)  # removes this process's temporaries first
+    h5failures.exit_now(128 + signum, cleanup=False)  # removes its temporaries first
 
 
 def install_worker() -> None:

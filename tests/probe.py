@@ -29,6 +29,7 @@ class Probe:
     stderr: str
     before: set[str]
     after: set[str]
+    pid: int = 0  # the command's process (and, run with group=True, its process group)
 
     @property
     def lines(self) -> list[str]:
@@ -70,9 +71,10 @@ def run(args: list[str], watch: Path, *, cwd: Path | None = None, timeout: float
 
 def interrupt(
     args: list[str], watch: Path, *, when: Path | float, sig: int = signal.SIGINT,
-    cwd: Path | None = None, timeout: float = 600, group: bool = False,
+    cwd: Path | None = None, timeout: float = 600, group: bool = False, after: float = 0.0,
 ) -> Probe:  # fmt: skip
-    """Run `gem3d ARGS` and send `sig` once the file `when` exists (or after `when` seconds).
+    """Run `gem3d ARGS` and send `sig` once the file `when` exists (or after `when` seconds),
+    and `after` seconds more.
 
     `group=True` sends it to the command's whole process group, workers included, as a
     terminal's Ctrl-C does (the command runs in a session of its own).
@@ -91,10 +93,11 @@ def interrupt(
             time.sleep(0.05)
     else:
         time.sleep(when)
+    time.sleep(after)
     if proc.poll() is None:
         if group:
             os.killpg(proc.pid, sig)
         else:
             proc.send_signal(sig)
     out, err = proc.communicate(timeout=timeout)
-    return Probe(proc.returncode, out, err, before, listing(watch))
+    return Probe(proc.returncode, out, err, before, listing(watch), proc.pid)

@@ -3,12 +3,14 @@ write a complete database."""
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 from typing import Any
 
 import click
 
 from gem3d.dataset.atomic import OutputError
+from gem3d.tools.build import consensus as agreed_neutrals
 from gem3d.tools.build.database import BuildReport, VideoOutcome, build
 from gem3d.tools.build.shards import shard_folder
 from gem3d.tools.build.workers import ClusterError, require_dask
@@ -80,15 +82,15 @@ class Bars:
 
 def kept_shards(output: str) -> str | None:
     """What a stopped build leaves for --resume ("N videos kept, ..."), or None when it
-    leaves nothing (its empty shards folder is removed)."""
+    leaves nothing worth resuming (no shard, no subject's consensus: its folder is removed)."""
     folder = shard_folder(output)
     if not folder.is_dir():
         return None
-    entries = [p for p in folder.iterdir() if not p.name.endswith(".partial")]
-    if not entries:
-        folder.rmdir()
+    n = len(list(folder.glob("*.h5")))
+    agreed = folder / agreed_neutrals.FILE
+    if not n and not (agreed.is_file() and agreed_neutrals.read_consensus(agreed)):
+        shutil.rmtree(folder)
         return None
-    n = sum(1 for p in entries if p.suffix == ".h5")
     return f"{n} video{'' if n == 1 else 's'} kept, continue with --resume"
 
 

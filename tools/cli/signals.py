@@ -2,22 +2,28 @@
 
 While a command runs (`handled`), the first SIGINT or SIGTERM raises `Interrupted` (a
 KeyboardInterrupt) wherever the program is, so that every writer on the way out removes its
-temporary file; later ones are ignored while it unwinds and reports. A signal the parent
-shell ignores (SIGINT for a background job) stays ignored. This module imports nothing heavy,
-so that the handlers are in place before numpy and h5py load.
+temporary file; later ones are ignored while it unwinds and reports. Where Python cannot
+raise it (a weakref or garbage-collector callback, a __del__: it prints "Exception ignored" and
+goes on), it is swallowed silently and raised again a moment later, back in the program's own
+code. A signal the parent shell ignores (SIGINT for a background job) stays ignored. This
+module imports nothing heavy, so that the handlers are in place before numpy and h5py load.
 """
 
 from __future__ import annotations
 
 import signal
+import sys
 import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
-from types import FrameType
+from types import FrameType, TracebackType
+from typing import Any
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
 NOTHING_WRITTEN = "interrupted; nothing written"
+RETRY_S = 0.01  # a swallowed interrupt is raised again this much later (SIGALRM)
 _received: int | None = None
+_raised = False  # the Interrupted is on its way out (not swallowed by a callback)
 
 
 class Interrupted(KeyboardInterrupt):
@@ -39,10 +45,41 @@ def received() -> int | None:
 
 
 def _raise(signum: int, frame: FrameType | None) -> None:
-    global _received
+    global _received, _raised
     if _received is None:
-        _received = signum
+        _received, _raised = signum, True
         raise Interrupted(signum)
+
+
+def _raise_again(signum: int, frame: FrameType | None) -> None:
+    global _raised
+    if _received is not None and not _raised:
+        _raised = True
+        raise Interrupted(_received)
+
+
+def _swallowed(exc: BaseException | None) -> bool:
+    """An Interrupted a callback could not raise: raise it again soon, say nothing now."""
+    global _raised
+    if not isinstance(exc, Interrupted):
+        return False
+    _raised = False
+    signal.setitimer(signal.ITIMER_REAL, RETRY_S)
+    return True
+
+
+def _on_unraisable(info: Any) -> None:
+    if not _swallowed(info.exc_value):
+        _unraisable(info)
+
+
+def _on_printed(kind: type, exc: BaseException, tb: TracebackType | None) -> None:
+    if not _swallowed(exc):  # Cython prints a __dealloc__'s exception before dropping it
+        _excepthook(kind, exc, tb)
+
+
+_unraisable = sys.unraisablehook
+_excepthook = sys.excepthook
 
 
 def settle() -> None:
@@ -61,12 +98,21 @@ def handled() -> Iterator[None]:
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    before = {signum: signal.getsignal(signum) for signum in SIGNALS}
-    for signum, handler in before.items():
-        if handler is not signal.SIG_IGN:
+    global _unraisable, _excepthook
+    before = {signum: signal.getsignal(signum) for signum in (*SIGNALS, signal.SIGALRM)}
+    for signum in SIGNALS:
+        if before[signum] is not signal.SIG_IGN:
             signal.signal(signum, _raise)
+    signal.signal(signal.SIGALRM, _raise_again)
+    _unraisable, sys.unraisablehook = sys.unraisablehook, _on_unraisable
+    _excepthook, sys.excepthook = sys.excepthook, _on_printed
     try:
         yield
     finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
         for signum, handler in before.items():
             signal.signal(signum, handler if handler is not None else signal.SIG_DFL)
+        if sys.unraisablehook is _on_unraisable:  # (not wrapped since by another hook)
+            sys.unraisablehook = _unraisable
+        if sys.excepthook is _on_printed:
+            sys.excepthook = _excepthook
