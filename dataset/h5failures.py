@@ -61,9 +61,18 @@ def keep(*objects: Any) -> None:
     _KEPT.extend(objects)
 
 
+def _open(obj: Any) -> bool:
+    h5 = getattr(obj, "h5", obj)  # a FileWriter, or an h5py object
+    try:
+        return bool(h5.id.valid)
+    except (AttributeError, ValueError):
+        return True
+
+
 def kept() -> bool:
-    """Whether this process holds a file HDF5 cannot close (it must end with `exit_now`)."""
-    return bool(_KEPT) or bool(_FAILED)
+    """Whether this process holds a file HDF5 cannot close (it must end with `exit_now`):
+    one whose write failed, or one kept open after a failure."""
+    return bool(_FAILED) or any(_open(obj) for obj in _KEPT)
 
 
 def exit_now(code: int, *, cleanup: bool = True) -> None:

@@ -9,10 +9,13 @@ from __future__ import annotations
 
 import hashlib
 import os
+import shutil
 import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -69,12 +72,28 @@ def run(args: list[str], watch: Path, *, cwd: Path | None = None, timeout: float
     return Probe(done.returncode, done.stdout, done.stderr, before, listing(watch))
 
 
+def catches(sig: int) -> Callable[[int], bool]:
+    """A `when` for `interrupt`: once the process has its own handler for `sig` (Linux:
+    /proc/PID/status), i.e. as soon as the command, not Python's start-up, would get it."""
+
+    def ready(pid: int) -> bool:
+        try:
+            status = Path(f"/proc/{pid}/status").read_text()
+        except OSError:
+            return False
+        caught = next(line for line in status.splitlines() if line.startswith("SigCgt:"))
+        return bool(int(caught.split()[1], 16) >> (sig - 1) & 1)
+
+    return ready
+
+
 def interrupt(
-    args: list[str], watch: Path, *, when: Path | float, sig: int = signal.SIGINT,
+    args: list[str], watch: Path, *, when: Path | float | Callable[[int], bool],
+    sig: int = signal.SIGINT,
     cwd: Path | None = None, timeout: float = 600, group: bool = False, after: float = 0.0,
 ) -> Probe:  # fmt: skip
-    """Run `gem3d ARGS` and send `sig` once the file `when` exists (or after `when` seconds),
-    and `after` seconds more.
+    """Run `gem3d ARGS` and send `sig` once the file `when` exists (or after `when` seconds,
+    or once `when(pid)` is true), and `after` seconds more.
 
     `group=True` sends it to the command's whole process group, workers included, as a
     terminal's Ctrl-C does (the command runs in a session of its own).
@@ -85,8 +104,12 @@ def interrupt(
         cwd=cwd, env={**os.environ, "COLUMNS": "200"}, start_new_session=group,
     )  # fmt: skip
     deadline = time.monotonic() + timeout
-    if isinstance(when, Path):
-        while not any(when.parent.glob(when.name)) and proc.poll() is None:
+    if isinstance(when, Path | Callable):
+        arrived = (
+            (lambda: any(when.parent.glob(when.name))) if isinstance(when, Path)
+            else (lambda: when(proc.pid))
+        )  # fmt: skip
+        while not arrived() and proc.poll() is None:
             if time.monotonic() > deadline:
                 proc.kill()
                 raise TimeoutError(f"{when} never appeared")
@@ -101,3 +124,26 @@ def interrupt(
             proc.send_signal(sig)
     out, err = proc.communicate(timeout=timeout)
     return Probe(proc.returncode, out, err, before, listing(watch), proc.pid)
+
+
+class MountRefused(RuntimeError):
+    """This machine does not let the tests mount a tmpfs (not root, no mount command)."""
+
+
+@contextmanager
+def tmpfs(folder: Path, size: str, options: str = "") -> Iterator[Path]:
+    """A real full disk: `folder` (made empty) as a tmpfs of `size` ("300k", "2m"), with
+    mount `options` ("ro"), unmounted after. MountRefused where mounting is refused."""
+    folder.mkdir(parents=True, exist_ok=True)
+    if shutil.which("mount") is None:
+        raise MountRefused("no mount command")
+    opts = ",".join(filter(None, [f"size={size}", "mode=0755", options]))
+    done = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", opts, "tmpfs", str(folder)], capture_output=True, text=True
+    )
+    if done.returncode != 0:
+        raise MountRefused(done.stderr.strip() or f"mount exited {done.returncode}")
+    try:
+        yield folder
+    finally:
+        subprocess.run(["umount", "-l", str(folder)], check=False)

@@ -3,13 +3,17 @@
 from __future__ import annotations
 
 import importlib
+import sys
 import traceback
 from typing import Any, NoReturn
 
-import click
-
 from . import signals
-from .options import quiet_option
+
+signals.arm_script()  # a Ctrl-C from here on is one line, even while click loads
+
+import click  # noqa: E402
+
+from .options import quiet_option  # noqa: E402
 
 # name -> "module:attribute"; each module holds one command or command group.
 COMMANDS = {
@@ -66,23 +70,27 @@ def stop(exc: BaseException) -> NoReturn:
     out; bad input and I/O failures with 1. A process holding an HDF5 file whose write failed
     ends without HDF5's shutdown, which would crash on it (`gem3d.dataset.h5failures`).
     """
-    from gem3d.dataset import atomic, h5failures
-    from gem3d.dataset.errors import GemFileError
-
-    atomic.discard_all()  # the temporaries an exception skipped past
+    # Only what is loaded already: an interrupt may have stopped numpy half-way through its
+    # import, which cannot be imported again; and what is not loaded wrote nothing.
+    atomic = sys.modules.get("gem3d.dataset.atomic")
+    h5failures = sys.modules.get("gem3d.dataset.h5failures")
+    errors = sys.modules.get("gem3d.dataset.errors")
+    broken = h5failures is not None and h5failures.kept()
+    if atomic is not None:
+        atomic.discard_all()  # the temporaries an exception skipped past
     signum = signals.received()
     if signum is not None:
         note = exc.note if isinstance(exc, signals.Interrupted) else None
         line, code = note or signals.NOTHING_WRITTEN, 128 + signum
-    elif isinstance(exc, GemFileError | OSError):
+    elif isinstance(exc, OSError) or (errors is not None and isinstance(exc, errors.GemFileError)):
         line, code = f"Error: {exc}", 1
     else:
-        if h5failures.kept():  # a bug, with a file HDF5 cannot close: its traceback, then out
+        if broken:  # a bug, with a file HDF5 cannot close: its traceback, then out
             traceback.print_exception(exc)
             h5failures.exit_now(1)
         raise exc  # click's own exits and usage errors; a bug keeps its traceback
     click.echo(line, err=True)
-    if h5failures.kept():
+    if broken:
         h5failures.exit_now(code)
     raise click.exceptions.Exit(code)
 

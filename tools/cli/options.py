@@ -51,6 +51,16 @@ def message(text: str) -> None:
         click.echo(text, err=True)
 
 
+class Bar(tqdm):
+    """A progress bar that a failure or an interrupt clears (on a terminal), leaving the
+    screen to the one line that says what happened."""
+
+    def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
+        if exc_type is not None:
+            self.leave = False
+        super().__exit__(exc_type, exc, tb)
+
+
 def progress(items: Iterable | None = None, **kwargs) -> tqdm:
     """A progress bar on stderr (silenced by --quiet); pass `total=` to update it by hand."""
-    return tqdm(items, file=sys.stderr, disable=is_quiet(), dynamic_ncols=True, **kwargs)
+    return Bar(items, file=sys.stderr, disable=is_quiet(), dynamic_ncols=True, **kwargs)

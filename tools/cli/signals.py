@@ -11,11 +11,13 @@ module imports nothing heavy, so that the handlers are in place before numpy and
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
+from pathlib import Path
 from types import FrameType, TracebackType
 from typing import Any
 
@@ -88,6 +90,34 @@ def settle() -> None:
         for signum in SIGNALS:
             if signal.getsignal(signum) is _raise:
                 signal.signal(signum, signal.SIG_IGN)
+
+
+def _uncaught(kind: type, exc: BaseException, tb: TracebackType | None) -> None:
+    """An interrupt before the command ran (while click loaded): its line and exit code."""
+    if not isinstance(exc, Interrupted):
+        _script_excepthook(kind, exc, tb)
+        return
+    sys.stdout.flush()
+    sys.stderr.write(exc.note + "\n")
+    sys.stderr.flush()
+    os._exit(exc.exit_code)
+
+
+_script_excepthook = sys.excepthook
+
+
+def arm_script() -> None:
+    """Run as the `gem3d` script: raise `Interrupted` from now on, before click, numpy and
+    h5py load (`handled` resets it per command); one raised before the command runs is
+    reported by `_uncaught`. Elsewhere (a test importing the CLI) nothing changes."""
+    global _script_excepthook
+    script = Path(sys.argv[0]).name == "gem3d"
+    if not script or threading.current_thread() is not threading.main_thread():
+        return
+    _script_excepthook, sys.excepthook = sys.excepthook, _uncaught
+    for signum in SIGNALS:
+        if signal.getsignal(signum) in (signal.default_int_handler, signal.SIG_DFL):
+            signal.signal(signum, _raise)
 
 
 @contextmanager

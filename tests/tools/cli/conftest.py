@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import shutil
-import subprocess
+from contextlib import ExitStack
 from dataclasses import replace
 from pathlib import Path
 
 import pytest
+from probe import MountRefused, tmpfs
 
 from gem3d.tools.capture.captures_file import simulate_captures
 from gem3d.tools.synth import population, timeline
@@ -35,27 +35,17 @@ def mini(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture
 def full_disk(tmp_path: Path):
     """mount(size, options="") -> an empty folder on a tmpfs of that size ("300k", "2m";
-    options: e.g. "ro"), unmounted after.
+    options: e.g. "ro"), unmounted after (`probe.tmpfs`).
 
     A real full disk (ENOSPC), as CI gives root; skipped only where mounting is refused.
     """
-    mounted: list[Path] = []
+    with ExitStack() as mounts:
 
-    def mount(size: str, options: str = "") -> Path:
-        folder = tmp_path / f"disk{len(mounted)}"
-        folder.mkdir()
-        if shutil.which("mount") is None:
-            pytest.skip("no mount command: cannot make a full disk")
-        done = subprocess.run(
-            ["mount", "-t", "tmpfs", "-o", f"size={size},mode=0755{options and ','}{options}",
-             "tmpfs", str(folder)],
-            capture_output=True, text=True,
-        )  # fmt: skip
-        if done.returncode != 0:
-            pytest.skip(f"mounting a tmpfs refused ({done.stderr.strip() or done.returncode})")
-        mounted.append(folder)
-        return folder
+        def mount(size: str, options: str = "") -> Path:
+            folder = tmp_path / f"disk{len(mounts._exit_callbacks)}"
+            try:
+                return mounts.enter_context(tmpfs(folder, size, options))
+            except MountRefused as exc:
+                pytest.skip(f"mounting a tmpfs refused ({exc})")
 
-    yield mount
-    for folder in mounted:
-        subprocess.run(["umount", "-l", str(folder)], check=False)
+        yield mount

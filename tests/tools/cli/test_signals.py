@@ -8,7 +8,7 @@ import signal
 import time
 
 import pytest
-from probe import digest, interrupt
+from probe import catches, digest, interrupt
 
 CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}
 NOTHING = "interrupted; nothing written"
@@ -64,15 +64,16 @@ def test_curate(mini, tmp_path, sig, where):
     assert digest(src) == before
 
 
-def test_curate_while_loading(example, tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["INT", "TERM"])
+def test_curate_while_loading(example, tmp_path, sig):
+    """As soon as the command handles signals: while it imports numpy and h5py."""
     db = example()
     before = digest(db)
     probe = interrupt(
         ["-q", "curate", "drop-video", db, "S01_anger", "-o", tmp_path / "o.h5"], tmp_path,
-        when=0.25, sig=signal.SIGTERM,
+        when=catches(sig), sig=sig,
     )  # fmt: skip
-    if probe.code != 0:  # (a quick machine may have finished)
-        assert_interrupted(probe, signal.SIGTERM, NOTHING)
+    assert_interrupted(probe, sig, NOTHING)
     assert digest(db) == before
 
 
