@@ -24,6 +24,7 @@ from .errors import GemFileError
 
 SUFFIX = ".partial"
 _LIVE: set[Path] = set()  # temporaries not yet renamed into place or removed
+published: list[Path] = []  # outputs renamed into place (a command says so if interrupted)
 #: one line for the errors a user can act on (the rest: the system's own words)
 REASONS = {
     errno.ENOSPC: "no space left on device",
@@ -154,6 +155,7 @@ def publish(tmp: Path, dst: str | os.PathLike) -> None:
         discard(tmp)
         raise output_error(dst, exc) from None
     _LIVE.discard(tmp)
+    published.append(Path(dst))
 
 
 atexit.register(discard_all)

@@ -91,9 +91,10 @@ def interrupt(
     args: list[str], watch: Path, *, when: Path | float | Callable[[int], bool],
     sig: int = signal.SIGINT,
     cwd: Path | None = None, timeout: float = 600, group: bool = False, after: float = 0.0,
+    poll: float = 0.05,
 ) -> Probe:  # fmt: skip
     """Run `gem3d ARGS` and send `sig` once the file `when` exists (or after `when` seconds,
-    or once `when(pid)` is true), and `after` seconds more.
+    or once `when(pid)` is true, looking every `poll` seconds), and `after` seconds more.
 
     `group=True` sends it to the command's whole process group, workers included, as a
     terminal's Ctrl-C does (the command runs in a session of its own).
@@ -113,7 +114,7 @@ def interrupt(
             if time.monotonic() > deadline:
                 proc.kill()
                 raise TimeoutError(f"{when} never appeared")
-            time.sleep(0.05)
+            time.sleep(poll)
     else:
         time.sleep(when)
     time.sleep(after)

@@ -54,6 +54,8 @@ class LazyGroup(click.Group):
             return super().main(*args, **kwargs)
 
     def invoke(self, ctx: click.Context) -> object:
+        if "gem3d.dataset.atomic" in sys.modules:  # (several commands in one process: tests)
+            sys.modules["gem3d.dataset.atomic"].published.clear()
         try:
             result = super().invoke(ctx)
         except BaseException as exc:  # noqa: B036 - every way out removes the temporaries
@@ -80,8 +82,11 @@ def stop(exc: BaseException) -> NoReturn:
         atomic.discard_all()  # the temporaries an exception skipped past
     signum = signals.received()
     if signum is not None:
-        note = exc.note if isinstance(exc, signals.Interrupted) else None
-        line, code = note or signals.NOTHING_WRITTEN, 128 + signum
+        note = exc.note if isinstance(exc, signals.Interrupted) else signals.NOTHING_WRITTEN
+        done = [p for p in atomic.published if p.exists()] if atomic is not None else []
+        if note == signals.NOTHING_WRITTEN and done:  # stopped after an output was complete
+            note = f"interrupted; wrote {', '.join(map(str, done))} (complete)"
+        line, code = note, 128 + signum
     elif isinstance(exc, OSError) or (errors is not None and isinstance(exc, errors.GemFileError)):
         line, code = f"Error: {exc}", 1
     else:

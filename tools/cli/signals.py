@@ -141,6 +141,8 @@ def handled() -> Iterator[None]:
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
         for signum, handler in before.items():
+            if handler is _raise:  # the script's: the command is over, its outcome stands
+                handler = signal.SIG_IGN
             signal.signal(signum, handler if handler is not None else signal.SIG_DFL)
         if sys.unraisablehook is _on_unraisable:  # (not wrapped since by another hook)
             sys.unraisablehook = _unraisable

@@ -56,10 +56,16 @@ def test_curate(mini, tmp_path, sig, where):
     before = digest(src)
     target = [where, tmp_path / "out.h5"] if where == "-o" else [where]
     name = "out.h5" if where == "-o" else "captures.h5"
-    probe = interrupt(
-        ["-q", "curate", "drop-video", src, "S01_anger", *target], tmp_path,
-        when=tmp_path / f".{name}.*.partial", sig=sig,
-    )  # fmt: skip
+    for _ in range(5):  # the copy takes a fraction of a second: the command may win the race
+        probe = interrupt(
+            ["-q", "curate", "drop-video", src, "S01_anger", *target], tmp_path,
+            when=tmp_path / f".{name}.*.partial", sig=sig, poll=0.002,
+        )  # fmt: skip
+        if probe.code == 0:  # finished first: start again from the input
+            src.write_bytes((mini / "captures.h5").read_bytes())
+            (tmp_path / "out.h5").unlink(missing_ok=True)
+            continue
+        break
     assert_interrupted(probe, sig, NOTHING)
     assert digest(src) == before
 
