@@ -134,6 +134,13 @@ def train_command(
             for bar in bars.values():
                 bar.close()
         trained.split, trained.fold = split, fold
+        parts = getattr(trained.embedding, "n_parts_", 1)
+        if parts > 1:
+            message(
+                f"the {params.n_neighbors}-nearest-neighbour graph fell into {parts} parts, "
+                "joined at their nearest points (as Isomap does); more training subjects or "
+                "a larger n_neighbors keep it whole"
+            )
         content_id = write_model(output, trained, f)
     message(
         f"wrote {output} ({len(trained.videos)} videos, {len(trained.embedding.embedding_)}"

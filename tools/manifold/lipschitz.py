@@ -3,7 +3,8 @@
 A point ``o`` is embedded as ``F(o) = (d(o; A_1), ..., d(o; A_k))``, its distances to the
 nearest member of each reference set (the apex frames of one expression each), where ``d``
 is the geodesic distance on the manifold: the shortest path on a graph joining each training
-point to its k nearest neighbours (edge weights Euclidean, as in Isomap). Each reference
+point to its k nearest neighbours (edge weights Euclidean, as in Isomap; where the graph falls
+apart, every two parts are joined at their nearest points, as Isomap joins them). Each reference
 set's distances come from one multi-source shortest-path run, never an all-pairs matrix. A
 new point is attached to its k nearest training points: ``d(o; A) = min_i |o - p_i| +
 d(p_i; A)``. The neighbour search may work in a PCA space (at most 50 dimensions here); the
@@ -23,17 +24,15 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from scipy import sparse
 from scipy.sparse.csgraph import connected_components, dijkstra
+from scipy.spatial import cKDTree
 from sklearn.decomposition import PCA
 from sklearn.neighbors import kneighbors_graph
 
 MAX_COMPONENTS = 50
 METRICS = ("geodesic", "euclidean")
 CANDIDATES = 8  # extra float32 candidates ranked again in float64
-
-
-class DisconnectedGraphError(ValueError):
-    """The neighbour graph falls apart, so some geodesic distances would be infinite."""
 
 
 class LipschitzEmbedding:
@@ -56,6 +55,10 @@ class LipschitzEmbedding:
         The PCA projection (absent with ``n_components=None``).
     points_ : ndarray of shape (n_points, n_dims)
         The training points in the space the distances are taken in.
+    n_parts_ : int
+        Separate parts of the k-nearest-neighbour graph (geodesic only); where there are
+        more than one, each two are joined by an edge between their nearest points, as
+        scikit-learn's Isomap joins them (a geodesic distance is then partly a jump).
     embedding_ : ndarray of shape (n_points, n_reference_sets)
         ``F`` of every training point.
     reference_ : ndarray of shape (n_points, n_reference_sets), bool
@@ -126,16 +129,10 @@ class LipschitzEmbedding:
         return self
 
     def _fit_graph(self) -> None:
-        """The k-nearest-neighbour graph, refused where it falls apart."""
-        self.graph_ = kneighbors_graph(self.points_, self.n_neighbors, mode="distance")
-        n_parts, part = connected_components(self.graph_, directed=False)
-        if n_parts > 1:
-            sizes = np.bincount(part)
-            raise DisconnectedGraphError(
-                f"the {self.n_neighbors}-nearest-neighbour graph of {len(self.points_)} points "
-                f"has {n_parts} separate parts (sizes "
-                f"{sorted(sizes.tolist(), reverse=True)[:5]}): raise n_neighbors"
-            )
+        """The k-nearest-neighbour graph; separate parts joined as Isomap joins them."""
+        graph = kneighbors_graph(self.points_, self.n_neighbors, mode="distance")
+        self.n_parts_, part = connected_components(graph, directed=False)
+        self.graph_ = join_parts(graph, self.points_, part) if self.n_parts_ > 1 else graph
 
     def index_for_search(self) -> None:
         """The training points in float32 and their squared norms, for `nearest`."""
@@ -194,6 +191,22 @@ class LipschitzEmbedding:
             )
         distance, index = self.nearest(self.project(X))
         return (distance[:, :, None] + self.embedding_[index]).min(axis=1)
+
+
+def join_parts(graph: sparse.spmatrix, points: np.ndarray, part: np.ndarray) -> sparse.csr_matrix:
+    """The graph with every two of its separate parts joined by an edge between their nearest
+    points (Euclidean), as scikit-learn's Isomap does, so every geodesic distance is finite."""
+    rows, cols, weights = [], [], []
+    members = [np.flatnonzero(part == i) for i in range(part.max() + 1)]
+    for i, a in enumerate(members):
+        for b in members[:i]:
+            d, j = cKDTree(points[b]).query(points[a])
+            k = int(np.argmin(d))
+            rows += [a[k], b[j[k]]]
+            cols += [b[j[k]], a[k]]
+            weights += [d[k], d[k]]
+    extra = sparse.csr_matrix((weights, (rows, cols)), shape=graph.shape)
+    return (sparse.csr_matrix(graph) + extra).tocsr()
 
 
 def nearest_distance(points: np.ndarray, members: np.ndarray, chunk: int = 2048) -> np.ndarray:

@@ -7,7 +7,7 @@ import pytest
 from scipy.sparse.csgraph import shortest_path
 from sklearn.manifold import Isomap
 
-from gem3d.tools.manifold.lipschitz import DisconnectedGraphError, LipschitzEmbedding
+from gem3d.tools.manifold.lipschitz import LipschitzEmbedding
 
 
 def swiss_roll(n: int = 300, seed: int = 0) -> np.ndarray:
@@ -63,12 +63,18 @@ def test_a_new_point_attaches_to_its_nearest_training_points():
     np.testing.assert_allclose(got, expected, atol=1e-9)
 
 
-def test_a_disconnected_graph_is_reported_not_infinite():
-    X = np.vstack([swiss_roll(100), swiss_roll(100, seed=2) + 1000])
-    ref = np.zeros((200, 2), bool)
-    ref[0, 0] = ref[150, 1] = True
-    with pytest.raises(DisconnectedGraphError, match="2 separate parts"):
-        LipschitzEmbedding(n_neighbors=5, n_components=None).fit(X, ref)
+@pytest.mark.filterwarnings("ignore::scipy.sparse.SparseEfficiencyWarning")  # inside Isomap
+def test_a_disconnected_graph_is_joined_as_isomap_joins_it():
+    """Oracle: scikit-learn's Isomap, which joins every two parts at their nearest points."""
+    X = np.vstack([swiss_roll(100), swiss_roll(80, seed=2) + 1000, swiss_roll(60, seed=3) - 500])
+    ref = np.zeros((240, 2), bool)
+    ref[0, 0] = ref[150, 1] = ref[200, 1] = True
+    emb = LipschitzEmbedding(n_neighbors=5, n_components=None).fit(X, ref)
+    with pytest.warns(UserWarning, match="connected components"):
+        geodesic = Isomap(n_neighbors=5, n_components=2).fit(X).dist_matrix_
+    expected = np.column_stack([geodesic[:, members].min(axis=1) for members in ref.T])
+    assert emb.n_parts_ == 3 and np.isfinite(emb.embedding_).all()
+    np.testing.assert_allclose(emb.embedding_, expected, rtol=1e-10, atol=1e-10)
 
 
 def test_one_multi_source_run_equals_the_all_pairs_minimum():
