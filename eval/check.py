@@ -130,12 +130,15 @@ def edit_problems(results: Results, path: str | os.PathLike, f: GemFile) -> list
     return found
 
 
-def editing_scores(results: Results, path: str | os.PathLike, f: GemFile) -> dict | None:
-    """The editing metrics of a submission that edits, where the database has the truth."""
+def editing_scores(
+    results: Results, path: str | os.PathLike, f: GemFile, subjects: str | os.PathLike | None = None
+) -> dict | None:
+    """The editing metrics of a submission that edits, where the database has the truth (or
+    the `subjects` file it was built from gives it)."""
     if results.edits is None:
         return None
     try:
-        scores = score_edits(results, Path(path), f)
+        scores = score_edits(results, Path(path), f, subjects)
     except NoGroundTruth:
         return None
     triggers = sum(

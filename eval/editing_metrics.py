@@ -5,19 +5,22 @@ dense mesh and the simulator's mesh of the same subject performing the target ex
 the input frame's ground-truth intensity and head pose, in whichever of the expression's
 styles is closest, one style per fired segment (a run of consecutive fired frames). The
 subject is drawn again from the generator's plan the database records (`synthetic_plan`,
-written by `--direct` databases); the target mesh holds the expression alone (no blinks or
-involuntary motion). It is compared on the same frames against two baselines: the input
-unedited ("no edit"), and a random training apex of the target expression transferred onto
-the subject and posed as the input ("random apex"). Secondary: the target-hit rate (the
-share of fired frames an independent classifier, PCA + logistic regression trained on the
-fold's training subjects, reads as the target), temporal smoothness (mean vertex
-acceleration over the changed frames, edited and input), identity preservation (how far the
-rigid vertices move from the input) and whether every frame outside the edit and its fade
-is the input, bit for bit.
+written by `--direct` databases) or, for a database built from captures, that of the
+subjects file it was made from (`--subjects FILE`, checked against the database's
+`source_ids`); the pose and intensity are the input frame's ground truth, copied along by
+the build. The target mesh holds the expression alone (no blinks or involuntary motion). It
+is compared on the same frames against two baselines: the input unedited ("no edit"), and a
+random training apex of the target expression transferred onto the subject and posed as the
+input ("random apex"). Secondary: the target-hit rate (the share of fired frames an
+independent classifier, PCA + logistic regression trained on the fold's training subjects,
+reads as the target), temporal smoothness (mean vertex acceleration over the changed frames,
+edited and input), identity preservation (how far the rigid vertices move from the input)
+and whether every frame outside the edit and its fade is the input, bit for bit.
 """
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -109,11 +112,32 @@ class EditScore:
     random_apex_video: str = ""
 
 
-def plan_of(f: GemFile) -> population.Plan:
-    """The generator's plan a database was written from."""
-    text = f.attrs.get("synthetic_plan")
-    if not text or f.attrs.get("raw_companion"):
-        raise NoGroundTruth(f"{f.path}: no generator plan recorded (not a --direct database)")
+class WrongSubjectsFile(ValueError):
+    """A subjects file that is not the one the database was made from."""
+
+
+def plan_of(f: GemFile, subjects: str | os.PathLike | None = None) -> population.Plan:
+    """The generator's plan a database was made from: the plan a `--direct` database records,
+    or that of the subjects file it was built from (`subjects`; checked against the content
+    ids the database names as its sources)."""
+    if subjects is None:
+        text = f.attrs.get("synthetic_plan")
+        if not text:
+            raise NoGroundTruth(
+                f"{f.path}: no generator plan recorded (not a --direct database; give the "
+                "subjects file it was built from with --subjects)"
+            )
+        return population.Plan.from_json(text)
+    with GemFile(subjects, ("subjects",)) as s:
+        cid, text = s.content_id, s.attrs.get("synthetic_plan")
+    if not text:
+        raise WrongSubjectsFile(f"{subjects}: no generator plan recorded (not a synthetic one)")
+    sources = list(f.attrs.get("source_ids", []))
+    if cid not in sources:
+        raise WrongSubjectsFile(
+            f"{subjects}: not the subjects file {f.path} was made from (its content id "
+            f"{str(cid)[:19]} is not among the database's source_ids)"
+        )
     return population.Plan.from_json(text)
 
 
@@ -127,6 +151,8 @@ def score_edit(
         dense, fired = e["edit/dense"].read().astype(np.float64), e["edit/fired"].read()
         changed = e["edit/changed"].read()
     video = f.video(vid)
+    if "ground_truth" not in video:
+        raise NoGroundTruth(f"{f.path}: {vid} carries no ground truth")
     truth = video["ground_truth"]
     idx = np.flatnonzero(fired)
     intensity = np.asarray(truth["intensity"][()], np.float64)[idx]
@@ -198,11 +224,14 @@ def random_apex(
     return np.einsum("tij,vj->tvi", R, local) + t[:, None], source
 
 
-def score_edits(results: Results, results_path: Path, f: GemFile) -> list[EditScore]:
-    """Every edit of a submission made on a held-out trigger-expression video, scored."""
+def score_edits(
+    results: Results, results_path: Path, f: GemFile, subjects: str | os.PathLike | None = None
+) -> list[EditScore]:
+    """Every edit of a submission made on a held-out trigger-expression video, scored against
+    the truth regenerated from the database's plan (or the `subjects` file's)."""
     if results.edits is None:
         return []
-    plan = plan_of(f)
+    plan = plan_of(f, subjects)
     folder = edits_folder(results_path)
     folds = results.protocol.folds
     scored = [

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import h5py
 import numpy as np
 import pytest
 
@@ -45,6 +46,28 @@ def test_the_truth_of_a_videos_own_expression_is_its_mesh(direct_db):
     assert error.mean() < 0.3 and error.max() < 0.6
     others = [mean_distance(dense, m).mean() for s, m in meshes.items() if s != style]
     assert all(o > error.mean() for o in others)
+
+
+def test_a_subjects_file_the_database_was_not_made_from_is_refused(direct_db, tmp_path):
+    from dataclasses import replace
+
+    from gem3d.eval.editing_metrics import NoGroundTruth, WrongSubjectsFile
+    from gem3d.tools.synth.subjects_file import write_subjects
+
+    other = tmp_path / "subjects.h5"
+    tiny = replace(population.PRESETS["quick"], name="tiny", n_subjects=1, texture_size=128,
+                   probes_per_subject=0)  # fmt: skip
+    write_subjects(other, population.Plan(tiny, 3))
+    with GemFile(direct_db) as f:
+        with pytest.raises(WrongSubjectsFile, match="not among the database's source_ids"):
+            plan_of(f, other)
+        assert plan_of(f) == population.Plan.from_json(f.attrs["synthetic_plan"])
+    stripped = tmp_path / "built.h5"  # a database with no plan of its own
+    stripped.write_bytes(direct_db.read_bytes())
+    with h5py.File(stripped, "a") as h5:
+        del h5.attrs["synthetic_plan"]
+    with GemFile(stripped) as f, pytest.raises(NoGroundTruth, match="--subjects"):
+        plan_of(f)
 
 
 @pytest.fixture(scope="module")

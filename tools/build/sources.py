@@ -99,11 +99,13 @@ class CapturesSource(_Closing):
         self.handle.h5.copy(self.handle.h5[f"sessions/{session}"], group, name=session)
 
     def provenance(self, output: Path) -> dict[str, Any]:
-        """source_ids, and the raw companion when the captures sit beside the database."""
+        """source_ids (the captures and the files they were made from), and the raw
+        companion when the captures sit beside the database."""
         cid = self.handle.content_id
         if not cid:
             return {}
-        out: dict[str, Any] = {"source_ids": np.array([cid], dtype=STR)}
+        sources = [cid, *self.handle.attrs.get("source_ids", [])]
+        out: dict[str, Any] = {"source_ids": np.array(sources, dtype=STR)}
         if os.path.abspath(self.path.parent) == os.path.abspath(Path(output).parent):
             out |= {"raw_companion": self.path.name, "raw_companion_id": cid}
         return out

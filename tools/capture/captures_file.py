@@ -167,6 +167,8 @@ def simulate_captures(
             features=src["model/feature_points/dense_index"].read(),
             feature_names=list(src["model/feature_points/names"][()]),
         )
+        if src.content_id:  # so a database built from it can name its subjects file
+            out.set_attrs("/", source_ids=[src.content_id])
         add_simulated_session(out, SESSION, rig)
         for sid, node in src.subjects.items():
             out.add_subject(sid, sex=node.attrs.get("sex"))

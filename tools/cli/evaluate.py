@@ -20,6 +20,7 @@ from gem3d.eval.check import (
     rescore,
 )
 from gem3d.eval.cli import eval_group
+from gem3d.eval.editing_metrics import WrongSubjectsFile
 from gem3d.eval.leaderboard import (
     Entry,
     leaderboard_page,
@@ -122,16 +123,24 @@ def run_command(
     message(f"results: {Path(output)}")
 
 
-def check_submission(path: str, f: GemFile, key: dict | None, cache: dict | None = None) -> Entry:
+def check_submission(
+    path: str, f: GemFile, key: dict | None, cache: dict | None = None,
+    subjects: str | None = None,
+) -> Entry:  # fmt: skip
     """A submission read, checked against the open database and rescored (the truths read
-    once into `cache`, where given)."""
+    once into `cache`, where given; edits scored against the truth the database or the
+    `subjects` file it was built from gives)."""
     results = read_results(path)
     found = problems(results, f) + edit_problems(results, path, f)
     if found:
         raise click.ClickException(f"{path}: {found[0]}" + (
             f" (and {len(found) - 1} more problems)" if len(found) > 1 else ""))  # fmt: skip
     pairs = pairs_of(results, f, key, cache)
-    return Entry(path, results, rescore(pairs), editing_scores(results, path, f), pairs)
+    try:
+        editing = editing_scores(results, path, f, subjects)
+    except WrongSubjectsFile as exc:
+        raise click.BadParameter(str(exc), param_hint="--subjects") from None
+    return Entry(path, results, rescore(pairs), editing, pairs)
 
 
 def _open_key(key_path: str | None) -> dict | None:
@@ -142,7 +151,13 @@ def _open_key(key_path: str | None) -> dict | None:
 
 
 def database_options(command):
-    """--db DB (the database submissions were made on) and --key (its answer key)."""
+    """--db DB (the database submissions were made on), --key (its answer key) and
+    --subjects (the subjects file it was built from, for the edits' truth)."""
+    command = click.option(
+        "--subjects", type=click.Path(dir_okay=False),
+        help="The subjects file a database built from captures was made from: the edits' "
+        "ground truth (a --direct database carries its own).",
+    )(command)  # fmt: skip
     command = click.option(
         "--key", "key_path", type=click.Path(dir_okay=False),
         help="The answer key of a copy published with its test labels withheld.",
@@ -157,12 +172,14 @@ def database_options(command):
 @click.argument("results_file", type=click.Path(dir_okay=False))
 @database_options
 @click.option("--json", "as_json", is_flag=True, help="The scores as JSON.")
-def check_command(results_file: str, db: str, key_path: str | None, as_json: bool) -> None:
+def check_command(
+    results_file: str, db: str, key_path: str | None, subjects: str | None, as_json: bool
+) -> None:
     """Validate a submission against DB and score it again from its posteriors."""
     key = _open_key(key_path)
     try:
         with GemFile(db, ("database",)) as f:
-            entry = check_submission(results_file, f, key)
+            entry = check_submission(results_file, f, key, subjects=subjects)
     except (ResultsError, AnswerKeyError) as exc:
         raise click.ClickException(str(exc)) from None
     s = entry.scores
@@ -182,15 +199,15 @@ def check_command(results_file: str, db: str, key_path: str | None, as_json: boo
 @click.option("--html", "html_path", type=click.Path(dir_okay=False),
               help="Also write the leaderboard as an HTML page (columns sort).")  # fmt: skip
 def leaderboard_command(
-    results_files: tuple[str, ...], db: str, key_path: str | None, as_csv: bool,
-    html_path: str | None,
+    results_files: tuple[str, ...], db: str, key_path: str | None, subjects: str | None,
+    as_csv: bool, html_path: str | None,
 ) -> None:  # fmt: skip
     """Rescore every submission on DB and print them ranked by frame accuracy."""
     key = _open_key(key_path)
     try:
         with GemFile(db, ("database",)) as f:
             cache: dict = {}
-            entries = [check_submission(p, f, key, cache) for p in results_files]
+            entries = [check_submission(p, f, key, cache, subjects) for p in results_files]
     except (ResultsError, AnswerKeyError) as exc:
         raise click.ClickException(str(exc)) from None
     protocols = {e.results.protocol.name for e in entries}
@@ -221,8 +238,8 @@ def leaderboard_command(
 @click.option("-o", "--output", required=True, type=click.Path(file_okay=False),
               help="The report's folder (index.html and its pictures).")  # fmt: skip
 def report_command(
-    results_files: tuple[str, ...], db: str, key_path: str | None, model_path: str | None,
-    examples: int, output: str,
+    results_files: tuple[str, ...], db: str, key_path: str | None, subjects: str | None,
+    model_path: str | None, examples: int, output: str,
 ) -> None:  # fmt: skip
     """Write an HTML report of the rescored submissions: leaderboard, plots, edits."""
     key = _open_key(key_path)
@@ -232,7 +249,7 @@ def report_command(
             with progress(total=len(results_files) + 1, desc="report", unit="step") as bar:
                 entries, cache = [], {}
                 for p in results_files:
-                    entries.append(check_submission(p, f, key, cache))
+                    entries.append(check_submission(p, f, key, cache, subjects))
                     bar.update(1)
                 index = write_report(output, entries, f, model=model, examples=examples)
                 bar.update(1)

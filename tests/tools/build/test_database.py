@@ -95,7 +95,8 @@ def test_clean_build_validates_and_is_laid_out(clean, captures):
     with open_file(clean.output) as db, open_file(captures) as cap:
         assert list(db.videos) == VIDEOS and list(db.subjects) == ["S01", "S02"]
         assert "raw_companion" not in db.attrs  # captures live in another folder
-        assert db.attrs["source_ids"] == [cap.content_id]
+        with open_file(captures.parent / "subjects.h5") as subjects:  # and what they came from
+            assert db.attrs["source_ids"] == [cap.content_id, subjects.content_id]
         neutral = db["subjects/S01/neutral"]
         assert neutral.attrs == {"source": "first_frame", "video": "S01_anger", "frame": 0}
         truth = cap.video("S01_anger")["ground_truth/coarse"][0]
@@ -376,3 +377,21 @@ def test_the_default_build_reads_no_ground_truth(tiny_captures, tiny_database, t
     with open_file(tiny_database) as db:
         assert db["subjects/S01/neutral"].attrs["source"] == "consensus"
         assert report.content_id == db.content_id
+
+
+def test_the_subjects_file_it_was_built_from_gives_an_edits_truth(clean, captures):
+    """Oracle: the truth regenerated from the subjects file, at a video's own expression,
+    style, intensity and pose, is the (here: true) dense mesh the build wrote."""
+    from gem3d.eval.editing_metrics import mean_distance, plan_of, target_meshes
+    from gem3d.tools.synth import population
+
+    with open_file(clean.output) as db:
+        plan = plan_of(db, captures.parent / "subjects.h5")
+        video = db.video("S02_fear")
+        truth = video["ground_truth"]
+        meshes = target_meshes(
+            population.subject(plan, "S02"), "fear", truth["intensity"][()].astype(float),
+            truth["rotation"][()].astype(float), truth["translation"][()].astype(float),
+        )  # fmt: skip
+        error = mean_distance(np.asarray(video["dense"][()], float), meshes[video.attrs["style"]])
+    assert error.mean() < 0.3 and error.max() < 0.6  # up to blinks and involuntary motion
