@@ -42,6 +42,9 @@ from .export import fit_picture
 from .info import render_summary
 from .options import message, progress, seed_option
 
+#: the paper's method and the baselines (its ablations: `gem3d eval run --method NAME`)
+DEMO_METHODS = ("gem3d", "nn-raw", "pca-linear")
+
 
 def _check(path: Path) -> None:
     issues = validate_isolated(path)
@@ -82,7 +85,7 @@ def demo(out: str, preset: str, seed: int) -> None:
     database from them (registration, two workers), validate and summarise it, and train the
     generalized expression manifold with one subject held out (model file, manifold plot),
     and edit the held-out video it recognises most surely to another expression (Eq. 7; an
-    edit file and a GIF); then score the paper's method, its ablations and the baselines
+    edit file and a GIF); then score the paper's method and the baselines
     leave-one-subject-out, print the leaderboard and write its page and the report.
     """
     folder = Path(out)
@@ -124,11 +127,12 @@ def demo(out: str, preset: str, seed: int) -> None:
         click.echo(train_summary(f, folder))
         click.echo(edit_summary(f, folder))
     click.echo("")
-    click.echo(evaluation_summary(database, folder))
+    click.echo(evaluation_summary(database, subjects, folder))
 
 
-def evaluation_summary(database: Path, folder: Path) -> str:
-    """Leave-one-subject-out: every registered method run (two workers), rescored, ranked;
+def evaluation_summary(database: Path, subjects: Path, folder: Path) -> str:
+    """Leave-one-subject-out: the paper's method and the baselines run (two workers), rescored
+    (the edits against the truth of the `subjects` file the database was built from), ranked;
     the leaderboard page and the report written. Returns the leaderboard."""
     results = folder / "results"
     if results.exists():
@@ -143,7 +147,7 @@ def evaluation_summary(database: Path, folder: Path) -> str:
             bar.update(1)
 
     with job_runner(None, 2, on_event) as run:  # one pool of two workers for every method
-        for name, cls in METHODS.items():
+        for name, cls in ((n, METHODS[n]) for n in DEMO_METHODS if n in METHODS):
             paths.append(results / f"{name}.json")
             with progress(total=len(drawn.folds), desc=f"eval {name}", unit="fold") as bar:
                 try:
@@ -159,7 +163,7 @@ def evaluation_summary(database: Path, folder: Path) -> str:
         shutil.rmtree(report)
     with GemFile(database) as f:
         cache: dict = {}
-        entries = [check_submission(str(p), f, None, cache) for p in paths]
+        entries = [check_submission(str(p), f, None, cache, str(subjects)) for p in paths]
         df = table(entries)
         paired = paired_rows(entries)
         with atomic_path(page, overwrite=True) as tmp:

@@ -231,6 +231,8 @@ def test_publish_and_verify_commands(example, tmp_path):
 def test_demo(tmp_path, monkeypatch):
     from dataclasses import replace
 
+    from gem3d.eval.methods import METHODS
+    from gem3d.tools.cli import demo
     from gem3d.tools.synth import population
 
     monkeypatch.setitem(
@@ -238,6 +240,8 @@ def test_demo(tmp_path, monkeypatch):
         "quick",
         replace(population.PRESETS["quick"], n_subjects=2, texture_size=128),
     )
+    # the paper's method and one baseline (each method's own tests cover the others)
+    monkeypatch.setattr(demo, "METHODS", {k: METHODS[k] for k in ("gem3d", "nn-raw")})
     result = run("demo", "--out", tmp_path / "demo")
     assert "kind            database" in result.stdout and "1-NN local deformation" in result.stdout
     assert (
@@ -252,10 +256,21 @@ def test_demo(tmp_path, monkeypatch):
     assert "edited S02_" in result.stdout and "F fired on" in result.stdout
     edit = tmp_path / "demo" / "edit"
     assert validate(edit / "edit.h5") == [] and (edit / "edit.gif").stat().st_size > 10_000
-    # the evaluation: every method that could fit two one-subject folds, ranked, and a report
+    # the evaluation: both methods over two one-subject folds (a one-subject manifold's graph
+    # falls apart and is joined), ranked, and a report
     assert "Leaderboard, leave-one-subject-out" in result.stdout and "| nn-raw |" in result.stdout
+    assert "| gem3d |" in result.stdout
     assert (tmp_path / "demo" / "report" / "index.html").exists()
     assert (tmp_path / "demo" / "leaderboard.html").exists()
+    # its edits are scored against the truth of the subjects file it was built from
+    out = tmp_path / "demo"
+    submission = [out / "results" / "gem3d.json", "--db", out / "database.h5", "--json"]
+    editing = json.loads(run("eval", "check", *submission, "--subjects", out / "subjects.h5")
+                         .stdout)["editing"]  # fmt: skip
+    assert editing["trigger_videos"] == 2 and editing["outside_identical"] == 1.0
+    assert json.loads(run("eval", "check", *submission).stdout)["editing"] is None
+    wrong = run("eval", "check", *submission, "--subjects", out / "captures.h5", code=1)
+    assert "captures" in one_line_error(wrong)
 
 
 def test_interrupted_curation_command_leaves_input_and_no_output(example, tmp_path, monkeypatch):
