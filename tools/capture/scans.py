@@ -43,6 +43,7 @@ the scan's coordinates, ``intensity`` (T,), optionally ``feature_points`` (T, 22
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import re
@@ -171,12 +172,17 @@ class ScanCamera:
             fps = float(data["fps"]) if "fps" in data else None
         except (TypeError, ValueError) as exc:
             raise ValueError(f"bad value ({exc})") from None
-        if R.shape != (3, 3) or t.shape != (3,) or not np.isfinite(K).all():
+        if R.shape != (3, 3) or t.shape != (3,):
             raise ValueError("rotation must be 3x3 and translation 3 numbers")
+        finite = np.isfinite(K).all() and np.isfinite(intrinsics.dist_coeffs).all()
+        if not (finite and np.isfinite(R).all() and np.isfinite(t).all()):
+            raise ValueError("a value is NaN or infinite (all must be finite numbers)")
         if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
             raise ValueError("rotation is not a rotation matrix")
-        if intrinsics.fx <= 0 or intrinsics.fy <= 0 or intrinsics.width <= 0:
+        if min(intrinsics.fx, intrinsics.fy, intrinsics.width, intrinsics.height) <= 0:
             raise ValueError("focal lengths and image size must be positive")
+        if fps is not None and not (np.isfinite(fps) and fps > 0):
+            raise ValueError("fps must be a positive number")
         return cls(intrinsics, R, t, fps)
 
 
@@ -279,6 +285,55 @@ def read_truth(path: Path) -> dict[str, np.ndarray]:
             return {k: np.asarray(data[k]) for k in TRUTH_KEYS if k in data.files}
     except (OSError, ValueError, EOFError) as exc:
         raise GemFileError(path, f"not a ground truth file: {_first_line(exc)}") from None
+
+
+#: ground_truth.npz arrays and the shape of one frame of each (None: any), all but the
+#: feature points (NaN where not visible) finite
+TRUTH_FRAME_SHAPES: dict[str, tuple[int | None, ...]] = {
+    "coarse": (None, 3), "dense": (None, 3), "rotation": (3, 3), "translation": (3,),
+    "intensity": (), "feature_points": (None, 2),
+}  # fmt: skip
+
+
+def check_truth(path: Path, n_frames: int) -> dict[str, np.ndarray]:
+    """ground_truth.npz read and checked: each array a frame per scan frame, of its shape,
+    finite (but the feature points); GemFileError (one line) naming the array otherwise."""
+    truth = read_truth(path)
+    for key, value in truth.items():
+        want = TRUTH_FRAME_SHAPES[key]
+        frame = value.shape[1:]
+        if len(value) != n_frames:
+            raise GemFileError(path, f"{key} has {len(value)} frames, the scans {n_frames}")
+        fits = len(frame) == len(want)
+        if not fits or any(w not in (None, n) for w, n in zip(want, frame, strict=True)):
+            raise GemFileError(path, f"{key} has frames of shape {frame}, expected {want}")
+        if value.dtype.kind not in "fiu":
+            raise GemFileError(path, f"{key} is of dtype {value.dtype}, expected numbers")
+        if key != "feature_points" and not np.isfinite(value).all():
+            first = int(np.argwhere(~np.isfinite(value))[0][0])
+            raise GemFileError(path, f"{key} holds NaN or inf (first in frame {first})")
+    return truth
+
+
+def check_video(video: ScanVideo, feature_names: tuple[str, ...]) -> None:
+    """Read and check a video's own files before any work: GemFileError (one line, naming
+    the file) for a camera.json, annotation.json or ground_truth.npz that is not one or
+    holds non-finite values, a textured video without its annotation or annotating another
+    frame than the first, and a video without frames. (Frame files are checked as they are
+    read: a frame whose file is damaged is flagged, not the build stopped.)"""
+    if video.n_frames == 0:
+        raise GemFileError(video.folder, f"no frames ({LAYOUT_HINT})")
+    if video.layout == "textured":
+        read_camera(video.camera)
+        if video.annotation is None:
+            raise GemFileError(video.folder, "no annotation.json (the first frame's 22 points)")
+        number, _, _ = read_annotation(video.annotation, feature_names)
+        if number != video.numbers[0]:
+            raise GemFileError(
+                video.annotation, f"annotates frame {number}, not the first ({video.numbers[0]})"
+            )
+    if video.truth is not None:
+        check_truth(video.truth, video.n_frames)
 
 
 @dataclass
@@ -450,7 +505,7 @@ class ScanFolder:
             info = json.loads(path.read_text("utf-8"))
             if not isinstance(info, dict):
                 raise ValueError("expected a JSON object")
-            if "fps" in info and not float(info["fps"]) > 0:
+            if "fps" in info and not 0 < float(info["fps"]) < float("inf"):
                 raise ValueError("fps must be positive")
         except (OSError, UnicodeDecodeError, ValueError, TypeError) as exc:
             raise GemFileError(path, f"not a scans description: {_first_line(exc)}") from None
@@ -508,6 +563,23 @@ class ScanFolder:
 
     def subject_of(self, vid: str) -> str:
         return self._entry(vid)[0]
+
+    def fingerprint(self) -> str:
+        """'sha256:<hex>' of every file the build reads (scans.json and each video's files:
+        relative name, size, modification time), to tell whether the folder changed; its
+        contents are not read (a lab's scans run to hundreds of GB)."""
+        h = hashlib.sha256()
+        info = self._root / FOLDER_FILE
+        files = [info] if info.exists() else []
+        for vid in self.videos:
+            v = self.video(vid)
+            files += [p for p in (*v.meshes, *v.textures, *v.landmarks) if p is not None]
+            files += [p for p in (v.camera, v.annotation, v.truth) if p is not None]
+        for path in sorted(files):
+            stat = path.stat()
+            name = path.relative_to(self._root).as_posix()
+            h.update(f"\0{name}\0{stat.st_size}\0{stat.st_mtime_ns}".encode())
+        return "sha256:" + h.hexdigest()
 
     def _entry(self, vid: str) -> tuple[str, str, Path]:
         if vid not in self._folders:
