@@ -5,10 +5,13 @@ another scanner (`gem3d.tools.capture.scans`); `gem3d.tools.build.sources` hides
 independent. Each is registered and written to its own shard (`<DB>.shards/<video>.h5`,
 atomically) by a worker that opens the source itself, so a worker holds one registered video
 at a time and a kill never corrupts finished work. The database is then assembled from the
-shards into a temporary file renamed into place when complete; `resume=True` redoes only the
-videos whose shard is missing. Before that, with the default registration, every fitted
-video's reference frame is fitted alone and each subject's fits agree on the neutral its
-videos start from (`gem3d.tools.build.consensus`; kept in the shards folder for a resume).
+shards into a temporary file, validated in full and renamed into place only when valid
+(`gem3d.tools.build.checks`, which also checks the source before the first video);
+`resume=True` redoes only the videos whose shard is missing, and only when the shards folder
+records the same source and parameters (`gem3d.tools.build.identity`). Before that, with
+the default registration, every fitted video's reference frame is fitted alone and each
+subject's fits agree on the neutral its videos start from (`gem3d.tools.build.consensus`;
+kept in the shards folder for a resume).
 The same workers (one pool of local processes, or the Dask cluster) fit the reference frames
 and then register the videos, the longest first.
 
@@ -41,8 +44,8 @@ from gem3d.dataset.writer import create
 from gem3d.tools.register.annotations import Annotations
 from gem3d.tools.register.registered import RegisteredVideo
 
+from . import checks, identity, workers
 from . import consensus as agreed
-from . import workers
 from .shards import shard_folder, shard_path, write_shard
 from .sources import Source, open_source
 
@@ -214,17 +217,25 @@ def _agreed_neutrals(
     return neutrals
 
 
-def _prepare_shards(folder: Path, videos: list[str], resume: bool) -> set[str]:
-    """Check the shards folder; return the videos already done (resume)."""
+def _prepare_shards(
+    folder: Path, videos: list[str], resume: bool, record: identity.BuildRecord
+) -> set[str]:
+    """Check the shards folder (a resume: made from the same source with the same
+    parameters), record what this build is made from; return the videos already done."""
     if folder.exists() and not folder.is_dir():
         raise GemFileError(folder, "is not a folder (the build keeps its shards there)")
-    if folder.exists() and any(folder.iterdir()) and not resume:
-        raise GemFileError(
-            folder, "shards of an earlier build exist: pass --resume to finish it, or remove it"
-        )
+    if folder.exists() and any(folder.iterdir()):
+        if not resume:
+            raise GemFileError(
+                folder, "shards of an earlier build exist: pass --resume to finish it, or remove it"
+            )
     folder.mkdir(parents=True, exist_ok=True)
     for stale in _partials(folder):  # left by a killed worker: never complete
         stale.unlink()
+    if any(folder.glob("*.h5")) or (folder / agreed.FILE).exists():  # work done: the same?
+        identity.check_resume(folder, record)
+    else:  # nothing done yet (a first run, or one stopped before any work)
+        identity.write_record(folder, record)
     return {v for v in videos if shard_path(folder, v).exists()}
 
 
@@ -248,7 +259,11 @@ def assemble(
     if not shards:
         raise GemFileError(source_path, "no video could be registered: nothing to build")
     reasons: Counter[int] = Counter()
-    with create(output, "database", description=f"gem3d database of {source_path.name}") as out:
+    description = f"gem3d database of {source_path.name}"
+    with (
+        checks.validated_output(output, folder) as staging,
+        create(staging, "database", description=description) as out,
+    ):
         first: dict[str, Path] = {}
         for vid, path in shards:
             first.setdefault(source.subject_of(vid), path)
@@ -306,12 +321,13 @@ def build(
         feature points of captured videos, neutral meshes of subjects
     workers_count : videos registered at once in local spawned processes (1: in this process)
     scheduler : address of a Dask distributed scheduler to run the videos on instead
-    resume : finish an earlier build: keep its shards, redo only the videos without one
+    resume : finish an earlier build: keep its shards, redo only the videos without one;
+        refused (GemFileError naming both) when its source or a parameter differs
     keep_shards : keep `<output>.shards` after a successful assembly
     consensus : start the videos of a subject with two or more from the neutral their
         reference frames agree on (`gem3d.tools.build.consensus`), with the default registration
-        (scans already in the model's topology are not fitted); a resumed build does what
-        its first run did, whatever this says
+        (scans already in the model's topology are not fitted); a resume must say what its
+        first run did
     events : sink for progress events (see the module docstring)
     """
     start = time.perf_counter()
@@ -327,14 +343,21 @@ def build(
         notes = None if annotations is None else Annotations.read(annotations)
         videos, kind, subject_of, frames = _plan(opened, notes)
         emit(("plan", len(videos), notes))
-        reference = default_reference(kind) if consensus and register is None else None
+        default = register is None
+        reference = default_reference(kind) if consensus and default else None
         register = register or _default_for(kind)
         if annotations is not None and not _takes(register, "annotations"):
             raise ValueError("this registration takes no annotations")
         folder = shard_folder(output)
-        done = _prepare_shards(folder, videos, resume)
-        if resume:
-            for stale in _partials(output.parent, output.name):  # a killed assembly's temp file
+        record = identity.record_of(
+            source, opened.identity(), register=None if default else register, params=params,
+            annotations=annotations, consensus=reference is not None,
+        )  # fmt: skip
+        done = _prepare_shards(folder, videos, resume, record)
+        if resume:  # a killed assembly's temporary files (its own, and its writer's)
+            for stale in _partials(output.parent, output.name) + _partials(
+                output.parent, f".{output.name}"
+            ):
                 stale.unlink()
         report = BuildReport(output, "", reused=[v for v in videos if v in done])
         with workers.job_runner(scheduler, workers_count, emit) as run:

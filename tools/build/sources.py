@@ -19,7 +19,10 @@ import numpy as np
 from gem3d.dataset.errors import GemFileError
 from gem3d.dataset.reader import GemFile
 from gem3d.dataset.writer import STR
-from gem3d.tools.capture.scans import ScanFolder, read_camera, subject_sex
+from gem3d.tools.capture.scans import ScanFolder, check_video, read_camera, subject_sex
+from gem3d.tools.face.topology import generic_model
+
+from .checks import check_captures
 
 
 class Source(Protocol):
@@ -49,6 +52,8 @@ class Source(Protocol):
     def provenance(self, output: Path) -> dict[str, Any]: ...
 
     def check(self) -> None: ...
+
+    def identity(self) -> str: ...
 
     def close(self) -> None: ...
 
@@ -109,7 +114,17 @@ class CapturesSource(_Closing):
         return out
 
     def check(self) -> None:
-        """Nothing to check before registering (a captures file's fields share one size)."""
+        """Refuse, before any work, a captures file that fails validation (structure,
+        dtypes, checksums, finite values: `gem3d.tools.build.checks`); GemFileError, one line
+        naming the file and the HDF5 path."""
+        check_captures(self.path)
+
+    def identity(self) -> str:
+        """The captures file's content id (what a database records in source_ids)."""
+        cid = self.handle.content_id
+        if not cid:
+            raise GemFileError(self.path, "has no content id (not written by gem3d?)", "/")
+        return str(cid)
 
     def close(self) -> None:
         self.handle.close()
@@ -150,13 +165,20 @@ class ScansSource(_Closing):
     def provenance(self, output: Path) -> dict[str, Any]:
         return {}  # a folder has no content id; the database's description names it
 
+    def identity(self) -> str:
+        """The folder's fingerprint (`ScanFolder.fingerprint`: names, sizes, times)."""
+        return self.handle.fingerprint()
+
     def check(self) -> None:
-        """Refuse, before any work, textured videos whose cameras differ in image size: a
-        database's texture images share one size (the schema's Hf x Wf). GemFileError (one
-        line) naming both cameras; also for a camera.json that is not one."""
+        """Refuse, before any work, a video whose own files are damaged or hold non-finite
+        values (`gem3d.tools.capture.scans.check_video`: camera, annotation, ground truth),
+        and textured videos whose cameras differ in image size: a database's texture images
+        share one size (the schema's Hf x Wf). GemFileError, one line naming the file."""
+        names = generic_model().feature_names
         first: tuple[tuple[int, int], str] | None = None
         for vid in self.videos:
             video = self.handle.video(vid)
+            check_video(video, names)
             if video.camera is None:
                 continue
             k = read_camera(video.camera).intrinsics

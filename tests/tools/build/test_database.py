@@ -133,25 +133,26 @@ def test_killed_build_resumes_to_the_same_database(clean, captures, tmp_path):
     out = tmp_path / "db.h5"
     frames = frames_by_video(captures)
     order = sorted(VIDEOS, key=lambda v: -frames[v][0])  # the build starts the longest first
-    crash = functools.partial(truth_register, fail=order[2])
+    done = []
+
+    def counting(captures, video_id, params=None, fail=None):
+        done.append(video_id)
+        return truth_register(captures, video_id, params, fail=fail)
+
+    crash = functools.partial(counting, fail=order[2])  # the same registration, resumed
     with pytest.raises(RuntimeError, match="simulated crash"):
         build(captures, out, register=crash)
     shards = shard_folder(out)
-    assert sorted(p.name for p in shards.iterdir()) == sorted(f"{v}.h5" for v in order[:2])
-    assert all(validate(p) == [] for p in shards.iterdir())  # each shard is a database
+    assert sorted(p.name for p in shards.glob("*.h5")) == sorted(f"{v}.h5" for v in order[:2])
+    assert all(validate(p) == [] for p in shards.glob("*.h5"))  # each shard is a database
     assert not out.exists() and leftovers(tmp_path) == []
     with pytest.raises(GemFileError, match="--resume"):
         build(captures, out, register=truth_register)
-    done = []
-
-    def counting(captures, video_id, params=None):
-        done.append(video_id)
-        return truth_register(captures, video_id, params)
-
+    done.clear()
     report = build(captures, out, register=counting, resume=True, keep_shards=True)
     assert done == order[2:] and report.reused == [v for v in VIDEOS if v in order[:2]]
     assert report.content_id == clean.content_id and validate(out) == []
-    assert report.shards == shards and len(list(shards.iterdir())) == len(VIDEOS)
+    assert report.shards == shards and len(list(shards.glob("*.h5"))) == len(VIDEOS)
     with pytest.raises(GemFileError, match="already exists"):
         build(captures, out, register=truth_register, resume=True)
 
@@ -268,7 +269,7 @@ def test_command_line(clean, captures, tmp_path, monkeypatch):
     quiet = runner.invoke(main.cli, ["-q", "build", str(local), "-o", str(tmp_path / "q.h5"),
                                      "--keep-shards"])  # fmt: skip
     assert quiet.exit_code == 0 and quiet.stderr == ""
-    assert len(list(shard_folder(tmp_path / "q.h5").iterdir())) == len(VIDEOS)
+    assert len(list(shard_folder(tmp_path / "q.h5").glob("*.h5"))) == len(VIDEOS)
     both = runner.invoke(main.cli, ["build", str(local), "-o", "x.h5", "--workers", "2",
                                           "--scheduler", "tcp://x:1"])  # fmt: skip
     assert both.exit_code == 2
@@ -324,18 +325,19 @@ def test_a_subjects_videos_start_from_the_neutral_they_agree_on(captures, tmp_pa
     assert validate(out) == [] and (report.shards / "consensus.npz").exists()
     with open_file(out) as db:
         assert db["subjects/S02/neutral"].attrs["source"] == "consensus"
-    # a resumed build starts its remaining videos from the same neutrals, fitting none again
-    # (what the first run did, whatever it is told now)
+    # a resumed build starts its remaining videos from the same neutrals, fitting none again;
+    # told otherwise (no consensus, another registration) it is refused, before any work
     (report.shards / f"{VIDEOS[3]}.h5").unlink()
     out.unlink()
     fake.references.clear()
-    build(captures, out, resume=True, consensus=False, keep_shards=True)
+    with pytest.raises(GemFileError, match="shards built with consensus on, not off"):
+        build(captures, out, resume=True, consensus=False, keep_shards=True)
+    with pytest.raises(GemFileError, match="registration default, not .*truth_register"):
+        build(captures, out, register=truth_register, resume=True)
+    assert fake.references == [] and not out.exists()
+    build(captures, out, resume=True, keep_shards=True)
     assert fake.references == [] and fake.given[VIDEOS[3]][1] == "consensus"
     np.testing.assert_allclose(fake.given[VIDEOS[3]][0], fake.given[VIDEOS[2]][0])
-    # resumed with a registration that takes no neutral: it is not given one
-    (report.shards / f"{VIDEOS[3]}.h5").unlink()
-    out.unlink()
-    assert validate(build(captures, out, register=truth_register, resume=True).output) == []
 
 
 def test_without_consensus_each_video_starts_alone(captures, tmp_path, monkeypatch):
