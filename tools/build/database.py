@@ -342,7 +342,6 @@ def build(
         opened.check()
         notes = None if annotations is None else Annotations.read(annotations)
         videos, kind, subject_of, frames = _plan(opened, notes)
-        emit(("plan", len(videos), notes))
         default = register is None
         reference = default_reference(kind) if consensus and default else None
         register = register or _default_for(kind)
@@ -359,6 +358,7 @@ def build(
                 output.parent, f".{output.name}"
             ):
                 stale.unlink()
+        emit(("plan", len(videos), notes))  # checked: the source, annotations and shards
         report = BuildReport(output, "", reused=[v for v in videos if v in done])
         with workers.job_runner(scheduler, workers_count, emit) as run:
             neutrals: dict[str, np.ndarray] = {}

@@ -106,7 +106,10 @@ def summary(report: BuildReport) -> list[str]:
 @click.option(
     "--scheduler", metavar="ADDRESS", help="Run the videos on this Dask distributed scheduler."
 )
-@click.option("--resume", is_flag=True, help="Finish a killed build: redo only missing shards.")
+@click.option(
+    "--resume", is_flag=True,
+    help="Finish a killed build: redo only missing shards (the same source and options only).",
+)  # fmt: skip
 @click.option("--keep-shards", is_flag=True, help="Keep DB.shards/ after assembling.")
 @click.option(
     "--annotations", metavar="DIR", type=click.Path(),
