@@ -8,6 +8,7 @@ import pytest
 from click.testing import CliRunner
 
 from gem3d.dataset import open_file, validate
+from gem3d.tools.build import database as build_module
 from gem3d.tools.build.database import build
 from gem3d.tools.build.shards import shard_folder
 from gem3d.tools.build.sources import open_source
@@ -92,13 +93,15 @@ def crash_on(scans, video_id, params=None, *, fail=None, progress=None):
     return register_scan_video(scans, video_id, params, progress=progress)
 
 
-def test_killed_build_resumes(folder, clean, tmp_path):
+def test_killed_build_resumes(folder, clean, tmp_path, monkeypatch):
     out = tmp_path / "db.h5"
     with open_source(folder) as source:
         first, second = sorted(VIDEOS, key=lambda v: -source.n_frames(v))  # the longest first
-    with pytest.raises(RuntimeError, match="simulated crash"):
-        build(folder, out, register=functools.partial(crash_on, fail=second))
-    assert [p.name for p in shard_folder(out).iterdir()] == [f"{first}.h5"]
+    crash = functools.partial(crash_on, fail=second)
+    with monkeypatch.context() as patch, pytest.raises(RuntimeError, match="simulated crash"):
+        patch.setattr(build_module, "default_scan_register", lambda: crash)  # a default build
+        build(folder, out)
+    assert [p.name for p in shard_folder(out).glob("*.h5")] == [f"{first}.h5"]
     result = run("build", folder, "-o", out, "--resume")
     assert "resumed: 1 videos from earlier shards" in result.stderr
     with open_file(out) as a, open_file(clean) as b:
