@@ -256,7 +256,8 @@ def read_texture(path: Path) -> np.ndarray:
 
 
 def read_landmarks(path: Path, names: tuple[str, ...]) -> np.ndarray:
-    """A frame's landmark file: (L, 3) in the order of `names`, NaN where missing."""
+    """A frame's landmark file: (L, 3) in the order of `names`, NaN where missing;
+    ScanUnreadable for a line that is not ``name x y z`` or holds inf or a partial NaN."""
     index = {n: i for i, n in enumerate(names)}
     out = np.full((len(names), 3), np.nan)
     try:
@@ -273,6 +274,11 @@ def read_landmarks(path: Path, names: tuple[str, ...]) -> np.ndarray:
             xyz = [float(v) for v in text[1:]]
         except ValueError:
             raise ScanUnreadable(f"{Path(path).name}: line {number} is not 'name x y z'") from None
+        if any(np.isinf(xyz)) or (np.isnan(xyz).any() and not np.isnan(xyz).all()):
+            raise ScanUnreadable(
+                f"{Path(path).name}: line {number} is not finite ('nan nan nan' marks a point "
+                "not found)"
+            )
         if text[0] in index:
             out[index[text[0]]] = xyz
     return out

@@ -157,6 +157,10 @@ def test_landmarks_are_read_by_name(tmp_path):
     points = np.arange(66.0).reshape(22, 3)
     write_landmarks(path, NAMES, points)
     np.testing.assert_allclose(read_landmarks(path, NAMES), points)
+    for line in ("nose_tip inf 2 3", "nose_tip nan 2 3"):  # not finite, yet not "not found"
+        path.write_text(line + "\n")
+        with pytest.raises(ScanUnreadable, match="line 1 is not finite"):
+            read_landmarks(path, NAMES)
 
 
 def test_camera_round_trips_and_bad_ones_are_one_line(tmp_path):
