@@ -224,11 +224,10 @@ def _prepare_shards(
     parameters), record what this build is made from; return the videos already done."""
     if folder.exists() and not folder.is_dir():
         raise GemFileError(folder, "is not a folder (the build keeps its shards there)")
-    if folder.exists() and any(folder.iterdir()):
-        if not resume:
-            raise GemFileError(
-                folder, "shards of an earlier build exist: pass --resume to finish it, or remove it"
-            )
+    if folder.exists() and any(folder.iterdir()) and not resume:
+        raise GemFileError(
+            folder, "shards of an earlier build exist: pass --resume to finish it, or remove it"
+        )
     folder.mkdir(parents=True, exist_ok=True)
     for stale in _partials(folder):  # left by a killed worker: never complete
         stale.unlink()
