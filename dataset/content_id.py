@@ -14,7 +14,7 @@ import json
 import h5py
 import numpy as np
 
-from .h5file import cached_schema
+from .h5file import file_schema
 from .schema import Schema
 
 SLAB_BYTES = 64 << 20
@@ -57,8 +57,9 @@ def _hash_dataset(h: hashlib._Hash, ds: h5py.Dataset) -> None:
 
 
 def compute_content_id(f: h5py.File, schema: Schema | None = None) -> str:
-    """The content id of an open gem3d file, as 'sha256:<hex>'."""
-    schema = schema or cached_schema(f)
+    """The content id of an open gem3d file, as 'sha256:<hex>' (by default with the schema of
+    its version as shipped with gem3d: an edited cached copy cannot hide a member)."""
+    schema = schema or file_schema(f)[0]
     h = hashlib.sha256()
     paths: list[str] = []
     f.visit(lambda name: paths.append(name))

@@ -1,4 +1,10 @@
-"""Opening gem3d HDF5 files safely: kind and version checks, and no links out of the folder."""
+"""Opening gem3d HDF5 files safely: kind and version checks, and no data from outside the file.
+
+No gem3d writer makes external storage, virtual datasets or external links, so a file that has
+them was made by hand (or by an attacker): external storage and virtual datasets reading another
+file are refused wherever they point (HDF5 resolves a relative name against prefixes, the
+file's folder and, failing those, the working directory), and links are never followed.
+"""
 
 from __future__ import annotations
 
@@ -8,7 +14,7 @@ from pathlib import Path
 import h5py
 
 from .errors import GemFileError, Issue, Severity
-from .schema import SPEC_GROUP, Schema, current_schema, parse_version
+from .schema import SPEC_GROUP, Schema, current_schema, parse_version, shipped_schema
 
 # Written files stay readable by the HDF5 1.10 tools (h5ls, h5dump of Debian's hdf5-tools).
 LIBVER = ("earliest", "v110")
@@ -79,37 +85,68 @@ def cached_schema(f: h5py.File) -> Schema:
         raise GemFileError(f.filename, f"cached schema unreadable ({exc})", name) from exc
 
 
-def link_issues(f: h5py.File) -> list[Issue]:
-    """External links, virtual datasets and external storage, outside the file's folder = error.
+def file_schema(f: h5py.File) -> tuple[Schema, str | None]:
+    """The schema to read and check a file with, and a note when it is not gem3d's own copy.
 
-    Soft and in-folder external links are reported as warnings: a published database should
-    be one self-contained file.
-    """
+    The document of the file's version as shipped with gem3d; the copy cached in the file only
+    for a version gem3d does not ship (the note says so)."""
+    _, version = file_kind(f)
+    shipped = shipped_schema(version)
+    if shipped is not None:
+        return shipped, None
+    return cached_schema(f), (
+        f"schema {version} is not shipped with this gem3d ({current_schema().version}): "
+        "checked against the copy cached in the file"
+    )
+
+
+def _text(name: str | bytes) -> str:
+    return name.decode("utf-8", "replace") if isinstance(name, bytes) else str(name)
+
+
+def foreign_data(ds: h5py.Dataset) -> str | None:
+    """Why a dataset's data would be read from another file (None: they are all inside)."""
+    if ds.is_virtual:
+        others = sorted({_text(s.file_name) for s in ds.virtual_sources()} - {"."})
+        if others:
+            return f"virtual dataset reads {others[0]!r}"
+    external = ds.external
+    if external:
+        return f"external storage in {_text(external[0][0])!r}"
+    return None
+
+
+def _resolves_outside(folder: Path, name: str) -> bool:
+    """Whether HDF5 may open an external link's target outside `folder`: anything but a plain
+    name of a file that is there (HDF5 falls back to the working directory otherwise)."""
+    if name != Path(name).name or name in ("", ".", ".."):
+        return True
+    target = folder / name
+    return target.is_symlink() or not target.is_file()
+
+
+def link_issues(f: h5py.File) -> list[Issue]:
+    """Data from another file = error (never read); links are never followed.
+
+    Virtual datasets reading another file and external storage are errors wherever they point;
+    an external link is an error unless it names a file in the same folder (a warning then,
+    with soft links: a published database should be one self-contained file)."""
     folder = Path(f.filename).resolve().parent
     issues: list[Issue] = []
-
-    def outside(name: str | bytes) -> bool:
-        name = name.decode() if isinstance(name, bytes) else name
-        target = (folder / name).resolve()
-        return folder != target.parent and folder not in target.parents
 
     def visit(name: str, link: h5py.HardLink | h5py.SoftLink | h5py.ExternalLink) -> None:
         path = "/" + name
         if isinstance(link, h5py.ExternalLink):
-            sev = Severity.ERROR if outside(link.filename) else Severity.WARNING
-            issues.append(Issue(path, f"external link to {link.filename}:{link.path}", sev))
+            target = _text(link.filename)
+            sev = Severity.ERROR if _resolves_outside(folder, target) else Severity.WARNING
+            issues.append(Issue(path, f"external link to {target}:{link.path}", sev))
         elif isinstance(link, h5py.SoftLink):
             issues.append(Issue(path, f"soft link to {link.path}", Severity.WARNING))
         else:
             obj = f.get(name)
-            if isinstance(obj, h5py.Dataset):
-                if obj.is_virtual:
-                    for src in obj.virtual_sources():
-                        sev = Severity.ERROR if outside(src.file_name) else Severity.WARNING
-                        issues.append(Issue(path, f"virtual dataset reads {src.file_name}", sev))
-                for ext in obj.external or ():
-                    sev = Severity.ERROR if outside(ext[0]) else Severity.WARNING
-                    issues.append(Issue(path, f"external storage in {ext[0]!r}", sev))
+            foreign = foreign_data(obj) if isinstance(obj, h5py.Dataset) else None
+            if foreign:
+                issues.append(Issue(path, f"{foreign}: data outside the file, not read"))
 
     f.visititems_links(visit)
     return issues
@@ -129,7 +166,7 @@ def open_gem3d(
         bad = [i for i in link_issues(f) if i.severity is Severity.ERROR]
         if bad:
             raise GemFileError(
-                path, f"refusing to follow out of the folder: {bad[0].reason}", bad[0].path
+                path, f"refusing to read outside the file: {bad[0].reason}", bad[0].path
             )
     except BaseException:
         f.close()

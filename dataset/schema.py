@@ -1,12 +1,15 @@
 """The gem3d schema as data: loading, the spec tree, and looking up the spec of an HDF5 path.
 
-The schema is a versioned YAML document in the `gem3d.schemas` package; a copy of it (as JSON)
-is cached in every file, so a file is always checked against the schema it was written with.
+The schema is a versioned YAML document in the `gem3d.schemas` package: `gem3d-1.yaml` is the
+version this gem3d writes, `gem3d-MAJOR.MINOR.PATCH.yaml` every earlier released one. A copy (as
+JSON) is cached in every file, but a file is checked against the shipped document of its version
+(a cached copy can be edited); the cache serves only for a version this gem3d does not ship.
 """
 
 from __future__ import annotations
 
 import json
+import re
 from dataclasses import dataclass, field
 from functools import cache
 from importlib import resources
@@ -17,6 +20,8 @@ import yaml
 SCHEMA_NAME = "gem3d"
 SPEC_GROUP = "/specifications/gem3d"
 EXPRESSIONS: tuple[str, ...] = ("anger", "disgust", "fear", "sadness", "happiness", "surprise")
+#: the id grammar of schema versions whose document predates its `ids` entry (the same rule)
+ID_PATTERN = "[A-Za-z0-9][A-Za-z0-9_.-]*"
 
 
 def parse_version(text: str) -> tuple[int, int, int]:
@@ -127,6 +132,20 @@ class Schema:
     dimensions: dict[str, Dimension]
     root: GroupSpec
     document: dict = field(repr=False, compare=False, default_factory=dict)
+    id_pattern: str = ID_PATTERN
+
+    def id_problem(self, name: object) -> str | None:
+        """Why `name` is not an id of this schema's grammar (None: it is one)."""
+        if not isinstance(name, str):
+            return f"{name!r} is not a text id"
+        if not name:
+            return "an empty id"
+        if re.fullmatch(self.id_pattern, name) is None:
+            return (
+                f"{name!r} is not an id (ASCII letters, digits, '_', '-', '.', starting with a "
+                "letter or digit)"
+            )
+        return None
 
     @property
     def major(self) -> int:
@@ -158,6 +177,7 @@ class Schema:
             },
             root=root,
             document=doc,
+            id_pattern=str(doc.get("ids", {}).get("pattern", ID_PATTERN)),
         )
 
     def lookup(self, path: str) -> tuple[list[GroupSpec | DatasetSpec], dict[str, str]] | None:
@@ -265,8 +285,38 @@ def _group(d: dict, enums: dict, storage: dict[str, Storage]) -> GroupSpec:
     )
 
 
+def _shipped_document(name: str) -> Schema | None:
+    resource = resources.files("gem3d.schemas").joinpath(name)
+    if not resource.is_file():
+        return None
+    return Schema.from_document(yaml.safe_load(resource.read_text("utf-8")))
+
+
 @cache
 def current_schema() -> Schema:
     """The schema this version of gem3d writes."""
-    text = resources.files("gem3d.schemas").joinpath("gem3d-1.yaml").read_text("utf-8")
-    return Schema.from_document(yaml.safe_load(text))
+    schema = _shipped_document("gem3d-1.yaml")
+    assert schema is not None, "gem3d-1.yaml is missing from the gem3d.schemas package"
+    return schema
+
+
+@cache
+def shipped_schema(version: str) -> Schema | None:
+    """The document of schema `version` as shipped with gem3d (None: not shipped)."""
+    current = current_schema()
+    if version == current.version:
+        return current
+    try:
+        parse_version(version)
+    except ValueError:
+        return None
+    schema = _shipped_document(f"gem3d-{version}.yaml")
+    return schema if schema is not None and schema.version == version else None
+
+
+def check_id(name: object, what: str) -> str:
+    """`name` if it is an id of the current schema's grammar; ValueError naming `what` if not."""
+    problem = current_schema().id_problem(name)
+    if problem is not None:
+        raise ValueError(f"bad {what} id: {problem}")
+    return str(name)

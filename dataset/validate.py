@@ -1,8 +1,11 @@
-"""Validation of a gem3d file against its cached schema (or the current one).
+"""Validation of a gem3d file against the schema of its version as shipped with gem3d.
 
-`validate` returns a list of `Issue` objects (HDF5 path, reason, severity) and raises only on
-API misuse. It reads every chunk of every dataset (unless `check_data=False`), so HDF5's
-fletcher32 checksums catch changed bytes. `validate_isolated` runs it in a child process so
+The copy of the schema cached in the file is used only for a version gem3d does not ship (an
+issue says so), or when asked (`against="cached"`). `validate` returns a list of `Issue`
+objects (HDF5 path, reason, severity) and raises only on API misuse. It reads every chunk of
+every dataset (unless `check_data=False`), so HDF5's fletcher32 checksums catch changed bytes,
+and recomputes the content id (`check_id`), so data edited after writing are caught too. Data
+stored outside the file are never read. `validate_isolated` runs it in a child process so
 that a crash inside libhdf5 on a hostile file becomes an issue, not a dead process.
 """
 
@@ -11,7 +14,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import re
 import subprocess
 import sys
 from dataclasses import dataclass, field
@@ -19,9 +21,11 @@ from dataclasses import dataclass, field
 import h5py
 import numpy as np
 
+from .content_id import compute_content_id
 from .errors import GemFileError, Issue, Severity
-from .h5file import cached_schema, file_kind, link_issues, open_h5
+from .h5file import cached_schema, file_kind, file_schema, foreign_data, link_issues, open_h5
 from .schema import (
+    SPEC_GROUP,
     AttributeSpec,
     DatasetSpec,
     GroupSpec,
@@ -31,7 +35,7 @@ from .schema import (
     parse_version,
 )
 
-MEMBER_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\-]*$")
+AGAINST = ("shipped", "cached", "current")
 SLAB_BYTES = 64 << 20
 
 
@@ -120,8 +124,9 @@ class _Validator:
                 continue
             inner = dict(scope)
             if is_wildcard(mspec.name):
-                if not MEMBER_NAME.match(name):
-                    self.issues.append(_err(member_path, f"bad id {name!r} (letters, digits, _-.)"))
+                problem = self.schema.id_problem(name)
+                if problem is not None:
+                    self.issues.append(_err(member_path, f"bad id: {problem}"))
                 inner[mspec.name[1:-1]] = name
             if isinstance(mspec, GroupSpec):
                 if not isinstance(obj, h5py.Group):
@@ -258,6 +263,8 @@ class _Validator:
                 self.bind(dim, n, path, scope)
         if spec.storage.fletcher32 and ds.chunks is not None and not ds.fletcher32:
             self.issues.append(_warn(path, "stored without the fletcher32 checksum"))
+        if foreign_data(ds):  # reported by link_issues; its data are never read
+            return
         strings = spec.dtype == "str"
         if strings and spec.ref is not None:
             texts = [
@@ -322,15 +329,56 @@ class _Validator:
                 )
 
 
+def _schema_for(f: h5py.File, against: str, issues: list[Issue]) -> Schema:
+    """The schema to check `f` against; issues note a fallback (shipped -> cached -> current)."""
+    if against == "current":
+        return current_schema()
+    try:
+        if against == "shipped":
+            schema, note = file_schema(f)
+            if note:
+                issues.append(_warn(f"{SPEC_GROUP}/{file_kind(f)[1]}", note))
+            return schema
+        return cached_schema(f)
+    except GemFileError as exc:
+        issues.append(_err(exc.path or "/", exc.reason + "; checked against the current schema"))
+        return current_schema()
+
+
+def _content_id_issues(f: h5py.File, schema: Schema) -> list[Issue]:
+    """The stored content id against the one the file's data give now."""
+    stored = f.attrs.get("content_id")
+    if stored is None:
+        return []  # a missing required attribute: reported by the structure check
+    stored = stored.decode() if isinstance(stored, bytes) else str(stored)
+    try:
+        now = compute_content_id(f, schema)
+    except (OSError, RuntimeError, KeyError, ValueError, TypeError) as exc:
+        return [_err("/@content_id", f"content id not recomputed: data unreadable ({exc})")]
+    if now == stored:
+        return []
+    return [
+        _err(
+            "/@content_id",
+            f"stored {stored}, but the data give {now}: the file changed after it was written",
+        )
+    ]
+
+
 def validate(
-    path: str | os.PathLike, *, against: str = "cached", check_data: bool = True
+    path: str | os.PathLike,
+    *,
+    against: str = "shipped",
+    check_data: bool = True,
+    check_id: bool = False,
 ) -> list[Issue]:
-    """Check a file against its cached schema ('cached') or this gem3d's ('current').
+    """Check a file against the shipped schema of its version ('shipped'), its cached copy
+    ('cached') or this gem3d's ('current'); with `check_id`, recompute its content id too.
 
     Returns every issue found; an empty list means the file is valid.
     """
-    if against not in ("cached", "current"):
-        raise ValueError(f"against must be 'cached' or 'current', not {against!r}")
+    if against not in AGAINST:
+        raise ValueError(f"against must be one of {', '.join(AGAINST)}, not {against!r}")
     try:
         f = open_h5(path)
     except GemFileError as exc:
@@ -348,30 +396,24 @@ def validate(
                     "/", f"schema {version} is newer than this gem3d reads (major {current.major})"
                 )
             )
-        if against == "current":
-            schema = current
-        else:
-            try:
-                schema = cached_schema(f)
-            except GemFileError as exc:
-                issues.append(
-                    _err(exc.path or "/", exc.reason + "; checked against the current schema")
-                )
-                schema = current
+        schema = _schema_for(f, against, issues)
         if kind not in schema.kinds:
             return [*issues, _err("/@gem3d_kind", f"unknown file kind {kind!r}")]
         try:
             issues += _Validator(f, schema, kind, check_data).run()
         except (OSError, RuntimeError, KeyError, ValueError, TypeError) as exc:
             issues.append(_err("/", f"file unreadable ({type(exc).__name__}: {exc})"))
+        if check_id and not any(i.severity is Severity.ERROR for i in issues):
+            issues += _content_id_issues(f, schema)
         return issues
 
 
 def validate_isolated(
     path: str | os.PathLike,
     *,
-    against: str = "cached",
+    against: str = "shipped",
     check_data: bool = True,
+    check_id: bool = False,
     timeout: float = 600,
 ) -> list[Issue]:
     """`validate` in a child process: a libhdf5 crash or hang becomes an issue."""
@@ -379,6 +421,8 @@ def validate_isolated(
     cmd = [sys.executable, "-c", child, os.fspath(path), against]
     if not check_data:
         cmd.append("--no-data")
+    if check_id:
+        cmd.append("--check-id")
     try:
         proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, check=False)
     except subprocess.TimeoutExpired:
@@ -394,5 +438,7 @@ def validate_isolated(
 
 def _main(argv: list[str]) -> None:
     path, against = argv[0], argv[1]
-    issues = validate(path, against=against, check_data="--no-data" not in argv)
+    issues = validate(
+        path, against=against, check_data="--no-data" not in argv, check_id="--check-id" in argv
+    )
     sys.stdout.write(json.dumps([i.to_dict() for i in issues]))

@@ -7,7 +7,7 @@
 #
 # How to read it
 # - A group or dataset whose name is in braces ({subject}, {video}, ...) stands for any
-#   number of members, each named by an id (letters, digits, '_', '-', '.').
+#   number of members, each named by an id: see `ids` below for its grammar.
 # - `shape` lists named dimensions (see `dimensions`) or integers; a named dimension has one
 #   value across its scope (e.g. every per-frame dataset of one video shares that video's T).
 #   "T+1" means one more than T. "*" is any length.
@@ -36,6 +36,16 @@ doc: >-
   Files of the gem3d toolkit for 3D facial-expression video: generator ground truth,
   structured-light captures, the registered expression database, and (in later versions)
   trained models, edits and results.
+
+# The one grammar of ids: the names of subjects, videos, sessions, splits and folds (the members
+# written in braces) and every value that refers to one. Checked wherever a name enters gem3d
+# (curation, scan folder names, annotation files) and by the validator.
+ids:
+  pattern: "[A-Za-z0-9][A-Za-z0-9_.-]*"
+  doc: >-
+    An id is one or more ASCII letters, digits, '_', '-' and '.', starting with a letter or a
+    digit (so never empty, never '.' or '..', and never holding '/', a space or a control
+    character); the whole name must match.
 
 enums:
   expression: [anger, disgust, fear, sadness, happiness, surprise]

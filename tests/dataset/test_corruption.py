@@ -154,7 +154,8 @@ def test_a_damaged_shape_is_reported_without_reading_what_it_claims(base, chunke
 
 
 def test_a_virtual_dataset_is_not_taken_for_unstored_data(base):
-    """A virtual dataset stores nothing itself (its data are in the files it maps)."""
+    """A virtual dataset stores nothing itself (its data are in the files it maps): it is
+    refused for reading another file (even in the same folder), not taken for unstored data."""
     path = copy_of(base)
     target = "/videos/S01_anger/pose/rotation"
     with h5py.File(path, "r+") as f:
@@ -167,5 +168,7 @@ def test_a_virtual_dataset_is_not_taken_for_unstored_data(base):
         f.create_virtual_dataset(target, layout)
     issues = validate(path)
     assert not any("are stored" in i.reason for i in issues), issues
-    assert not any(i.severity is Severity.ERROR and i.path == target for i in issues), issues
+    assert [i.reason for i in issues if i.path == target] == [
+        "virtual dataset reads 'side.h5': data outside the file, not read"
+    ]
     shutil.rmtree(path.parent)

@@ -48,7 +48,7 @@ def test_reader_never_follows_links_out_of_the_folder(example, tmp_path):
     p = example()
     with h5py.File(p, "r+") as f:
         f["videos/S01_anger/leak"] = h5py.ExternalLink(str(outside), "/secret")
-    with pytest.raises(GemFileError, match="refusing to follow out of the folder"):
+    with pytest.raises(GemFileError, match="refusing to read outside the file"):
         open_file(p)
 
 

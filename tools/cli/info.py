@@ -1,4 +1,4 @@
-"""`gem3d info`: what a file holds."""
+"""`gem3d info`: what a file holds, once it passes a quick check."""
 
 from __future__ import annotations
 
@@ -6,15 +6,34 @@ import json
 
 import click
 
+from gem3d.dataset.errors import GemFileError, Severity
 from gem3d.dataset.reader import GemFile
 from gem3d.dataset.summary import frames_table, human_bytes, summary
+from gem3d.dataset.validate import validate
+
+
+def quick_check(file: str) -> None:
+    """Refuse a file failing the structure check (no data read): a summary of an invalid
+    file, its stored content id above all, would pass for a good one."""
+    errors = [i for i in validate(file, check_data=False) if i.severity is Severity.ERROR]
+    if errors:
+        more = f"; {len(errors) - 1} more errors" if len(errors) > 1 else ""
+        raise GemFileError(
+            file,
+            f"fails a quick check: {errors[0].reason}{more} (gem3d validate {file} lists all)",
+            errors[0].path,
+        )
 
 
 @click.command()
 @click.argument("file", type=click.Path(dir_okay=False))
 @click.option("--json", "as_json", is_flag=True, help="The summary as JSON.")
 def info(file: str, as_json: bool) -> None:
-    """Kind, content id, schema version, subjects x expressions x frames, sizes."""
+    """Kind, content id, schema version, subjects x expressions x frames, sizes.
+
+    FILE is first checked for structure (no data read; exit 1 and the first error if it
+    fails); the content id shown is the stored one, which `gem3d validate` recomputes."""
+    quick_check(file)
     with GemFile(file) as f:
         s = summary(f)
         s.update(trained_or_edited(f))
@@ -55,7 +74,7 @@ def render_summary(s: dict, table) -> str:
         f"file            {s['file']}",
         f"kind            {s['kind']}",
         f"schema          {s['schema_version']}",
-        f"content id      {s['content_id']}",
+        f"content id      {s['content_id']} (as stored; gem3d validate recomputes it)",
         f"created         {s['created']} (gem3d {s['gem3d_version']})",
     ]
     if "trained_on" in s:
