@@ -83,7 +83,10 @@ def schema_markdown(schema: Schema | None = None) -> str:
         "",
     ]
     out += [f"- **{k}**: {doc}" for k, doc in s.kinds.items()]
-    out += ["", "## Dimensions", "", "| name | scope | meaning |", "|---|---|---|"]
+    ids = s.document.get("ids", {})
+    out += ["", "## Ids", "", f"Pattern (the whole name): `{s.id_pattern}`.", ""]
+    out += [ids["doc"], ""] if ids.get("doc") else []
+    out += ["## Dimensions", "", "| name | scope | meaning |", "|---|---|---|"]
     out += [f"| {d.name} | {d.scope} | {d.doc} |" for d in s.dimensions.values()]
     out += ["", "## Enumerations", ""]
     out += [
