@@ -23,7 +23,7 @@ from .atomic import atomic_dir, atomic_path
 from .content_id import compute_content_id
 from .curate import withhold_labels
 from .errors import GemFileError, Severity
-from .h5file import LIBVER
+from .h5file import LIBVER, open_gem3d
 from .reader import GemFile
 from .summary import frame_reasons, frames_table, human_bytes, summary
 from .validate import validate_isolated
@@ -60,6 +60,34 @@ def _checksums(paths: list[Path], progress: Progress | None) -> list[str]:
 
 def _errors(path: Path) -> list[str]:
     return [str(i) for i in validate_isolated(path) if i.severity is Severity.ERROR]
+
+
+def plain_name_problem(name: str) -> str | None:
+    """Why `name` is not a plain file name (one that stays in its folder); None if it is."""
+    if not name or name in (".", "..") or name != Path(name).name or "\\" in name or "\0" in name:
+        return "is not a plain file name in the database's folder"
+    return None
+
+
+def companion_of(db: Path, name: object) -> Path:
+    """The raw companion `name` of database `db`, checked: a plain file name of a regular gem3d
+    captures file in the database's folder, never a path or a symbolic link (either could
+    copy any file on the machine into the publication)."""
+    text = str(name)
+    where = "/@raw_companion"
+    problem = plain_name_problem(text) or ("is the database itself" if text == db.name else None)
+    if problem:
+        raise GemFileError(db, f"raw companion {text!r} {problem}; not publishing", where)
+    src = db.parent / text
+    if src.is_symlink():
+        raise GemFileError(
+            db, f"raw companion {text!r} is a symbolic link; publish copies regular files", where
+        )
+    if not src.is_file():
+        raise GemFileError(db, f"raw companion {text} is missing from {db.parent}", where)
+    with open_gem3d(src, ("captures",)):
+        pass
+    return src
 
 
 def _test_subjects(f: GemFile, split: str) -> set[str]:
@@ -136,13 +164,7 @@ def publish(
             else:
                 shutil.copy2(db, tmp / db.name)
             if companion:
-                src = db.parent / companion
-                if not src.exists():
-                    raise GemFileError(
-                        db,
-                        f"raw companion {companion} is missing from {db.parent}",
-                        "/@raw_companion",
-                    )
+                src = companion_of(db, companion)
                 if withhold:
                     _write_withheld(src, tmp / companion, test_subjects)
                 else:
@@ -186,9 +208,14 @@ def verify(folder: str | os.PathLike, progress: Progress | None = None) -> list[
         database = manifest["database"]
     except (OSError, ValueError, KeyError, TypeError) as exc:
         return [f"{folder / MANIFEST}: unreadable manifest ({exc})"]
+    if plain_name_problem(str(database)) or database not in entries:
+        return [f"{folder / MANIFEST}: names database {database!r}, not a file it lists"]
     problems, to_hash = [], []
     for name, entry in entries.items():
         path = folder / name
+        if plain_name_problem(str(name)) or path.is_symlink():
+            problems.append(f"{folder / MANIFEST}: lists {name!r}, not a plain file of the folder")
+            continue
         if not path.is_file():
             problems.append(f"{path}: missing")
         elif path.stat().st_size != entry["bytes"]:
