@@ -2,7 +2,9 @@
 
 Every operation copies what it keeps into a `FileWriter`, so the output appears only when
 complete and the input is never changed unless the output path is the input itself.
-Each returns the messages a user should see (what was removed along the way).
+Each returns the messages a user should see (what was removed along the way). Every name
+that enters (a new subject id, a split's name) must be an id of the schema's grammar, and every
+dataset copied is read first, so a damaged chunk is named by file and HDF5 path.
 """
 
 from __future__ import annotations
@@ -22,6 +24,44 @@ Edit = Callable[[h5py.File, FileWriter], list[str]]
 REGENERATED = {"gem3d_kind", "gem3d_schema_version", "gem3d_version", "created", "content_id"}
 
 
+SLAB_BYTES = 64 << 20
+
+
+def new_id(file: str | os.PathLike, name: object, what: str, where: str) -> str:
+    """`name` if it is an id of the schema's grammar; a GemFileError naming the file if not."""
+    problem = current_schema().id_problem(name)
+    if problem is not None:
+        raise GemFileError(file, f"bad {what} id: {problem}", where)
+    return str(name)
+
+
+def check_readable(obj: h5py.Group | h5py.Dataset) -> None:
+    """Read every dataset under `obj` (HDF5's checksums verify each chunk), so a damaged one is
+    named by file and path instead of surfacing as libhdf5's text when the copy is used."""
+    datasets = [obj] if isinstance(obj, h5py.Dataset) else []
+    if isinstance(obj, h5py.Group):
+        obj.visititems(lambda _, o: datasets.append(o) if isinstance(o, h5py.Dataset) else None)
+    for ds in datasets:
+        if ds.chunks is None or not ds.shape or ds.size == 0:
+            continue  # contiguous data have no filter to fail
+        row = max(1, ds.dtype.itemsize * int(np.prod(ds.shape[1:], dtype=np.int64)))
+        step = max(1, SLAB_BYTES // row)
+        try:
+            for start in range(0, ds.shape[0], step):
+                ds[start : start + step]
+        except (OSError, RuntimeError) as exc:
+            reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            why = f"unreadable data: checksum mismatch or corrupt ({reason})"
+            raise GemFileError(ds.file.filename, why, ds.name) from None
+
+
+def copy_member(src: h5py.Group, name: str, dst: h5py.Group, new_name: str | None = None) -> None:
+    """Copy one member of `src` into `dst` (as `new_name`), its data checked readable first."""
+    obj = src[name]
+    check_readable(obj)
+    src.copy(obj, dst, name=new_name or name)
+
+
 def copy_tree(src: h5py.Group, dst: h5py.Group, skip: set[str] = frozenset()) -> None:
     """Copy src's members and attributes into dst, leaving out the absolute paths in `skip`."""
     for name, value in src.attrs.items():
@@ -31,10 +71,15 @@ def copy_tree(src: h5py.Group, dst: h5py.Group, skip: set[str] = frozenset()) ->
         path = f"{src.name.rstrip('/')}/{name}"
         if path in skip or path == "/specifications":
             continue
-        if any(s.startswith(path + "/") for s in skip):
+        link = src.get(name, getlink=True)
+        if isinstance(link, h5py.SoftLink):  # copied as the link it is, never followed
+            dst[name] = h5py.SoftLink(link.path)
+        elif isinstance(link, h5py.ExternalLink):
+            dst[name] = h5py.ExternalLink(link.filename, link.path)
+        elif any(s.startswith(path + "/") for s in skip):
             copy_tree(src[name], dst.require_group(name), skip)
         else:
-            src.copy(src[name], dst, name=name)
+            copy_member(src, name, dst)
 
 
 def rewrite(
@@ -103,6 +148,8 @@ def drop_subject(src: str, dst: str, subject: str, *, in_place: bool = False) ->
 
 
 def rename_subject(src: str, dst: str, old: str, new: str, *, in_place: bool = False) -> list[str]:
+    new_id(src, new, "new subject", "/subjects")
+
     def edit(f: h5py.File, out: FileWriter) -> list[str]:
         subjects = _members(f, "subjects")
         if old not in subjects:
@@ -112,7 +159,7 @@ def rename_subject(src: str, dst: str, old: str, new: str, *, in_place: bool = F
                 src, f"duplicate subject id {new!r}: it exists already", f"/subjects/{new}"
             )
         copy_tree(f, out.h5, {f"/subjects/{old}"})
-        f.copy(f[f"subjects/{old}"], out.h5.require_group("subjects"), name=new)
+        copy_member(f["subjects"], old, out.h5.require_group("subjects"), new)
         for v in _videos_of(f, old):
             out.h5[f"videos/{v}"].attrs["subject"] = new
         for split in _members(out.h5, "splits"):
@@ -149,6 +196,10 @@ def merge(a: str, b: str, dst: str) -> list[str]:
         if fa.kind != fb.kind:
             raise GemFileError(b, f"is a {fb.kind!r} file, {a} is {fa.kind!r}: can't merge")
         ha, hb = fa.h5, fb.h5
+        for path, h in ((a, ha), (b, hb)):
+            for group in ("subjects", "videos", "sessions"):
+                for name in _members(h, group):
+                    new_id(path, name, group[:-1], f"/{group}/{name}")
         for group, what in (("subjects", "subject"), ("videos", "video")):
             clash = sorted(set(_members(ha, group)) & set(_members(hb, group)))
             if clash:
@@ -167,7 +218,7 @@ def merge(a: str, b: str, dst: str) -> list[str]:
             renamed = _merge_sessions(hb, out, messages)
             for group in ("subjects", "videos"):
                 for name in _members(hb, group):
-                    hb.copy(hb[f"{group}/{name}"], out.h5.require_group(group), name=name)
+                    copy_member(hb[group], name, out.h5.require_group(group))
             for video in _members(hb, "videos"):
                 session = hb[f"videos/{video}"].attrs.get("session")
                 if session in renamed:
@@ -203,9 +254,7 @@ def _merge_sessions(hb: h5py.File, out: FileWriter, messages: list[str]) -> dict
             messages.append(
                 f"session {name} of the second file has its own calibration: kept as {new}"
             )
-        hb.copy(
-            hb[f"sessions/{name}"], out.h5.require_group("sessions"), name=renamed.get(name, name)
-        )
+        copy_member(hb["sessions"], name, out.h5.require_group("sessions"), renamed.get(name, name))
     return renamed
 
 
@@ -223,6 +272,9 @@ def add_split(
     enum = current_schema().enums["split_type"]
     if split_type not in enum:
         raise GemFileError(src, f"unknown split type {split_type!r} (one of {', '.join(enum)})")
+    new_id(src, name, "split", "/splits")
+    for fold in folds:
+        new_id(src, fold, "fold", f"/splits/{name}")
 
     def edit(f: h5py.File, out: FileWriter) -> list[str]:
         if f.attrs.get("gem3d_kind") != "database":

@@ -7,7 +7,9 @@ import click
 from gem3d.dataset import curate as ops
 from gem3d.dataset import migrate as migration
 from gem3d.dataset import splits
+from gem3d.dataset.errors import GemFileError
 from gem3d.dataset.reader import GemFile
+from gem3d.dataset.schema import check_id
 
 from .options import curation_output, message, output_option, resolve_output, seed_option
 
@@ -86,8 +88,13 @@ def split(
     """Add a named train/test subject split to a database."""
     if sum([test is not None, loso, kfold is not None]) != 1:
         raise click.UsageError("give exactly one of --holdout S1,S2 / --loso / --kfold K")
+    try:
+        check_id(name, "split")
+    except ValueError as exc:
+        raise GemFileError(file, f"--name: {exc}", "/splits") from None
     with GemFile(file, ("database",)) as f:
         subjects = sorted(f.subjects)
+    option = f"--holdout {test}" if test is not None else "--loso" if loso else f"--kfold {kfold}"
     try:
         if test is not None:
             folds, kind = (
@@ -98,8 +105,8 @@ def split(
             folds, kind = splits.leave_one_subject_out(subjects), "leave_one_subject_out"
         else:
             folds, kind = splits.kfold(subjects, kfold, seed), "kfold"
-    except ValueError as exc:
-        raise click.BadParameter(str(exc)) from None
+    except ValueError as exc:  # one line naming the file and the option, not a usage text
+        raise GemFileError(file, f"{option}: {exc}", "/subjects") from None
     out = resolve_output(file, output, in_place)
     _report(
         ops.add_split(
