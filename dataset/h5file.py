@@ -12,6 +12,7 @@ import os
 from pathlib import Path
 
 import h5py
+import numpy as np
 
 from .errors import GemFileError, Issue, Severity
 from .schema import SPEC_GROUP, Schema, current_schema, parse_version, shipped_schema
@@ -37,6 +38,15 @@ def open_h5(path: str | os.PathLike, mode: str = "r") -> h5py.File:
 
 def _first_line(exc: BaseException) -> str:
     return str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+
+
+def dtype_matches(spec_dtype: str, dtype: np.dtype) -> bool:
+    """Whether an HDF5 dataset's dtype is the schema's `spec_dtype` ('str', 'bool', numpy's)."""
+    if spec_dtype == "str":
+        return h5py.check_string_dtype(dtype) is not None
+    if spec_dtype == "bool":
+        return dtype == np.bool_
+    return dtype == np.dtype(spec_dtype)
 
 
 def file_kind(f: h5py.File) -> tuple[str, str]:

@@ -14,7 +14,8 @@ import h5py
 import numpy as np
 
 from .errors import GemFileError
-from .h5file import file_kind, open_gem3d
+from .h5file import dtype_matches, file_kind, file_schema, open_gem3d
+from .schema import DatasetSpec
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -223,6 +224,34 @@ class GemFile(Mapping):
     def sessions(self) -> dict[str, Node]:
         return {k: Node(v) for k, v in self._group("sessions").items()}
 
+    def checked(self, path: str, index: Any = (), *, finite: bool = False) -> np.ndarray:
+        """Dataset `path` (or `index` of it) read and checked against the schema of the file's
+        version: present, of its dtype and rank, and finite where the schema (or `finite`)
+        asks. Whatever fails is a GemFileError naming this file and the HDF5 path, so a
+        damaged input is never taken for a problem of the output written from it."""
+        full = "/" + path.strip("/")
+        link = self._f.get(full, getlink=True)
+        if link is None:
+            raise GemFileError(self.path, "missing dataset", full)
+        if not isinstance(link, h5py.HardLink):
+            raise GemFileError(self.path, "refusing to follow a link", full)
+        ds = self._f[full]
+        if not isinstance(ds, h5py.Dataset):
+            raise GemFileError(self.path, "is a group, expected a dataset", full)
+        found = file_schema(self._f)[0].lookup(full)
+        spec = found[0][-1] if found else None
+        if isinstance(spec, DatasetSpec):
+            _check_layout(self.path, full, ds, spec)
+            finite = finite or spec.finite
+        try:
+            data = np.asarray(LazyArray(ds)[index])
+        except (IndexError, ValueError) as exc:
+            raise GemFileError(self.path, f"no item {index!r} ({exc})", full) from None
+        if finite and data.dtype.kind == "f" and not np.isfinite(data).all():
+            at = f" at frame {index}" if isinstance(index, int) else ""
+            raise GemFileError(self.path, f"contains NaN or inf{at}", full)
+        return data
+
     def video(self, video_id: str) -> Video:
         if video_id not in self._group("videos"):
             raise GemFileError(self.path, f"no video {video_id!r}", "/videos")
@@ -252,6 +281,20 @@ class GemFile(Mapping):
         return pd.DataFrame(
             rows, columns=columns + (["valid_frames"] if rows and "valid_frames" in rows[0] else [])
         )
+
+
+def _check_layout(file: Path, path: str, ds: h5py.Dataset, spec: DatasetSpec) -> None:
+    """A dataset's dtype and shape against its spec (fixed sizes; named ones are not bound)."""
+    if not dtype_matches(spec.dtype, ds.dtype):
+        raise GemFileError(file, f"dtype {ds.dtype}, expected {spec.dtype}", path)
+    shape = ds.shape or ()
+    fixed = [d if isinstance(d, int) else None for d in spec.shape]
+    wrong = len(shape) != len(fixed) or any(
+        d is not None and n != d for n, d in zip(shape, fixed, strict=True)
+    )
+    if wrong:
+        want = "(" + ", ".join(str(d) for d in spec.shape) + ")"
+        raise GemFileError(file, f"shape {shape}, expected {want}", path)
 
 
 def open_file(path: str | os.PathLike, kinds: tuple[str, ...] | None = None) -> GemFile:

@@ -23,7 +23,15 @@ import numpy as np
 
 from .content_id import compute_content_id
 from .errors import GemFileError, Issue, Severity
-from .h5file import cached_schema, file_kind, file_schema, foreign_data, link_issues, open_h5
+from .h5file import (
+    cached_schema,
+    dtype_matches,
+    file_kind,
+    file_schema,
+    foreign_data,
+    link_issues,
+    open_h5,
+)
 from .schema import (
     SPEC_GROUP,
     AttributeSpec,
@@ -69,14 +77,6 @@ def _join(path: str, name: str) -> str:
 
 def _is_str(value: object) -> bool:
     return isinstance(value, str | bytes | np.str_ | np.bytes_)
-
-
-def _check_dtype(spec_dtype: str, dtype: np.dtype) -> bool:
-    if spec_dtype == "str":
-        return h5py.check_string_dtype(dtype) is not None
-    if spec_dtype == "bool":
-        return dtype == np.bool_
-    return dtype == np.dtype(spec_dtype)
 
 
 @dataclass
@@ -243,7 +243,7 @@ class _Validator:
         self, spec: DatasetSpec, ds: h5py.Dataset, path: str, scope: dict[str, str]
     ) -> None:
         self.attributes(spec.attributes, ds.attrs, path)
-        if not _check_dtype(spec.dtype, ds.dtype):
+        if not dtype_matches(spec.dtype, ds.dtype):
             self.issues.append(_err(path, f"dtype {ds.dtype}, expected {spec.dtype}"))
             return
         shape = ds.shape or ()

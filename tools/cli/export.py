@@ -23,6 +23,16 @@ def export() -> None:
     """Export meshes and images for looking at."""
 
 
+def _faces(f: GemFile, resolution: str, n_vertices: int) -> np.ndarray:
+    """The generic model's faces at `resolution`, checked to index the `n_vertices` given."""
+    path = f"/model/{resolution}/faces"
+    faces = f.checked(path)
+    if faces.size and (faces.min() < 0 or faces.max() >= n_vertices):
+        span = f"{faces.min()}..{faces.max()}"
+        raise GemFileError(f.path, f"faces index vertices {span}, not 0..{n_vertices - 1}", path)
+    return faces
+
+
 def _frame(f: GemFile, video: str, frame: int) -> int:
     n = f.video(video).n_frames
     if not 0 <= frame < n:
@@ -55,20 +65,21 @@ def mesh(
     if sum([video is not None, subject is not None, generic]) != 1:
         raise click.UsageError("give exactly one of --video V [--frame T] / --subject S / --model")
     with GemFile(file, ("subjects", "database")) as f:
-        faces = f[f"model/{resolution}/faces"].read()
         if generic:
-            V = f[f"model/{resolution}/vertices"].read()
+            V = f.checked(f"model/{resolution}/vertices", finite=True)
         elif subject is not None:
             if subject not in f.subjects:
                 raise GemFileError(file, f"no subject {subject!r}", "/subjects")
-            V = f[f"subjects/{subject}/neutral/{resolution}"].read()
+            V = f.checked(f"subjects/{subject}/neutral/{resolution}", finite=True)
         else:
-            v = f.video(video)
+            f.video(video)
             t = _frame(f, video, frame)
-            V = v[resolution][t]
+            V = f.checked(f"videos/{video}/{resolution}", t, finite=True)
             if local and f.kind == "database":
-                R, T = v["pose/rotation"][t], v["pose/translation"][t]
+                R = f.checked(f"videos/{video}/pose/rotation", t, finite=True)
+                T = f.checked(f"videos/{video}/pose/translation", t, finite=True)
                 V = (V - T) @ R  # X_head = R^T (X - t)
+        faces = _faces(f, resolution, len(V))
     try:
         write_mesh(output, V, faces)
     except ValueError as exc:
@@ -96,16 +107,17 @@ def texture(
             if subject not in f.subjects:
                 raise GemFileError(file, f"no subject {subject!r}", "/subjects")
             key = "texture/albedo" if f.kind == "subjects" else "neutral/texture"
-            image = f[f"subjects/{subject}/{key}"].read()
+            image = f.checked(f"subjects/{subject}/{key}")
         else:
             v = f.video(video)
             t = _frame(f, video, frame)
             if f.kind == "captures" or field is not None:
                 if "raw_fields" not in v:
                     raise GemFileError(file, "no raw fields in this file", f"/videos/{video}")
-                image = v["raw_fields"][t][0 if field != "complement" else 1]
+                fields = f.checked(f"videos/{video}/raw_fields", t)
+                image = fields[0 if field != "complement" else 1]
             elif "texture" in v:
-                image = v["texture"][t]
+                image = f.checked(f"videos/{video}/texture", t)
             else:
                 raise GemFileError(file, "no per-frame texture in this file", f"/videos/{video}")
     write_png(output, np.ascontiguousarray(image))
@@ -126,15 +138,15 @@ def fit_picture(
     """A database frame's fitted mesh and tracked feature points over its texture (RGB
     uint8), and the frame's reason code."""
     camera, geometry = _camera(f, video)
-    v = f.video(video)
-    vertices = v[resolution][t].astype(np.float64)
-    faces = f[f"model/{resolution}/faces"].read()
-    features = v["feature_points"][t] if "feature_points" in v else np.zeros((0, 2))
+    v, at = f.video(video), f"videos/{video}"
+    vertices = f.checked(f"{at}/{resolution}", t, finite=True).astype(np.float64)
+    faces = _faces(f, resolution, len(vertices))
+    features = f.checked(f"{at}/feature_points", t) if "feature_points" in v else np.zeros((0, 2))
     image = fit_overlay(
-        v["texture"][t], camera.project(vertices), faces, facing_camera(vertices, faces),
-        features, geometry=geometry, scale=scale,
+        f.checked(f"{at}/texture", t), camera.project(vertices), faces,
+        facing_camera(vertices, faces), features, geometry=geometry, scale=scale,
     )  # fmt: skip
-    return image, int(v["flags/reason"][t])
+    return image, int(f.checked(f"{at}/flags/reason", t))
 
 
 @export.command()
