@@ -54,7 +54,7 @@ from typing import Any
 import numpy as np
 
 from gem3d.dataset.errors import GemFileError
-from gem3d.dataset.schema import EXPRESSIONS
+from gem3d.dataset.schema import EXPRESSIONS, current_schema
 
 from .rig import PinholeIntrinsics
 
@@ -89,7 +89,6 @@ LAYOUTS = ("textured", "landmarks", "registered")
 DEFAULT_FPS = 25.0  # BU-4DFE's frame rate
 TRUTH_KEYS = ("coarse", "dense", "rotation", "translation", "intensity", "feature_points")
 LAYOUT_HINT = "expected SUBJECT/EXPRESSION/NNNN.ply|.obj|.wrl, e.g. F001/Angry/0000.wrl"
-_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\-]*$")
 _FRAME = re.compile(r"^(\d+)(\..+)$")
 
 
@@ -463,10 +462,9 @@ class ScanFolder:
             inner = [d for d in sorted(subject.iterdir()) if d.is_dir() and d.name[0] != "."]
             if not inner:
                 continue
-            if not _ID.match(subject.name):
-                raise GemFileError(
-                    subject, "a subject folder's name must be an id (letters, digits, _ - .)"
-                )
+            problem = current_schema().id_problem(subject.name)  # the schema's one id grammar
+            if problem is not None:
+                raise GemFileError(subject, f"a subject folder's name must be an id: {problem}")
             found = []
             for folder in inner:
                 expression = expression_of(folder.name)

@@ -32,6 +32,7 @@ import numpy as np
 
 from gem3d.dataset.errors import GemFileError
 from gem3d.dataset.reader import GemFile
+from gem3d.dataset.schema import current_schema
 from gem3d.tools.capture.scan_writers import write_annotation, write_scan_mesh
 from gem3d.tools.capture.scans import ScanUnreadable, read_annotation, read_mesh
 from gem3d.tools.face.topology import FaceModel, generic_model
@@ -90,6 +91,10 @@ class Annotations:
         out = cls(path=path)
         for file in sorted(path.iterdir()):
             suffix = file.suffix.lower()
+            if suffix in (VIDEO_SUFFIX, *NEUTRAL_SUFFIXES):  # named by a video or subject id
+                problem = current_schema().id_problem(file.stem)
+                if problem is not None:
+                    raise GemFileError(file, f"an annotation file is named by an id: {problem}")
             if suffix == VIDEO_SUFFIX:
                 out.feature_points[file.stem] = _first_frame_points(file, model)
             elif suffix in NEUTRAL_SUFFIXES:
