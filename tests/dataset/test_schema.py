@@ -1,8 +1,5 @@
-from pathlib import Path
-
 import h5py
 import pytest
-import yaml
 
 from gem3d.dataset import open_file, validate
 from gem3d.dataset.schema import (
@@ -13,6 +10,7 @@ from gem3d.dataset.schema import (
     Schema,
     current_schema,
     parse_version,
+    shipped_schema,
 )
 
 
@@ -90,7 +88,7 @@ def test_optional_if_takes_one_name_or_a_list():
 def test_files_of_older_minor_versions_still_open_and_validate(example, version):
     """1.1.0 only added optional members and 1.2.0 the `model` kind: a database written with
     an older minor version reads and validates."""
-    old = yaml.safe_load((Path(__file__).parent / "data" / f"gem3d-{version}.yaml").read_text())
+    old = shipped_schema(version).document  # every released minor version ships in schemas/
     assert old["version"] == version and "model" not in old["kinds"]
     p = example()
     with h5py.File(p, "r+") as f:
@@ -102,3 +100,12 @@ def test_files_of_older_minor_versions_still_open_and_validate(example, version)
     assert validate(p) == [] and validate(p, against="current") == []
     with open_file(p) as f:
         assert f.schema_version == version and len(f.videos) == 4
+
+
+def test_every_released_minor_version_ships():
+    """The last document of each minor version in the history of gem3d-1.yaml ships in
+    schemas/ (validate checks a file against it, not against the copy the file caches)."""
+    for version in ("1.0.0", "1.1.0", "1.2.0", current_schema().version):
+        schema = shipped_schema(version)
+        assert schema is not None and schema.version == version
+    assert shipped_schema("1.99.0") is None and shipped_schema("not a version") is None

@@ -153,7 +153,8 @@ def test_missing_cached_schema_falls_back_to_current(example):
     """Checked against the shipped schema by default, the missing cache is one missing group;
     asked for the cached copy, validate says it is missing and uses the current schema."""
     p = edit(example(), lambda f: f.__delitem__("specifications"))
-    assert [(i.path, i.reason) for i in errors(p)] == [("/specifications", "missing required group")]
+    found = [(i.path, i.reason) for i in errors(p)]
+    assert found == [("/specifications", "missing required group")]
     found = errors(p, against="cached")
     assert "cached schema document is missing" in found[0].reason
     assert [i.path for i in found[1:]] == ["/specifications"]

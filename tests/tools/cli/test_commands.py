@@ -7,6 +7,7 @@ import pytest
 from click.testing import CliRunner
 
 from gem3d.dataset import open_file, validate
+from gem3d.dataset.content_id import compute_content_id
 from gem3d.tools.cli.main import cli
 
 
@@ -37,9 +38,14 @@ def test_validate_good_and_bad(example):
 
 
 def test_validate_strict_warnings(example):
+    """A member the schema does not know is a warning (in a file written with it: its content
+    id counts it); added after writing, the stale content id is an error."""
     p = example()
     with h5py.File(p, "r+") as f:
         f["extra"] = 1
+    assert "/@content_id: error: stored sha256:" in run("validate", p, code=1).output
+    with h5py.File(p, "r+") as f:
+        f.attrs["content_id"] = compute_content_id(f)
     run("validate", p)
     run("validate", "--strict", p, code=1)
 
