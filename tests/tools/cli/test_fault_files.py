@@ -3,6 +3,7 @@ to mislead it. Each probe: the exit code, one line on stderr, no traceback, noth
 behind where the output would go, and the input unchanged."""
 
 import json
+import os
 from pathlib import Path
 
 import h5py
@@ -31,6 +32,11 @@ def probe(args, watch: Path, inputs: list[Path], *, code: int = 1, cwd: Path | N
     """Run gem3d ARGS and assert a clean failure that changed none of `inputs`."""
     before = {p: digest(p) for p in inputs}
     result = run(args, watch, cwd=cwd)
+    if table := os.environ.get("GEM3D_PROBE_TABLE"):  # a row of the suite's table
+        with open(table, "a", encoding="utf-8") as fh:
+            row = [" ".join(str(a) for a in args[:2]), str(result.code), str(len(result.lines))]
+            line = result.lines[0] if result.lines else ""
+            fh.write(json.dumps([*row, sorted(result.left_behind), line]) + "\n")
     result.assert_clean_failure(code)
     assert {p: digest(p) for p in inputs} == before
     return result
