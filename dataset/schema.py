@@ -177,7 +177,7 @@ class Schema:
             },
             root=root,
             document=doc,
-            id_pattern=str(doc.get("ids", {}).get("pattern", ID_PATTERN)),
+            id_pattern=_id_pattern(doc),
         )
 
     def lookup(self, path: str) -> tuple[list[GroupSpec | DatasetSpec], dict[str, str]] | None:
@@ -215,6 +215,16 @@ class Schema:
             if spec.name == name:
                 return spec
         return None
+
+
+def _id_pattern(doc: dict) -> str:
+    """The document's id grammar (a regular expression), ValueError if it does not compile."""
+    pattern = str((doc.get("ids") or {}).get("pattern", ID_PATTERN))
+    try:
+        re.compile(pattern)
+    except re.error as exc:
+        raise ValueError(f"ids.pattern is not a regular expression ({exc})") from None
+    return pattern
 
 
 def _common(d: dict) -> dict:

@@ -89,3 +89,13 @@ def test_merge_refuses_a_file_with_a_bad_id(example, tmp_path):
     with pytest.raises(GemFileError, match=r"b\.h5:/subjects/bad name: bad subject id"):
         curate.merge(str(a), str(b), str(tmp_path / "m.h5"))
     assert not (tmp_path / "m.h5").exists()
+
+
+def test_a_cached_grammar_that_is_not_a_regular_expression_is_refused():
+    """A version gem3d does not ship is read from its cache: a broken pattern there is an
+    unreadable schema (one issue), not a crash."""
+    from gem3d.dataset.schema import Schema
+
+    doc = current_schema().document | {"ids": {"pattern": "(["}}
+    with pytest.raises(ValueError, match="ids.pattern is not a regular expression"):
+        Schema.from_document(doc)
