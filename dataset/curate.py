@@ -35,13 +35,36 @@ def new_id(file: str | os.PathLike, name: object, what: str, where: str) -> str:
     return str(name)
 
 
-def check_readable(obj: h5py.Group | h5py.Dataset) -> None:
-    """Read every dataset under `obj` (HDF5's checksums verify each chunk), so a damaged one is
+def uncached(f: h5py.File, path: str) -> h5py.Dataset:
+    """A dataset opened without a chunk cache. HDF5 2.0 corrupts its heap when it copies
+    (H5Ocopy) a dataset whose partial last chunk sits in the cache from an earlier read; the
+    cache belongs to the open dataset, so no other handle on it may be open while it is read."""
+    dapl = h5py.h5p.create(h5py.h5p.DATASET_ACCESS)
+    dapl.set_chunk_cache(0, 0, 1.0)
+    return h5py.Dataset(h5py.h5d.open(f.id, path.encode(), dapl=dapl))
+
+
+def dataset_paths(src: h5py.Group, name: str) -> list[str]:
+    """The absolute paths of the datasets at or under ``src[name]`` (none left open)."""
+    base = f"{src.name.rstrip('/')}/{name}"
+    if src.get(name, getclass=True) is h5py.Dataset:
+        return [base]
+    found: list[str] = []
+    src[name].visit(
+        lambda n: (
+            found.append(f"{base}/{n}")
+            if src.file.get(f"{base}/{n}", getclass=True) is h5py.Dataset
+            else None
+        )
+    )
+    return found
+
+
+def check_readable(f: h5py.File, paths: list[str]) -> None:
+    """Read every dataset at `paths` (HDF5's checksums verify each chunk), so a damaged one is
     named by file and path instead of surfacing as libhdf5's text when the copy is used."""
-    datasets = [obj] if isinstance(obj, h5py.Dataset) else []
-    if isinstance(obj, h5py.Group):
-        obj.visititems(lambda _, o: datasets.append(o) if isinstance(o, h5py.Dataset) else None)
-    for ds in datasets:
+    for path in paths:
+        ds = uncached(f, path)
         if ds.chunks is None or not ds.shape or ds.size == 0:
             continue  # contiguous data have no filter to fail
         row = max(1, ds.dtype.itemsize * int(np.prod(ds.shape[1:], dtype=np.int64)))
@@ -52,14 +75,13 @@ def check_readable(obj: h5py.Group | h5py.Dataset) -> None:
         except (OSError, RuntimeError) as exc:
             reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
             why = f"unreadable data: checksum mismatch or corrupt ({reason})"
-            raise GemFileError(ds.file.filename, why, ds.name) from None
+            raise GemFileError(f.filename, why, path) from None
 
 
 def copy_member(src: h5py.Group, name: str, dst: h5py.Group, new_name: str | None = None) -> None:
     """Copy one member of `src` into `dst` (as `new_name`), its data checked readable first."""
-    obj = src[name]
-    check_readable(obj)
-    src.copy(obj, dst, name=new_name or name)
+    check_readable(src.file, dataset_paths(src, name))
+    src.copy(name, dst, name=new_name or name)
 
 
 def copy_tree(src: h5py.Group, dst: h5py.Group, skip: set[str] = frozenset()) -> None:
