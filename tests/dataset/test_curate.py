@@ -127,16 +127,11 @@ def test_add_split_checks_subjects(example, tmp_path):
 def test_a_member_with_a_partial_last_chunk_is_read_then_copied_intact(tmp_path):
     """HDF5 2.0 corrupts its heap copying a dataset whose partial chunk is cached by a read:
     the readability check reads without a cache (this test aborted the interpreter)."""
-    import h5py
-    import numpy as np
-
-    from gem3d.dataset.curate import copy_member
-
     data = np.arange(21 * 300 * 3, dtype=np.float32).reshape(21, 300, 3)
     with h5py.File(tmp_path / "a.h5", "w") as h5:
         h5.create_dataset("g/v", data=data, chunks=(20, 300, 3), maxshape=(None, 300, 3),
                           compression="gzip", fletcher32=True)  # fmt: skip
     with h5py.File(tmp_path / "a.h5", "r") as src, h5py.File(tmp_path / "b.h5", "w") as dst:
-        copy_member(src, "g", dst)
-        copy_member(src["g"], "v", dst, "w")
+        curate.copy_member(src, "g", dst)
+        curate.copy_member(src["g"], "v", dst, "w")
         assert np.array_equal(dst["g/v"][()], data) and np.array_equal(dst["w"][()], data)
