@@ -23,6 +23,11 @@ tracker's share of the error, once with the mouth's skin tracked by Lucas-Kanade
 (`gem3d.tools.register.skin_flow`) adds, and once without the lips' edges and the mouth's
 corners seen in the texture (`RegistrationParams(opening_weight=0)`), to show what
 `gem3d.tools.register.mouth_opening` adds.
+
+The registered videos are also scored as a built database is (`registration_score`: camera
+frame, pose removed, Procrustes; per video, expression and region), and `run_seeds` repeats
+the whole for several seeds and gives the spread; `run_databases` scores built databases
+(every video and frame) instead of registering here.
 """
 
 from __future__ import annotations
@@ -52,6 +57,10 @@ from gem3d.tools.synth.subjects_file import write_subjects
 
 from .aligned_error import aligned_local
 from .error_maps import error_sheet
+from .registration_score import Fit, ScoredVideo, score_videos
+from .registration_table import format_score
+from .score_database import score_database
+from .seed_spread import format_spread, spread
 
 SEEN_MM = 4.0  # within half a stripe spacing (about 5 mm) and a bit of a decoded point
 TARGETS = {"coarse_rms_mm": 1.5, "mouth_p95_mm": 3.0, "drift_px": 1.0, "rotation_deg": 1.0}
@@ -134,6 +143,25 @@ def score_video(r: RegisteredVideo) -> dict:
         "lost": float(drift["lost"]),
         "intensity_corr": correlation(r.intensity, gt["intensity"]),
     }
+
+
+def score_registered(registered: list[RegisteredVideo]) -> dict:
+    """The registered videos scored as a built database is (`registration_score`), against
+    the truth copied along with each, in the generic model's regions."""
+    model = generic_model()
+    regions = {"coarse": model.coarse_regions, "dense": model.dense_regions}
+    return score_videos(
+        (
+            ScoredVideo(
+                r.video_id,
+                r.attrs,
+                Fit(r.coarse, r.dense, r.rotation, r.translation, r.valid, r.reason),
+                r.ground_truth,
+            )
+            for r in registered
+        ),
+        regions,
+    )
 
 
 def one_per_expression(ids: list[str], expressions: dict[str, str], n: int) -> list[str]:
@@ -242,6 +270,7 @@ def run(
             agreed = Annotations(consensus=consensus_of(f, chosen))
             registered = _register(f, chosen, agreed)
             rows = [score_video(r) for r in registered]
+            score = score_registered(registered)
             written = _write_figures(registered, Path(figures)) if figures is not None else []
             del registered
             variants = {
@@ -269,6 +298,7 @@ def run(
         "seed": seed,
         "rows": rows,
         "mean": mean,
+        "score": score,
         "noise_sweep": {str(k): v for k, v in sweep.items()},
         **{k: _mean(v) for k, v in variant_rows.items()},
         **{f"{k}_rows": v for k, v in variant_rows.items()},
@@ -276,6 +306,27 @@ def run(
         "checks": checks,
         "figures": written,
     }
+
+
+def run_seeds(seeds: list[int], figures: Path | None = None) -> dict:
+    """`run` for each seed (figures into `figures`/seed-N), and the spread of their scores."""
+    results = {}
+    for seed in seeds:
+        folder = {} if figures is None else {"figures": figures / f"seed-{seed}"}
+        results[str(seed)] = run(seed=seed, **folder)
+    return {
+        "seeds": results,
+        "spread": spread({f"seed {k}": r["score"] for k, r in results.items()}),
+    }
+
+
+def run_databases(databases: list[Path]) -> dict:
+    """Built databases scored against their truth, every video and frame; with two or more,
+    the spread of their scores too."""
+    scores = {str(path): score_database(path) for path in databases}
+    if len(scores) == 1:
+        return next(iter(scores.values()))
+    return {"databases": scores, "spread": spread(scores)}
 
 
 def _write_figures(registered: list[RegisteredVideo], folder: Path) -> list[str]:
@@ -309,6 +360,19 @@ TABLE_KEYS = (
 
 
 def format_report(result: dict) -> str:
+    """The text report of any of `run`, `run_seeds` and `run_databases`."""
+    if "database" in result:
+        return format_score(result, f"registration scored against the truth: {result['database']}")
+    if "databases" in result:
+        parts = [format_report(score) for score in result["databases"].values()]
+        return "\n\n".join([*parts, format_spread(result["spread"])])
+    if "seeds" in result:
+        parts = [format_report(one) for one in result["seeds"].values()]
+        return "\n\n".join([*parts, format_spread(result["spread"])])
+    return _format_preset(result)
+
+
+def _format_preset(result: dict) -> str:
     columns = ("coarse", "c p95", "seen", "unseen", "mouth95", "dense", "d p95", "dmouth95")
     head = f"{'video':16s} {'frames/all':10s}" + "".join(f" {c:>8s}" for c in columns)
     head += f" {'rot deg':>7s} {'drift':>7s} {'lost':>6s}"
@@ -393,5 +457,11 @@ def format_report(result: dict) -> str:
         *(f"figure: {path}" for path in result.get("figures", [])),
         f"targets: coarse RMS <= {t['coarse_rms_mm']} mm, mouth p95 <= {t['mouth_p95_mm']} mm,"
         f" drift <= {t['drift_px']} px, rotation <= {t['rotation_deg']} deg: {verdict}",
+        "",
+        format_score(
+            result["score"],
+            f"the same videos scored as a built database is (seed {result['seed']}, every"
+            " scored frame)",
+        ),
     ]
     return "\n".join(lines)

@@ -128,24 +128,71 @@ def bench(ctx: click.Context, stage: str | None, repeat: int | None, as_json: bo
         ctx.exit(1)
 
 
+def _seed_list(ctx: click.Context, param: click.Parameter, value: str | None) -> list[int]:
+    """--seeds 0,1,2 -> [0, 1, 2]."""
+    if value is None:
+        return []
+    try:
+        return [int(x) for x in value.split(",") if x.strip()]
+    except ValueError:
+        raise click.BadParameter(f"{value!r} is not a comma-separated list of integers") from None
+
+
+def _entry(module, name: str, stage: str, what: str, hint: str):
+    """The stage module's function `name`, or a usage error saying the stage has none."""
+    if not hasattr(module, name):
+        raise click.BadParameter(f"stage {stage!r} {what}", param_hint=hint)
+    return getattr(module, name)
+
+
 @eval_group.command()
 @click.argument("stage")
-@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the synthetic data.")
+@click.argument("databases", nargs=-1, type=click.Path(exists=True, dir_okay=False))
+@click.option("--seed", type=int, help="Seed of the synthetic data.  [default: 0]")
+@click.option(
+    "--seeds",
+    callback=_seed_list,
+    help="Several seeds, comma-separated (0,1,2): each scored, and the spread.",
+)
 @click.option("--json", "as_json", is_flag=True, help="Results as JSON.")
 @click.option(
     "--figures",
     type=click.Path(file_okay=False),
     help="Also write the stage's figures (PNG) into this folder.",
 )
-def accuracy(stage: str, seed: int, as_json: bool, figures: str | None) -> None:
-    """Measure STAGE against the simulator's ground truth."""
+def accuracy(
+    stage: str,
+    databases: tuple[str, ...],
+    seed: int | None,
+    seeds: list[int],
+    as_json: bool,
+    figures: str | None,
+) -> None:
+    """Measure STAGE against the simulator's ground truth.
+
+    Without DATABASES, synthesise data of --seed (or of each of --seeds) and score it; with
+    DATABASES (registration), score those built databases' every video and frame against the
+    ground truth they carry, and with two or more the spread between them.
+    """
     if stage not in ACCURACY:
         known = ", ".join(sorted(ACCURACY)) or "none yet (capture and registration add theirs)"
         raise click.BadParameter(f"unknown stage {stage!r}; available: {known}", param_hint="STAGE")
-    options = {"seed": seed}
+    module = importlib.import_module(ACCURACY[stage])
+    if databases and (seed is not None or seeds):
+        raise click.BadParameter("a database is scored as built: no seed", param_hint="--seed")
+    if seed is not None and seeds:
+        raise click.BadParameter("give --seed or --seeds, not both", param_hint="--seeds")
+    if databases:
+        run = _entry(module, "run_databases", stage, "scores no database", "DATABASES")
+        options: dict = {"databases": [Path(d) for d in databases]}
+    elif seeds:
+        run = _entry(module, "run_seeds", stage, "runs no several seeds", "--seeds")
+        options = {"seeds": seeds}
+    else:
+        run, options = module.run, {"seed": 0 if seed is None else seed}
     if figures is not None:
-        run = importlib.import_module(ACCURACY[stage]).run
         if "figures" not in inspect.signature(run).parameters:
             raise click.BadParameter(f"stage {stage!r} draws no figures", param_hint="--figures")
         options["figures"] = Path(figures)
-    _run(ACCURACY, stage, as_json, **options)
+    result = run(**options)
+    click.echo(json.dumps(result, indent=2) if as_json else module.format_report(result))
