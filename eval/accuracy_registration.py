@@ -320,10 +320,14 @@ def run_seeds(seeds: list[int], figures: Path | None = None) -> dict:
     }
 
 
-def run_databases(databases: list[Path]) -> dict:
-    """Built databases scored against their truth, every video and frame; with two or more,
+def run_databases(databases: list[Path], figures: Path | None = None) -> dict:
+    """Built databases scored against their truth, every video and frame (with `figures`,
+    their error maps, in a folder per database when there are several); with two or more,
     the spread of their scores too."""
-    scores = {str(path): score_database(path) for path in databases}
+    scores = {}
+    for k, path in enumerate(databases, 1):
+        folder = figures if figures is None or len(databases) == 1 else figures / f"{k}-{path.stem}"
+        scores[str(path)] = score_database(path, folder)
     if len(scores) == 1:
         return next(iter(scores.values()))
     return {"databases": scores, "spread": spread(scores)}
@@ -362,7 +366,10 @@ TABLE_KEYS = (
 def format_report(result: dict) -> str:
     """The text report of any of `run`, `run_seeds` and `run_databases`."""
     if "database" in result:
-        return format_score(result, f"registration scored against the truth: {result['database']}")
+        title = f"registration scored against the truth: {result['database']}"
+        return "\n".join(
+            [format_score(result, title), *(f"figure: {p}" for p in result["figures"])]
+        )
     if "databases" in result:
         parts = [format_report(score) for score in result["databases"].values()]
         return "\n\n".join([*parts, format_spread(result["spread"])])

@@ -24,8 +24,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gem3d.dataset.schema import current_schema
-from gem3d.tools.face.pose import rigid_align
 
+from .aligned_error import aligned_to, local_meshes
 from .error_pool import ErrorPool
 
 RESOLUTIONS = ("coarse", "dense")
@@ -156,7 +156,9 @@ def _number(x: float) -> float | None:
     return None if not np.isfinite(x) else float(x)
 
 
-def _vertex_errors(posed: np.ndarray, fit: Fit, truth: Mapping[str, np.ndarray], res: str):
+def _vertex_errors(
+    posed: np.ndarray, fit: Fit, truth: Mapping[str, np.ndarray], res: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per-vertex errors (T, V) in the camera frame (every frame) and, over the valid frames,
     local and Procrustes-aligned."""
     true_local = np.asarray(truth[res], np.float64)
@@ -165,11 +167,9 @@ def _vertex_errors(posed: np.ndarray, fit: Fit, truth: Mapping[str, np.ndarray],
     true_posed = true_local @ true_r.transpose(0, 2, 1) + true_t[:, None]  # R* x + t*, per row
     camera = np.linalg.norm(posed - true_posed, axis=2)
     valid = np.flatnonzero(fit.valid)
-    rotation = np.asarray(fit.rotation, np.float64)[valid]
-    translation = np.asarray(fit.translation, np.float64)[valid]
-    local = (posed[valid] - translation[:, None]) @ rotation  # R^T (x - t), per row
+    local = local_meshes(posed[valid], fit.rotation[valid], fit.translation[valid])
     target = true_local[valid]
-    aligned = np.stack([rigid_align(x, y) for x, y in zip(local, target, strict=True)])
+    aligned = aligned_to(local, target)
     return (
         camera,
         np.linalg.norm(local - target, axis=2),

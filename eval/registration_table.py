@@ -42,19 +42,26 @@ def _rows(score: dict) -> list[tuple[str, str, dict]]:
     return [*rows, ("[all]", "", score["pooled"])]
 
 
+def _width(score: dict) -> int:
+    """The label column's width: the longest video id's."""
+    return max([16, *(len(label) for label, _, _ in _rows(score))])
+
+
 def mesh_table(score: dict, res: str) -> list[str]:
     """One mesh's errors (mm): a row per video, per expression and pooled."""
-    head = f"{'':16s} {'group':10s}" + "".join(f" {h:>8s}" for h, _, _ in MESH_COLUMNS)
+    w = _width(score)
+    head = f"{'':{w}s} {'group':10s}" + "".join(f" {h:>8s}" for h, _, _ in MESH_COLUMNS)
     lines = [f"{res} mesh (mm)", head]
     for label, group, s in _rows(score):
         cells = "".join(_cell(s[res][form][key]).rjust(9) for _, form, key in MESH_COLUMNS)
-        lines.append(f"{label:16s} {group:10s}{cells}")
+        lines.append(f"{label:{w}s} {group:10s}{cells}")
     return lines
 
 
 def pose_table(score: dict) -> list[str]:
     """Head rotation errors (deg), frames scored and flagged, flagged frames' camera error."""
-    head = f"{'':16s} {'scored/all':>10s} {'flagged':>7s}" + "".join(
+    w = _width(score)
+    head = f"{'':{w}s} {'scored/all':>10s} {'flagged':>7s}" + "".join(
         f" {h:>8s}" for h, _ in ROTATION_COLUMNS
     )
     lines = ["head rotation (deg) and flagged frames", head + "  flagged cam RMS c/d (mm), reasons"]
@@ -63,7 +70,7 @@ def pose_table(score: dict) -> list[str]:
         flagged = s["flagged_camera_rms_mm"]
         reasons = ", ".join(f"{k} {n}" for k, n in s["flagged_reasons"].items())
         lines.append(
-            f"{label:16s} {frames:>10s} {s['flagged_frames']:7d}"
+            f"{label:{w}s} {frames:>10s} {s['flagged_frames']:7d}"
             + "".join(f" {_cell(s['rotation'][k])}" for _, k in ROTATION_COLUMNS)
             + (f"  {_cell(flagged['coarse'], 0)} / {_cell(flagged['dense'], 0)}, {reasons}"
                if s["flagged_frames"] else "")

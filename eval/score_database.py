@@ -3,7 +3,8 @@
 The database is read one video at a time (its meshes, pose, flags and ground truth), scored
 and dropped, so a database of any size is scored in the memory of its largest video. Videos
 without a `ground_truth` group (a published hidden split, a lab's own scans) are listed as
-skipped, not scored.
+skipped, not scored. With a figures folder, each expression's videos' error maps
+(`error_maps`) are drawn as they are read, one sheet per expression.
 """
 
 from __future__ import annotations
@@ -13,11 +14,13 @@ from pathlib import Path
 
 import numpy as np
 
+from gem3d.dataset.export import write_png
 from gem3d.dataset.reader import GemFile
 
-from .registration_score import RESOLUTIONS, Fit, Regions, ScoredVideo, score_videos
+from .error_maps import error_row, labelled_sheet
+from .registration_score import RESOLUTIONS, Fit, Regions, ScoredVideo, group_of, score_videos
 
-TRUTH = ("coarse", "dense", "rotation", "translation")
+TRUTH = ("coarse", "dense", "rotation", "translation", "intensity")
 
 
 def regions_of(f: GemFile) -> Regions:
@@ -50,11 +53,36 @@ def _videos(f: GemFile, skipped: list[str]) -> Iterator[ScoredVideo]:
         yield ScoredVideo(video_id, video.attrs, fit, truth)
 
 
-def score_database(path: str | Path) -> dict:
-    """The database's registration scored against its truth (see `registration_score`)."""
+def _drawing(
+    videos: Iterator[ScoredVideo], rows: dict[str, list[tuple[str, np.ndarray]]]
+) -> Iterator[ScoredVideo]:
+    """The videos passed on, each one's error-map row added to its group's first."""
+    for v in videos:
+        if v.fit.valid.any():
+            row = error_row(v.fit.dense, v.fit.rotation, v.fit.translation, v.fit.valid, v.truth)
+            rows.setdefault(group_of(v.attrs), []).append((v.video_id, row))
+        yield v
+
+
+def _write_maps(rows: dict[str, list[tuple[str, np.ndarray]]], folder: Path) -> list[str]:
+    folder.mkdir(parents=True, exist_ok=True)
+    written = []
+    for group, named in sorted(rows.items()):
+        path = folder / f"registration-errors-{group}.png"
+        write_png(path, labelled_sheet([r for _, r in named], [n for n, _ in named]))
+        written.append(str(path))
+    return written
+
+
+def score_database(path: str | Path, figures: Path | None = None) -> dict:
+    """The database's registration scored against its truth (see `registration_score`); with
+    `figures`, its error maps written there, a sheet per expression."""
     skipped: list[str] = []
+    maps: dict[str, list[tuple[str, np.ndarray]]] = {}
     with GemFile(path, kinds=("database",)) as f:
-        result = score_videos(_videos(f, skipped), regions_of(f))
+        videos = _videos(f, skipped)
+        result = score_videos(videos if figures is None else _drawing(videos, maps), regions_of(f))
     if not result["videos"]:
         raise ValueError(f"{path}: no video carries ground truth to score against")
-    return {"database": str(path), **result, "skipped": skipped}
+    written = _write_maps(maps, Path(figures)) if figures is not None else []
+    return {"database": str(path), **result, "skipped": skipped, "figures": written}

@@ -273,9 +273,15 @@ def test_flagged_frames_are_counted_apart_not_scored(oracle_db, tmp_path):
             assert max(_figures(pooled, res, form)) < 1e-3
         assert abs(pooled["flagged_camera_rms_mm"][res] - 5.0) < 0.01
     assert all(v["flagged_frames"] == 2 for v in result["videos"])
-    text = CliRunner().invoke(cli, ["eval", "accuracy", "registration", str(path)])
+    figures = tmp_path / "figs"
+    text = CliRunner().invoke(
+        cli, ["eval", "accuracy", "registration", str(path), "--figures", str(figures)]
+    )
     assert text.exit_code == 0, text.output
     assert "bridged 2" in text.output and "[all]" in text.output and "mouth" in text.output
+    maps = sorted(figures.glob("registration-errors-*.png"))  # a sheet per expression
+    assert [m.stem.rsplit("-", 1)[1] for m in maps] == sorted(EXPRESSIONS)
+    assert f"figure: {maps[0]}" in text.output and maps[0].stat().st_size > 10_000
 
 
 def test_the_command_scores_databases_and_their_spread(oracle_db, tmp_path):
