@@ -236,11 +236,39 @@ def score_videos(videos: Iterable[ScoredVideo], regions: Regions) -> dict:
     return {
         "videos": rows,
         "expressions": {g: t.summary() for g, t in sorted(by_group.items())},
+        "subjects": subject_poses(rows),
         "pooled": summary,
         "headline": headline,
         "targets": TARGETS,
         "checks": {k: headline[k] is not None and headline[k] <= v for k, v in TARGETS.items()},
     }
+
+
+def subject_poses(rows: list[dict]) -> dict[str, dict]:
+    """Per subject, from its videos' rows: the head frame's turn against the truth's (absolute
+    rotation; a constant per subject where the head frame is tilted, which the relative
+    figure hides), the relative rotation and the coarse camera-frame RMS, over scored frames."""
+    out: dict[str, dict] = {}
+    for subject in sorted({str(r["subject"]) for r in rows}):
+        mine = [r for r in rows if str(r["subject"]) == subject and r["scored_frames"]]
+        if not mine:
+            continue
+        n = np.array([r["scored_frames"] for r in mine], np.float64)
+        rot = [r["rotation"] for r in mine]
+        rms = np.array([r["coarse"]["camera"]["rms_mm"] for r in mine])
+        out[subject] = {
+            "videos": len(mine),
+            "scored_frames": int(n.sum()),
+            "absolute_mean_deg": float(
+                np.average([x["absolute_mean_deg"] for x in rot], weights=n)
+            ),
+            "absolute_max_deg": float(max(x["absolute_max_deg"] for x in rot)),
+            "relative_mean_deg": float(
+                np.average([x["relative_mean_deg"] for x in rot], weights=n)
+            ),
+            "coarse_camera_rms_mm": float(np.sqrt(np.average(rms**2, weights=n))),  # same V
+        }
+    return out
 
 
 def _worst(rows: list[dict]) -> dict | None:

@@ -96,6 +96,22 @@ def region_table(score: dict) -> list[str]:
     return lines
 
 
+def subject_table(score: dict) -> list[str]:
+    """Per subject: its head frame's turn against the truth's, relative rotation, camera RMS."""
+    lines = [
+        "per subject: head rotation against the truth's (deg), coarse camera-frame RMS (mm)",
+        f"{'subject':10s} {'videos':>6s} {'absolute':>8s} {'abs max':>8s} {'relative':>8s}"
+        f" {'cam RMS':>8s}",
+    ]
+    for subject, s in score.get("subjects", {}).items():
+        lines.append(
+            f"{subject:10s} {s['videos']:6d} {_cell(s['absolute_mean_deg'])}"
+            f" {_cell(s['absolute_max_deg'])} {_cell(s['relative_mean_deg'])}"
+            f" {_cell(s['coarse_camera_rms_mm'])}"
+        )
+    return lines
+
+
 def target_lines(score: dict) -> list[str]:
     """The headline figures against issue 26's targets."""
     h, checks = score["headline"], score["checks"]
@@ -111,7 +127,8 @@ def format_score(score: dict, title: str) -> str:
     skipped = score.get("skipped") or []
     lines = [title, LEGEND, ""]
     lines += [*mesh_table(score, "coarse"), "", *mesh_table(score, "dense"), ""]
-    lines += [*pose_table(score), "", *region_table(score), "", *target_lines(score)]
+    lines += [*pose_table(score), "", *subject_table(score), "", *region_table(score), ""]
+    lines += target_lines(score)
     if skipped:
         lines.append(f"skipped (no ground truth): {', '.join(skipped)}")
     return "\n".join(lines)

@@ -129,6 +129,8 @@ def test_the_command_writes_its_figures(monkeypatch, tmp_path):
     assert "tracked by Lucas-Kanade alone" in result.output
     assert "not to their edges and the mouth's corners in the texture" in result.output
     assert "neutrals the videos started from: S01_anger consensus" in result.output
+    assert "the same videos scored as a built database is (seed 0" in result.output
+    assert "coarse mesh (mm)" in result.output and "per subject" in result.output
     refused = CliRunner().invoke(cli, ["eval", "accuracy", "capture", "--figures", "x"])
     assert refused.exit_code == 2 and "draws no figures" in refused.output
 
@@ -215,7 +217,9 @@ def test_a_rigid_offset_shows_in_the_camera_frame_and_vanishes_with_the_pose(ora
         assert max(_figures(moved, res, "local")) < 1e-3  # the pose moved with the meshes
         assert max(_figures(moved, res, "procrustes")) < 1e-3
     assert max(moved["rotation"].values()) < 1e-3
-    tilted = run_databases([_changed(oracle_db, tmp_path, _tilt, "tilt.h5")])["pooled"]
+    tilted_db = run_databases([_changed(oracle_db, tmp_path, _tilt, "tilt.h5")])
+    assert abs(tilted_db["subjects"]["S01"]["absolute_mean_deg"] - 2.0) < 1e-3
+    tilted = tilted_db["pooled"]
     assert max(_figures(tilted, "coarse", "camera")) < 1e-3  # the meshes are right
     assert tilted["coarse"]["local"]["rms_mm"] > 1.0  # the head frame's tilt shows locally
     assert max(_figures(tilted, "coarse", "procrustes")) < 1e-3
