@@ -11,12 +11,16 @@ import numpy as np
 
 from .registration_score import TARGETS
 
-#: the headline figures spread over draws (the rest of a headline names, or counts)
-SPREAD_KEYS = (
-    "coarse_rms_mm", "coarse_mouth_p95_mm", "dense_rms_mm", "dense_mouth_p95_mm",
-    "coarse_procrustes_rms_mm", "coarse_procrustes_mouth_p95_mm",
-    "worst_video_coarse_mouth_p95_mm", "relative_rotation_deg", "absolute_rotation_deg",
-)  # fmt: skip
+#: the headline figures spread over draws (the rest of a headline names, or counts), with
+#: their column headers
+HEADERS = {
+    "coarse_rms_mm": "coarse", "coarse_mouth_p95_mm": "c mouth95", "dense_rms_mm": "dense",
+    "dense_mouth_p95_mm": "d mouth95", "coarse_procrustes_rms_mm": "c proc",
+    "coarse_procrustes_mouth_p95_mm": "c procM95",
+    "worst_video_coarse_mouth_p95_mm": "worst cM95", "relative_rotation_deg": "rot rel",
+    "absolute_rotation_deg": "rot abs",
+}  # fmt: skip
+SPREAD_KEYS = tuple(HEADERS)
 
 
 def spread(scores: dict[str, dict]) -> dict:
@@ -53,15 +57,17 @@ def spread(scores: dict[str, dict]) -> dict:
 def format_spread(result: dict) -> str:
     """Each draw's headline figures on a line, then min, max and mean, and the worst video."""
     keys = [k for k in SPREAD_KEYS if result["figures"][k] is not None]
-    short = {k: k.removesuffix("_mm").removesuffix("_deg") for k in keys}
+    w = max([8, *(len(label) for label in result["headlines"])])
     lines = [
-        "spread over draws (camera frame unless procrustes; mm, rotation deg)",
-        f"{'draw':12s}" + "".join(f" {short[k][:12]:>12s}" for k in keys),
+        "spread over draws (mm, rotation deg): camera frame without alignment unless proc"
+        " (Procrustes); c/d coarse/dense, mouth95 the mouth's 95th percentile, worst cM95 the"
+        " worst video's coarse mouth95",
+        f"{'draw':{w}s}" + "".join(f" {HEADERS[k]:>10s}" for k in keys),
     ]
     for label, headline in result["headlines"].items():
-        lines.append(f"{label:12s}" + "".join(f" {headline[k]:12.3f}" for k in keys))
+        lines.append(f"{label:{w}s}" + "".join(f" {headline[k]:10.3f}" for k in keys))
     for stat in ("min", "max", "mean"):
-        lines.append(f"{stat:12s}" + "".join(f" {result['figures'][k][stat]:12.3f}" for k in keys))
+        lines.append(f"{stat:{w}s}" + "".join(f" {result['figures'][k][stat]:10.3f}" for k in keys))
     worst = result["worst_video"]
     if worst:
         lines.append(
