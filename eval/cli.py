@@ -6,7 +6,9 @@ import importlib
 import inspect
 import json
 import time
+from collections.abc import Callable
 from pathlib import Path
+from types import ModuleType
 
 import click
 
@@ -138,7 +140,7 @@ def _seed_list(ctx: click.Context, param: click.Parameter, value: str | None) ->
         raise click.BadParameter(f"{value!r} is not a comma-separated list of integers") from None
 
 
-def _entry(module, name: str, stage: str, what: str, hint: str):
+def _entry(module: ModuleType, name: str, stage: str, what: str, hint: str) -> Callable[..., dict]:
     """The stage module's function `name`, or a usage error saying the stage has none."""
     if not hasattr(module, name):
         raise click.BadParameter(f"stage {stage!r} {what}", param_hint=hint)
@@ -186,7 +188,7 @@ def accuracy(
         run = _entry(module, "run_databases", stage, "scores no database", "DATABASES")
         options: dict = {"databases": [Path(d) for d in databases]}
     elif seeds:
-        run = _entry(module, "run_seeds", stage, "runs no several seeds", "--seeds")
+        run = _entry(module, "run_seeds", stage, "has no --seeds form", "--seeds")
         options = {"seeds": seeds}
     else:
         run, options = module.run, {"seed": 0 if seed is None else seed}
