@@ -2,7 +2,9 @@
 
 Every operation copies what it keeps into a `FileWriter`, so the output appears only when
 complete and the input is never changed unless the output path is the input itself.
-Each returns the messages a user should see (what was removed along the way).
+Each returns the messages a user should see (what was removed along the way). Every name
+that enters (a new subject id, a split's name) must be an id of the schema's grammar, and every
+dataset copied is read first, so a damaged chunk is named by file and HDF5 path.
 """
 
 from __future__ import annotations
@@ -22,6 +24,66 @@ Edit = Callable[[h5py.File, FileWriter], list[str]]
 REGENERATED = {"gem3d_kind", "gem3d_schema_version", "gem3d_version", "created", "content_id"}
 
 
+SLAB_BYTES = 64 << 20
+
+
+def new_id(file: str | os.PathLike, name: object, what: str, where: str) -> str:
+    """`name` if it is an id of the schema's grammar; a GemFileError naming the file if not."""
+    problem = current_schema().id_problem(name)
+    if problem is not None:
+        raise GemFileError(file, f"bad {what} id: {problem}", where)
+    return str(name)
+
+
+def uncached(f: h5py.File, path: str) -> h5py.Dataset:
+    """A dataset opened without a chunk cache. HDF5 2.0 corrupts its heap when it copies
+    (H5Ocopy) a dataset whose partial last chunk sits in the cache from an earlier read; the
+    cache belongs to the open dataset, so no other handle on it may be open while it is read."""
+    dapl = h5py.h5p.create(h5py.h5p.DATASET_ACCESS)
+    dapl.set_chunk_cache(0, 0, 1.0)
+    return h5py.Dataset(h5py.h5d.open(f.id, path.encode(), dapl=dapl))
+
+
+def dataset_paths(src: h5py.Group, name: str) -> list[str]:
+    """The absolute paths of the datasets at or under ``src[name]`` (none left open)."""
+    base = f"{src.name.rstrip('/')}/{name}"
+    if src.get(name, getclass=True) is h5py.Dataset:
+        return [base]
+    found: list[str] = []
+    src[name].visit(
+        lambda n: (
+            found.append(f"{base}/{n}")
+            if src.file.get(f"{base}/{n}", getclass=True) is h5py.Dataset
+            else None
+        )
+    )
+    return found
+
+
+def check_readable(f: h5py.File, paths: list[str]) -> None:
+    """Read every dataset at `paths` (HDF5's checksums verify each chunk), so a damaged one is
+    named by file and path instead of surfacing as libhdf5's text when the copy is used."""
+    for path in paths:
+        ds = uncached(f, path)
+        if ds.chunks is None or not ds.shape or ds.size == 0:
+            continue  # contiguous data have no filter to fail
+        row = max(1, ds.dtype.itemsize * int(np.prod(ds.shape[1:], dtype=np.int64)))
+        step = max(1, SLAB_BYTES // row)
+        try:
+            for start in range(0, ds.shape[0], step):
+                ds[start : start + step]
+        except (OSError, RuntimeError) as exc:
+            reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            why = f"unreadable data: checksum mismatch or corrupt ({reason})"
+            raise GemFileError(f.filename, why, path) from None
+
+
+def copy_member(src: h5py.Group, name: str, dst: h5py.Group, new_name: str | None = None) -> None:
+    """Copy one member of `src` into `dst` (as `new_name`), its data checked readable first."""
+    check_readable(src.file, dataset_paths(src, name))
+    src.copy(name, dst, name=new_name or name)
+
+
 def copy_tree(src: h5py.Group, dst: h5py.Group, skip: set[str] = frozenset()) -> None:
     """Copy src's members and attributes into dst, leaving out the absolute paths in `skip`."""
     for name, value in src.attrs.items():
@@ -31,10 +93,15 @@ def copy_tree(src: h5py.Group, dst: h5py.Group, skip: set[str] = frozenset()) ->
         path = f"{src.name.rstrip('/')}/{name}"
         if path in skip or path == "/specifications":
             continue
-        if any(s.startswith(path + "/") for s in skip):
+        link = src.get(name, getlink=True)
+        if isinstance(link, h5py.SoftLink):  # copied as the link it is, never followed
+            dst[name] = h5py.SoftLink(link.path)
+        elif isinstance(link, h5py.ExternalLink):
+            dst[name] = h5py.ExternalLink(link.filename, link.path)
+        elif any(s.startswith(path + "/") for s in skip):
             copy_tree(src[name], dst.require_group(name), skip)
         else:
-            src.copy(src[name], dst, name=name)
+            copy_member(src, name, dst)
 
 
 def rewrite(
@@ -103,6 +170,8 @@ def drop_subject(src: str, dst: str, subject: str, *, in_place: bool = False) ->
 
 
 def rename_subject(src: str, dst: str, old: str, new: str, *, in_place: bool = False) -> list[str]:
+    new_id(src, new, "new subject", "/subjects")
+
     def edit(f: h5py.File, out: FileWriter) -> list[str]:
         subjects = _members(f, "subjects")
         if old not in subjects:
@@ -112,7 +181,7 @@ def rename_subject(src: str, dst: str, old: str, new: str, *, in_place: bool = F
                 src, f"duplicate subject id {new!r}: it exists already", f"/subjects/{new}"
             )
         copy_tree(f, out.h5, {f"/subjects/{old}"})
-        f.copy(f[f"subjects/{old}"], out.h5.require_group("subjects"), name=new)
+        copy_member(f["subjects"], old, out.h5.require_group("subjects"), new)
         for v in _videos_of(f, old):
             out.h5[f"videos/{v}"].attrs["subject"] = new
         for split in _members(out.h5, "splits"):
@@ -149,6 +218,10 @@ def merge(a: str, b: str, dst: str) -> list[str]:
         if fa.kind != fb.kind:
             raise GemFileError(b, f"is a {fb.kind!r} file, {a} is {fa.kind!r}: can't merge")
         ha, hb = fa.h5, fb.h5
+        for path, h in ((a, ha), (b, hb)):
+            for group in ("subjects", "videos", "sessions"):
+                for name in _members(h, group):
+                    new_id(path, name, group[:-1], f"/{group}/{name}")
         for group, what in (("subjects", "subject"), ("videos", "video")):
             clash = sorted(set(_members(ha, group)) & set(_members(hb, group)))
             if clash:
@@ -167,7 +240,7 @@ def merge(a: str, b: str, dst: str) -> list[str]:
             renamed = _merge_sessions(hb, out, messages)
             for group in ("subjects", "videos"):
                 for name in _members(hb, group):
-                    hb.copy(hb[f"{group}/{name}"], out.h5.require_group(group), name=name)
+                    copy_member(hb[group], name, out.h5.require_group(group))
             for video in _members(hb, "videos"):
                 session = hb[f"videos/{video}"].attrs.get("session")
                 if session in renamed:
@@ -203,9 +276,7 @@ def _merge_sessions(hb: h5py.File, out: FileWriter, messages: list[str]) -> dict
             messages.append(
                 f"session {name} of the second file has its own calibration: kept as {new}"
             )
-        hb.copy(
-            hb[f"sessions/{name}"], out.h5.require_group("sessions"), name=renamed.get(name, name)
-        )
+        copy_member(hb["sessions"], name, out.h5.require_group("sessions"), renamed.get(name, name))
     return renamed
 
 
@@ -223,6 +294,9 @@ def add_split(
     enum = current_schema().enums["split_type"]
     if split_type not in enum:
         raise GemFileError(src, f"unknown split type {split_type!r} (one of {', '.join(enum)})")
+    new_id(src, name, "split", "/splits")
+    for fold in folds:
+        new_id(src, fold, "fold", f"/splits/{name}")
 
     def edit(f: h5py.File, out: FileWriter) -> list[str]:
         if f.attrs.get("gem3d_kind") != "database":

@@ -95,7 +95,8 @@ def test_clean_build_validates_and_is_laid_out(clean, captures):
     with open_file(clean.output) as db, open_file(captures) as cap:
         assert list(db.videos) == VIDEOS and list(db.subjects) == ["S01", "S02"]
         assert "raw_companion" not in db.attrs  # captures live in another folder
-        assert db.attrs["source_ids"] == [cap.content_id]
+        with open_file(captures.parent / "subjects.h5") as subjects:  # and what they came from
+            assert db.attrs["source_ids"] == [cap.content_id, subjects.content_id]
         neutral = db["subjects/S01/neutral"]
         assert neutral.attrs == {"source": "first_frame", "video": "S01_anger", "frame": 0}
         truth = cap.video("S01_anger")["ground_truth/coarse"][0]
@@ -133,25 +134,26 @@ def test_killed_build_resumes_to_the_same_database(clean, captures, tmp_path):
     out = tmp_path / "db.h5"
     frames = frames_by_video(captures)
     order = sorted(VIDEOS, key=lambda v: -frames[v][0])  # the build starts the longest first
-    crash = functools.partial(truth_register, fail=order[2])
+    done = []
+
+    def counting(captures, video_id, params=None, fail=None):
+        done.append(video_id)
+        return truth_register(captures, video_id, params, fail=fail)
+
+    crash = functools.partial(counting, fail=order[2])  # the same registration, resumed
     with pytest.raises(RuntimeError, match="simulated crash"):
         build(captures, out, register=crash)
     shards = shard_folder(out)
-    assert sorted(p.name for p in shards.iterdir()) == sorted(f"{v}.h5" for v in order[:2])
-    assert all(validate(p) == [] for p in shards.iterdir())  # each shard is a database
+    assert sorted(p.name for p in shards.glob("*.h5")) == sorted(f"{v}.h5" for v in order[:2])
+    assert all(validate(p) == [] for p in shards.glob("*.h5"))  # each shard is a database
     assert not out.exists() and leftovers(tmp_path) == []
     with pytest.raises(GemFileError, match="--resume"):
         build(captures, out, register=truth_register)
-    done = []
-
-    def counting(captures, video_id, params=None):
-        done.append(video_id)
-        return truth_register(captures, video_id, params)
-
+    done.clear()
     report = build(captures, out, register=counting, resume=True, keep_shards=True)
     assert done == order[2:] and report.reused == [v for v in VIDEOS if v in order[:2]]
     assert report.content_id == clean.content_id and validate(out) == []
-    assert report.shards == shards and len(list(shards.iterdir())) == len(VIDEOS)
+    assert report.shards == shards and len(list(shards.glob("*.h5"))) == len(VIDEOS)
     with pytest.raises(GemFileError, match="already exists"):
         build(captures, out, register=truth_register, resume=True)
 
@@ -268,7 +270,7 @@ def test_command_line(clean, captures, tmp_path, monkeypatch):
     quiet = runner.invoke(main.cli, ["-q", "build", str(local), "-o", str(tmp_path / "q.h5"),
                                      "--keep-shards"])  # fmt: skip
     assert quiet.exit_code == 0 and quiet.stderr == ""
-    assert len(list(shard_folder(tmp_path / "q.h5").iterdir())) == len(VIDEOS)
+    assert len(list(shard_folder(tmp_path / "q.h5").glob("*.h5"))) == len(VIDEOS)
     both = runner.invoke(main.cli, ["build", str(local), "-o", "x.h5", "--workers", "2",
                                           "--scheduler", "tcp://x:1"])  # fmt: skip
     assert both.exit_code == 2
@@ -324,18 +326,19 @@ def test_a_subjects_videos_start_from_the_neutral_they_agree_on(captures, tmp_pa
     assert validate(out) == [] and (report.shards / "consensus.npz").exists()
     with open_file(out) as db:
         assert db["subjects/S02/neutral"].attrs["source"] == "consensus"
-    # a resumed build starts its remaining videos from the same neutrals, fitting none again
-    # (what the first run did, whatever it is told now)
+    # a resumed build starts its remaining videos from the same neutrals, fitting none again;
+    # told otherwise (no consensus, another registration) it is refused, before any work
     (report.shards / f"{VIDEOS[3]}.h5").unlink()
     out.unlink()
     fake.references.clear()
-    build(captures, out, resume=True, consensus=False, keep_shards=True)
+    with pytest.raises(GemFileError, match="shards built with consensus on, not off"):
+        build(captures, out, resume=True, consensus=False, keep_shards=True)
+    with pytest.raises(GemFileError, match="registration default, not .*truth_register"):
+        build(captures, out, register=truth_register, resume=True)
+    assert fake.references == [] and not out.exists()
+    build(captures, out, resume=True, keep_shards=True)
     assert fake.references == [] and fake.given[VIDEOS[3]][1] == "consensus"
     np.testing.assert_allclose(fake.given[VIDEOS[3]][0], fake.given[VIDEOS[2]][0])
-    # resumed with a registration that takes no neutral: it is not given one
-    (report.shards / f"{VIDEOS[3]}.h5").unlink()
-    out.unlink()
-    assert validate(build(captures, out, register=truth_register, resume=True).output) == []
 
 
 def test_without_consensus_each_video_starts_alone(captures, tmp_path, monkeypatch):
@@ -376,3 +379,21 @@ def test_the_default_build_reads_no_ground_truth(tiny_captures, tiny_database, t
     with open_file(tiny_database) as db:
         assert db["subjects/S01/neutral"].attrs["source"] == "consensus"
         assert report.content_id == db.content_id
+
+
+def test_the_subjects_file_it_was_built_from_gives_an_edits_truth(clean, captures):
+    """Oracle: the truth regenerated from the subjects file, at a video's own expression,
+    style, intensity and pose, is the (here: true) dense mesh the build wrote."""
+    from gem3d.eval.editing_metrics import mean_distance, plan_of, target_meshes
+    from gem3d.tools.synth import population
+
+    with open_file(clean.output) as db:
+        plan = plan_of(db, captures.parent / "subjects.h5")
+        video = db.video("S02_fear")
+        truth = video["ground_truth"]
+        meshes = target_meshes(
+            population.subject(plan, "S02"), "fear", truth["intensity"][()].astype(float),
+            truth["rotation"][()].astype(float), truth["translation"][()].astype(float),
+        )  # fmt: skip
+        error = mean_distance(np.asarray(video["dense"][()], float), meshes[video.attrs["style"]])
+    assert error.mean() < 0.3 and error.max() < 0.6  # up to blinks and involuntary motion
