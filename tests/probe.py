@@ -73,8 +73,10 @@ def run(args: list[str], watch: Path, *, cwd: Path | None = None, timeout: float
 
 
 def catches(sig: int) -> Callable[[int], bool]:
-    """A `when` for `interrupt`: once the process has its own handler for `sig` (Linux:
-    /proc/PID/status), i.e. as soon as the command, not Python's start-up, would get it."""
+    """A `when` for `interrupt`: once the process has gem3d's handler for `sig` (Linux:
+    /proc/PID/status), i.e. as soon as the command, not Python's start-up, would get it.
+    Python catches SIGINT itself from its start, so gem3d's handlers are known by SIGTERM's
+    (it arms SIGINT's first, then SIGTERM's)."""
 
     def ready(pid: int) -> bool:
         try:
@@ -82,7 +84,8 @@ def catches(sig: int) -> Callable[[int], bool]:
         except OSError:
             return False
         caught = next(line for line in status.splitlines() if line.startswith("SigCgt:"))
-        return bool(int(caught.split()[1], 16) >> (sig - 1) & 1)
+        mask = int(caught.split()[1], 16)
+        return bool(mask >> (sig - 1) & 1 and mask >> (signal.SIGTERM - 1) & 1)
 
     return ready
 
