@@ -338,7 +338,7 @@ def build(
         raise ValueError(f"workers must be at least 1, not {workers_count}")
     annotations = None if annotations is None else Path(annotations)
     with open_source(source) as opened:  # once: to check, plan and assemble
-        opened.check()
+        opened.check(params)
         notes = None if annotations is None else Annotations.read(annotations)
         videos, kind, subject_of, frames = _plan(opened, notes)
         default = register is None

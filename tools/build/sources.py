@@ -19,7 +19,13 @@ import numpy as np
 from gem3d.dataset.errors import GemFileError
 from gem3d.dataset.reader import GemFile
 from gem3d.dataset.writer import STR
-from gem3d.tools.capture.scans import ScanFolder, check_video, read_camera, subject_sex
+from gem3d.tools.capture.scans import (
+    ScanFolder,
+    check_first_frame,
+    check_video,
+    read_camera,
+    subject_sex,
+)
 from gem3d.tools.face.topology import generic_model
 
 from .checks import check_captures
@@ -51,7 +57,7 @@ class Source(Protocol):
 
     def provenance(self, output: Path) -> dict[str, Any]: ...
 
-    def check(self) -> None: ...
+    def check(self, params: Any = None) -> None: ...
 
     def identity(self) -> str: ...
 
@@ -115,7 +121,7 @@ class CapturesSource(_Closing):
             out |= {"raw_companion": self.path.name, "raw_companion_id": cid}
         return out
 
-    def check(self) -> None:
+    def check(self, params: Any = None) -> None:
         """Refuse, before any work, a captures file that fails validation (structure,
         dtypes, checksums, finite values: `gem3d.tools.build.checks`); GemFileError, one line
         naming the file and the HDF5 path."""
@@ -171,16 +177,22 @@ class ScansSource(_Closing):
         """The folder's fingerprint (`ScanFolder.fingerprint`: names, sizes, times)."""
         return self.handle.fingerprint()
 
-    def check(self) -> None:
+    def check(self, params: Any = None) -> None:
         """Refuse, before any work, a video whose own files are damaged or hold non-finite
         values (`gem3d.tools.capture.scans.check_video`: camera, annotation, ground truth),
-        and textured videos whose cameras differ in image size: a database's texture images
-        share one size (the schema's Hf x Wf). GemFileError, one line naming the file."""
+        textured videos whose cameras differ in image size: a database's texture images
+        share one size (the schema's Hf x Wf), and a first video whose first scan or
+        landmarks are not in mm once read with `params`' units and landmark convention
+        (`check_first_frame`; every frame is checked again as it is registered).
+        GemFileError, one line naming the file."""
         names = generic_model().feature_names
         first: tuple[tuple[int, int], str] | None = None
-        for vid in self.videos:
+        units, landmarks = getattr(params, "units", None), getattr(params, "landmarks", "auto")
+        for n, vid in enumerate(self.videos):
             video = self.handle.video(vid)
             check_video(video, names)
+            if n == 0:
+                check_first_frame(video, names, units, landmarks)
             if video.camera is None:
                 continue
             k = read_camera(video.camera).intrinsics

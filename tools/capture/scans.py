@@ -33,8 +33,14 @@ pixels are OpenCV's (integer values at pixel centres), mm.
 first frame).
 
 ``NNNN.landmarks.txt``: plain text; ``#`` starts a comment; one feature point per line,
-``name x y z`` (mm, the scan's coordinates), ``nan nan nan`` where not found. Names the model
-does not know are ignored; names it knows but the file lacks are missing.
+``name x y z`` (the scan's coordinates), ``nan nan nan`` where not found. Names the model
+does not know are ignored; names it knows but the file lacks are missing. Or a standard set
+as ``x y z`` lines in its order: 68 lines iBUG-68, 83 lines BU-4DFE's 83 points. Or
+``NNNN.ljson`` (also ``NNNN.landmarks.ljson``): menpo's LJSON of the iBUG-68 points, read by
+its group labels. Standard sets give the 22 points by the tables of `landmark_sets`.
+
+Units: scans and landmarks are in mm unless the build is told otherwise (``--units m|cm``);
+each frame's scan and landmarks are checked against a face's size (`scan_units`).
 
 ``ground_truth.npz`` (numpy, no pickles): ``coarse`` (T, 268, 3) and ``dense`` (T, 4856, 3)
 local deformation in the head frame, ``rotation`` (T, 3, 3) and ``translation`` (T, 3) head to
@@ -57,7 +63,9 @@ import numpy as np
 from gem3d.dataset.errors import GemFileError
 from gem3d.dataset.schema import EXPRESSIONS, current_schema
 
+from . import landmark_sets
 from .rig import PinholeIntrinsics
+from .scan_units import FACTORS, check_scan_units
 
 #: Folder name of each expression, as BU-4DFE names them.
 EXPRESSION_FOLDERS: dict[str, str] = {
@@ -81,7 +89,8 @@ EXPRESSION_ALIASES: dict[str, str] = {
 } | {e: e for e in EXPRESSIONS}
 MESH_SUFFIXES = (".ply", ".obj", ".wrl")
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp")
-LANDMARKS_SUFFIX = ".landmarks.txt"
+LANDMARKS_SUFFIX = ".landmarks.txt"  # what gem3d writes (`gem3d synth scans`)
+LANDMARKS_SUFFIXES = (".landmarks.txt", ".landmarks.ljson", ".ljson")
 FOLDER_FILE = "scans.json"
 CAMERA_FILE = "camera.json"
 ANNOTATION_FILE = "annotation.json"
@@ -254,33 +263,75 @@ def read_texture(path: Path) -> np.ndarray:
         raise ScanUnreadable(f"{Path(path).name}: image does not decode ({exc})") from None
 
 
-def read_landmarks(path: Path, names: tuple[str, ...]) -> np.ndarray:
-    """A frame's landmark file: (L, 3) in the order of `names`, NaN where missing;
-    ScanUnreadable for a line that is not ``name x y z`` or holds inf or a partial NaN."""
-    index = {n: i for i, n in enumerate(names)}
-    out = np.full((len(names), 3), np.nan)
+def read_landmarks(path: Path, names: tuple[str, ...], convention: str = "auto") -> np.ndarray:
+    """A frame's landmark file as the feature points (L, 3) in the order of `names`, NaN
+    where missing: menpo LJSON (iBUG-68 by its labels), ``x y z`` lines of a standard set
+    (68: iBUG, 83: BU-4DFE) or ``name x y z`` lines (gem3d's names), mapped by
+    `landmark_sets`; `convention` (``auto``: told from the file) must match what it holds.
+
+    ScanUnreadable for a file that does not parse, a line that is not ``name x y z`` or
+    ``x y z``, or holds inf or a partial NaN; GemFileError when it is not of `convention`."""
+    if Path(path).suffix.lower() == ".ljson":
+        found, points = "ibug68", _ljson_points(path)
+    else:
+        found, points = _text_points(path, names)
+    if convention not in ("auto", found):
+        raise GemFileError(path, f"holds {found} landmarks, not {convention} (--landmarks)")
+    return points if found == "gem3d22" else landmark_sets.to_features(points, found, names)
+
+
+def _ljson_points(path: Path) -> np.ndarray:
+    try:
+        data = json.loads(Path(path).read_text("utf-8"))
+        return landmark_sets.ibug_from_ljson(data)
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, ValueError) as exc:
+        raise ScanUnreadable(f"{Path(path).name}: not menpo LJSON ({_first_line(exc)})") from None
+
+
+def _text_points(path: Path, names: tuple[str, ...]) -> tuple[str, np.ndarray]:
+    """A text landmark file: (convention, points): ``name x y z`` lines are gem3d22 (in the
+    order of `names`), ``x y z`` lines a numbered standard set told by their count."""
     try:
         lines = Path(path).read_text("utf-8").splitlines()
     except (OSError, UnicodeDecodeError) as exc:
         raise ScanUnreadable(f"{Path(path).name}: unreadable ({exc})") from None
+    named: dict[str, list[float]] = {}
+    numbered: list[list[float]] = []
     for number, line in enumerate(lines, 1):
         text = line.split("#", 1)[0].split()
         if not text:
             continue
         try:
-            if len(text) != 4:
+            if len(text) not in (3, 4) or (numbered if len(text) == 4 else named):
                 raise ValueError
-            xyz = [float(v) for v in text[1:]]
+            xyz = [float(v) for v in text[-3:]]
         except ValueError:
-            raise ScanUnreadable(f"{Path(path).name}: line {number} is not 'name x y z'") from None
+            raise ScanUnreadable(
+                f"{Path(path).name}: line {number} is not 'name x y z' (or, for a standard "
+                "set, 'x y z' on every line)"
+            ) from None
         if any(np.isinf(xyz)) or (np.isnan(xyz).any() and not np.isnan(xyz).all()):
             raise ScanUnreadable(
                 f"{Path(path).name}: line {number} is not finite ('nan nan nan' marks a point "
                 "not found)"
             )
-        if text[0] in index:
-            out[index[text[0]]] = xyz
-    return out
+        if len(text) == 4:
+            named[text[0]] = xyz
+        else:
+            numbered.append(xyz)
+    if numbered:
+        sizes = {n: c for c, n in landmark_sets.SIZES.items()}
+        if len(numbered) not in sizes:
+            known = " or ".join(f"{n} ({c})" for c, n in landmark_sets.SIZES.items())
+            raise GemFileError(
+                path, f"{len(numbered)} 'x y z' lines: not a standard landmark set ({known})"
+            )
+        return sizes[len(numbered)], np.array(numbered, np.float64)
+    out = np.full((len(names), 3), np.nan)
+    for k, name in enumerate(names):
+        if name in named:
+            out[k] = named[name]
+    return "gem3d22", out
 
 
 def read_truth(path: Path) -> dict[str, np.ndarray]:
@@ -341,6 +392,17 @@ def check_video(video: ScanVideo, feature_names: tuple[str, ...]) -> None:
         check_truth(video.truth, video.n_frames)
 
 
+def check_first_frame(
+    video: ScanVideo, feature_names: tuple[str, ...], units: str | None, landmarks: str
+) -> None:
+    """Read a video's first frame as a build would (`ScanVideo.read_frames`): GemFileError
+    (one line, naming the file) when its scan or landmarks are not in millimetres once
+    converted from `units`, or its landmark file is not of the convention `landmarks`.
+    A frame that does not parse is left to the build to flag."""
+    if video.n_frames:
+        next(video.read_frames(feature_names, units=units, landmarks=landmarks))
+
+
 @dataclass
 class ScanFrame:
     """What one frame of a scanned video holds once read (coordinates as in the files)."""
@@ -389,14 +451,22 @@ class ScanVideo:
         *,
         faces: bool = True,
         progress: Callable[[int], None] | None = None,
+        units: str | None = None,
+        landmarks: str = "auto",
     ) -> Iterator[ScanFrame]:
-        """Read the frames one by one.
+        """Read the frames one by one, in millimetres.
 
         A frame lacking one of its layout's files (its mesh; its image, textured; its
         landmark file, landmarks) is ``missing_frame``, one whose file does not parse
         ``scan_unreadable`` (which wins when both); `ScanFrame.why` says which file. What
         was read is kept either way (a frame without its image still has its mesh).
+
+        `units` (mm, cm, m; None: mm) converts the scans and landmarks on read; each frame's
+        scan and landmarks are then checked to be of a face's size in mm (`scan_units`:
+        GemFileError naming the file and the unit it looks like). `landmarks` is the
+        landmark files' convention (`landmark_sets`; ``auto``: told from each file).
         """
+        factor = FACTORS[units or "mm"]
         for t, number in enumerate(self.numbers):
             frame = ScanFrame(number)
             mesh, image, marks = self.meshes[t], self.textures[t], self.landmarks[t]
@@ -423,9 +493,13 @@ class ScanVideo:
                         missing.append(f"no landmark file numbered {number}")
                 else:
                     try:
-                        frame.landmarks = read_landmarks(marks, feature_names)
+                        frame.landmarks = read_landmarks(marks, feature_names, landmarks)
+                        frame.landmarks *= factor
                     except ScanUnreadable as exc:
                         problems.append(str(exc))
+            if frame.vertices is not None:
+                frame.vertices *= factor
+                check_scan_units(mesh, frame.vertices, marks, frame.landmarks)
             if problems or missing:
                 frame.reason = "scan_unreadable" if problems else "missing_frame"
                 frame.why = "; ".join(problems + missing)
@@ -450,7 +524,7 @@ def _frame_files(folder: Path) -> dict[str, dict[int, Path]]:
         kind = (
             "mesh" if rest in MESH_SUFFIXES
             else "texture" if rest in IMAGE_SUFFIXES
-            else "landmarks" if rest == LANDMARKS_SUFFIX
+            else "landmarks" if rest in LANDMARKS_SUFFIXES
             else None
         )  # fmt: skip
         if kind is None:

@@ -3,12 +3,15 @@ write a complete database."""
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import click
 
 from gem3d.tools.build.database import BuildReport, VideoOutcome, build
 from gem3d.tools.build.workers import ClusterError, require_dask
+from gem3d.tools.capture.landmark_sets import CONVENTIONS
+from gem3d.tools.capture.scan_units import FACTORS
 
 from .options import is_quiet, message, output_option, progress
 
@@ -96,6 +99,18 @@ def summary(report: BuildReport) -> list[str]:
     return lines
 
 
+def scan_reading(source: str, units: str | None, landmark_set: str) -> Any:
+    """The registration parameters of --units and --landmarks (`ScanParams`; None: the
+    defaults); UsageError when given for a source that is not a folder of scans."""
+    if units is None and landmark_set == "auto":
+        return None
+    if not Path(source).is_dir():
+        raise click.UsageError("--units and --landmarks are for a folder of scans")
+    from gem3d.tools.register.scanned_video import ScanParams
+
+    return ScanParams(units=units, landmarks=landmark_set)
+
+
 @click.command("build")
 @click.argument("source", metavar="SOURCE", type=click.Path())
 @output_option
@@ -121,6 +136,17 @@ def summary(report: BuildReport) -> list[str]:
     help="Start a subject's videos (two or more) from the neutral their first frames agree"
     " on, or each from its own first frame.",
 )  # fmt: skip
+@click.option(
+    "--units", type=click.Choice(list(FACTORS)), default=None,
+    help="Scans: the unit of the scans and landmarks, converted to mm on read (default: mm,"
+    " and a scan that looks like m or cm is refused).",
+)  # fmt: skip
+@click.option(
+    "--landmarks", "landmark_set", type=click.Choice(["auto", *CONVENTIONS]), default="auto",
+    show_default=True,
+    help="Scans: the landmark files' convention (iBUG-68 as 68 'x y z' lines or menpo LJSON,"
+    " BU-4DFE's 83 points, gem3d's 22 named points); auto tells it from each file.",
+)  # fmt: skip
 def build_command(
     source: str,
     output: str,
@@ -130,6 +156,8 @@ def build_command(
     keep_shards: bool,
     annotations: str | None,
     consensus: bool,
+    units: str | None,
+    landmark_set: str,
 ) -> None:
     """Register every video of SOURCE (fit, pose, label) into a database.
 
@@ -148,9 +176,15 @@ def build_command(
     Without a hand-fitted neutral, the videos of a subject filmed more than once start from
     the neutral their reference frames agree on: each is fitted alone first, and the fits
     are aligned and averaged (--no-consensus: each video from its own).
+
+    Scans and landmarks are in mm unless --units says m or cm (each frame is checked against
+    a face's size: a scan that looks like metres is refused, naming it). Landmarks may be
+    gem3d's 22 named points, iBUG-68 (68 'x y z' lines, or menpo LJSON) or BU-4DFE's 83
+    points, mapped to the 22 by the tables of gem3d.tools.capture.landmark_sets.
     """
     if scheduler is not None and workers != 1:
         raise click.UsageError("give either --workers or --scheduler, not both")
+    params = scan_reading(source, units, landmark_set)
     try:
         if scheduler is not None:
             require_dask()
@@ -161,7 +195,7 @@ def build_command(
         report = build(
             source, output, workers_count=workers, scheduler=scheduler, resume=resume,
             keep_shards=keep_shards, annotations=annotations, consensus=consensus,
-            events=bars,
+            params=params, events=bars,
         )  # fmt: skip
     except ClusterError as exc:
         raise click.ClickException(str(exc)) from None

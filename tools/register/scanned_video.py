@@ -271,6 +271,23 @@ def _truth(
     return {k: np.asarray(v, np.float32) for k, v in truth.items()}
 
 
+@dataclass(frozen=True)
+class ScanParams:
+    """How a scans folder is read and fitted: the unit of its scans and landmarks (`--units`:
+    mm, cm, m; None: mm, checked), its landmark files' convention (`--landmarks`:
+    ``ibug68``, ``bu4dfe83``, ``gem3d22``; ``auto``: told from each file) and the fit's
+    weights. Recorded with a build's shards like any registration parameter."""
+
+    units: str | None = None
+    landmarks: str = "auto"
+    fit: RegistrationParams | None = None
+
+
+def scan_params(params: RegistrationParams | ScanParams | None) -> ScanParams:
+    """`params` as ScanParams (the fit's weights alone read the folder by its defaults)."""
+    return params if isinstance(params, ScanParams) else ScanParams(fit=params)
+
+
 @dataclass
 class _Job:
     """One scanned video being registered: what every layout starts from (the folder, the
@@ -278,16 +295,22 @@ class _Job:
 
     scans: ScanFolder
     video: ScanVideo
-    params: RegistrationParams | None
+    reading: ScanParams
     progress: Progress | None
     neutral: np.ndarray | None = None  # the subject's neutral coarse mesh to start from
     neutral_source: str = "first_frame"  # where that neutral comes from (none: first_frame)
     shape: ShapeModel | None = None  # the neutral shape model, when not the default one
     model: FaceModel = field(default_factory=generic_model)
 
+    @property
+    def params(self) -> RegistrationParams | None:
+        return self.reading.fit
+
     def read_frames(self, faces: bool = True, first_only: bool = False) -> list[ScanFrame]:
-        frames = self.video.read_frames(self.model.feature_names, faces=faces,
-                                        progress=self.progress)  # fmt: skip
+        frames = self.video.read_frames(
+            self.model.feature_names, faces=faces, progress=self.progress,
+            units=self.reading.units, landmarks=self.reading.landmarks,
+        )  # fmt: skip
         return list(islice(frames, 1 if first_only else None))
 
     def fit(self, surfaces: list, targets: np.ndarray, frames: list[ScanFrame]) -> SequenceFit:
@@ -482,7 +505,7 @@ REGISTER = {
 def register_scan_video(
     scans: ScanFolder,
     video_id: str,
-    params: RegistrationParams | None = None,
+    params: RegistrationParams | ScanParams | None = None,
     *,
     progress: Progress | None = None,
     annotations: Annotations | None = None,
@@ -493,7 +516,8 @@ def register_scan_video(
     ----------
     scans : the open scans folder
     video_id : e.g. "F001_anger"
-    params : the fit's weights (textured and landmarks layouts)
+    params : the fit's weights (textured and landmarks layouts), or `ScanParams` (units and
+        landmark convention too)
     progress : called with 1 after each frame is read
     annotations : may hold the subject's neutral mesh fitted by hand (textured and landmarks
         layouts start from it; registered scans need no fit) and a population to learn the
@@ -514,22 +538,23 @@ def register_scan_video(
 def _job(
     scans: ScanFolder,
     video: ScanVideo,
-    params: RegistrationParams | None,
+    params: RegistrationParams | ScanParams | None,
     progress: Progress | None,
     annotations: Annotations | None,
 ) -> _Job:
+    reading = scan_params(params)
     annotations = annotations or Annotations()
     neutral, source = annotations.neutral_of(video.subject)
-    shape = annotations.shape_model((params or RegistrationParams()).shape_modes)
+    shape = annotations.shape_model((reading.fit or RegistrationParams()).shape_modes)
     if video.layout == "registered":  # already in the model's topology: nothing is fitted
         neutral, source, shape = None, "first_frame", None
-    return _Job(scans, video, params, progress, neutral, source, shape)
+    return _Job(scans, video, reading, progress, neutral, source, shape)
 
 
 def register_scan_reference(
     scans: ScanFolder,
     video_id: str,
-    params: RegistrationParams | None = None,
+    params: RegistrationParams | ScanParams | None = None,
     annotations: Annotations | None = None,
 ) -> np.ndarray | None:
     """The coarse fit (V, 3) of a scanned video's first frame alone, as `register_scan_video`

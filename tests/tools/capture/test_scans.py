@@ -31,8 +31,8 @@ NAMES = generic_model().feature_names
 
 
 def plane(n: int = 6, z: float = 700.0) -> tuple[np.ndarray, np.ndarray]:
-    """A small grid mesh (n*n vertices) in the plane Z = z."""
-    y, x = np.mgrid[0:n, 0:n].astype(float) * 5.0
+    """A small grid mesh (n*n vertices) in the plane Z = z, a face's size (200 mm across)."""
+    y, x = np.mgrid[0:n, 0:n].astype(float) * 40.0
     V = np.column_stack([x.ravel(), y.ravel(), np.full(n * n, z)])
     i = np.arange(n * n).reshape(n, n)
     a, b, c, d = i[:-1, :-1], i[:-1, 1:], i[1:, 1:], i[1:, :-1]
