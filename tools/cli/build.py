@@ -100,15 +100,15 @@ def summary(report: BuildReport) -> list[str]:
 
 
 def scan_reading(source: str, units: str | None, landmark_set: str) -> Any:
-    """The registration parameters of --units and --landmarks (`ScanParams`; None: the
+    """The registration parameters of --units and --landmarks (`ScanOptions`; None: the
     defaults); UsageError when given for a source that is not a folder of scans."""
     if units is None and landmark_set == "auto":
         return None
     if not Path(source).is_dir():
         raise click.UsageError("--units and --landmarks are for a folder of scans")
-    from gem3d.tools.register.scanned_video import ScanParams
+    from gem3d.tools.register.scanned_video import ScanOptions
 
-    return ScanParams(units=units, landmarks=landmark_set)
+    return ScanOptions(units=units, landmarks=landmark_set)
 
 
 @click.command("build")

@@ -272,7 +272,7 @@ def _truth(
 
 
 @dataclass(frozen=True)
-class ScanParams:
+class ScanOptions:
     """How a scans folder is read and fitted: the unit of its scans and landmarks (`--units`:
     mm, cm, m; None: mm, checked), its landmark files' convention (`--landmarks`:
     ``ibug68``, ``bu4dfe83``, ``gem3d22``; ``auto``: told from each file) and the fit's
@@ -283,9 +283,9 @@ class ScanParams:
     fit: RegistrationParams | None = None
 
 
-def scan_params(params: RegistrationParams | ScanParams | None) -> ScanParams:
-    """`params` as ScanParams (the fit's weights alone read the folder by its defaults)."""
-    return params if isinstance(params, ScanParams) else ScanParams(fit=params)
+def scan_options(params: RegistrationParams | ScanOptions | None) -> ScanOptions:
+    """`params` as ScanOptions (the fit's weights alone read the folder by its defaults)."""
+    return params if isinstance(params, ScanOptions) else ScanOptions(fit=params)
 
 
 @dataclass
@@ -295,7 +295,7 @@ class _Job:
 
     scans: ScanFolder
     video: ScanVideo
-    reading: ScanParams
+    reading: ScanOptions
     progress: Progress | None
     neutral: np.ndarray | None = None  # the subject's neutral coarse mesh to start from
     neutral_source: str = "first_frame"  # where that neutral comes from (none: first_frame)
@@ -505,7 +505,7 @@ REGISTER = {
 def register_scan_video(
     scans: ScanFolder,
     video_id: str,
-    params: RegistrationParams | ScanParams | None = None,
+    params: RegistrationParams | ScanOptions | None = None,
     *,
     progress: Progress | None = None,
     annotations: Annotations | None = None,
@@ -516,7 +516,7 @@ def register_scan_video(
     ----------
     scans : the open scans folder
     video_id : e.g. "F001_anger"
-    params : the fit's weights (textured and landmarks layouts), or `ScanParams` (units and
+    params : the fit's weights (textured and landmarks layouts), or `ScanOptions` (units and
         landmark convention too)
     progress : called with 1 after each frame is read
     annotations : may hold the subject's neutral mesh fitted by hand (textured and landmarks
@@ -538,11 +538,11 @@ def register_scan_video(
 def _job(
     scans: ScanFolder,
     video: ScanVideo,
-    params: RegistrationParams | ScanParams | None,
+    params: RegistrationParams | ScanOptions | None,
     progress: Progress | None,
     annotations: Annotations | None,
 ) -> _Job:
-    reading = scan_params(params)
+    reading = scan_options(params)
     annotations = annotations or Annotations()
     neutral, source = annotations.neutral_of(video.subject)
     shape = annotations.shape_model((reading.fit or RegistrationParams()).shape_modes)
@@ -554,7 +554,7 @@ def _job(
 def register_scan_reference(
     scans: ScanFolder,
     video_id: str,
-    params: RegistrationParams | ScanParams | None = None,
+    params: RegistrationParams | ScanOptions | None = None,
     annotations: Annotations | None = None,
 ) -> np.ndarray | None:
     """The coarse fit (V, 3) of a scanned video's first frame alone, as `register_scan_video`
