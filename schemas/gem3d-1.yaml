@@ -31,7 +31,7 @@
 #   a non-finite value where `finite` is set, a broken reference or an out-of-range index is
 #   an error; an item the schema does not know is a warning.
 name: gem3d
-version: 1.3.0
+version: 1.4.0
 doc: >-
   Files of the gem3d toolkit for 3D facial-expression video: generator ground truth,
   structured-light captures, the registered expression database, and (in later versions)
@@ -66,6 +66,7 @@ enums:
     - fit_failed      # 7: mesh fitting did not converge
     - bridged         # 8: mesh interpolated from neighbouring frames
     - scan_unreadable # 9: an input scan file did not parse (or an image is not of its camera's size)
+    - implausible_landmarks # 10: a scan's landmarks are not a face's feature points: their similarity residual to the generic model's is too large, or their scale jumps from the neighbour frames' (1.4.0)
   # What a scanned video's folder held (gem3d build on a folder of per-frame scans).
   scan_layout: [textured, landmarks, registered]
 

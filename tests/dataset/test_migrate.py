@@ -41,3 +41,32 @@ def test_no_migration_registered(example, tmp_path):
         migrate.upgrade(p, tmp_path / "x.h5")
     with pytest.raises(GemFileError, match="nothing to migrate"):
         migrate.upgrade(example(name="current.h5"), tmp_path / "y.h5")
+
+
+def test_a_file_of_the_previous_minor_version_migrates_to_the_current(example, tmp_path):
+    """1.4.0 only adds the frame reason implausible_landmarks: a 1.3.0 file is valid as it
+    is, and its migration copies it whole under the current version and schema."""
+    from gem3d.dataset.schema import SPEC_GROUP, Schema, shipped_schema
+
+    p = example()
+    old = shipped_schema("1.3.0")
+    assert "implausible_landmarks" not in old.enums["frame_reason"]
+    assert current_schema().enums["frame_reason"][10] == "implausible_landmarks"
+    with h5py.File(p, "r+") as f:
+        del f[SPEC_GROUP]
+        f.require_group(SPEC_GROUP).create_dataset(
+            "1.3.0", data=Schema.from_document(old.document).to_json(), dtype=h5py.string_dtype()
+        )
+        f.attrs["gem3d_schema_version"] = "1.3.0"
+    assert validate(p) == []
+    new = tmp_path / "new.h5"
+    content_id = migrate.upgrade(p, new)
+    assert validate(new) == []
+    with open_file(p) as before, open_file(new) as after:
+        assert after.schema_version == current_schema().version == "1.4.0"
+        assert after.content_id == content_id and list(after.videos) == list(before.videos)
+        for vid in before.videos:
+            path = f"videos/{vid}/coarse"
+            assert (before.h5[path][()] == after.h5[path][()]).all()
+    with pytest.raises(GemFileError, match="nothing to migrate"):
+        migrate.upgrade(new, tmp_path / "again.h5")

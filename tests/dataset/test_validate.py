@@ -112,7 +112,7 @@ def test_unknown_reason_code(example):
     def bad(f):
         f[f"{V}/flags/reason"][1] = 200
 
-    assert_caught(edit(example(), bad), f"{V}/flags/reason", "outside the 10 known codes")
+    assert_caught(edit(example(), bad), f"{V}/flags/reason", "outside the 11 known codes")
 
 
 def test_wrong_attribute_type(example):

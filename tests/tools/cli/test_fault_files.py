@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 from probe import digest, run
 
 from gem3d.dataset.content_id import compute_content_id
-from gem3d.dataset.schema import SPEC_GROUP
+from gem3d.dataset.schema import SPEC_GROUP, current_schema
 
 V = "videos/S01_anger"
 COARSE = f"/{V}/coarse"
@@ -133,7 +133,7 @@ def test_an_edited_cached_schema_does_not_make_nan_valid(example):
 
 def test_a_version_gem3d_does_not_ship_is_checked_against_its_cache_saying_so(example):
     def edit(f: h5py.File, _: Path) -> None:
-        text = json.loads(f[f"{SPEC_GROUP}/1.3.0"][()].decode())
+        text = json.loads(f[f"{SPEC_GROUP}/{current_schema().version}"][()].decode())
         text["version"] = "1.99.0"
         del f[SPEC_GROUP]
         f.require_group(SPEC_GROUP)["1.99.0"] = json.dumps(text)
