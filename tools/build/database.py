@@ -75,6 +75,7 @@ class BuildReport:
     reused: list[str] = field(default_factory=list)  # shards of an earlier run (resume)
     skipped: dict[str, str] = field(default_factory=dict)  # unusable video -> why
     flagged: dict[str, int] = field(default_factory=dict)  # frame_reason name -> frames
+    flagged_videos: dict[str, list[str]] = field(default_factory=dict)  # name -> its videos
     subjects: list[str] = field(default_factory=list)
     shards: Path | None = None  # the shards folder, if kept
     seconds: float = 0.0
@@ -243,7 +244,7 @@ def assemble(
     folder: str | os.PathLike,
     videos: list[str],
     output: str | os.PathLike,
-) -> tuple[str, dict[str, int], list[str]]:
+) -> tuple[str, dict[str, int], list[str], dict[str, list[str]]]:
     """Assemble a database from the shards of `videos` (in that order) of an open source.
 
     Returns
@@ -251,6 +252,7 @@ def assemble(
     content_id : str
     flagged : dict mapping frame_reason names to flagged frame counts (reason != ok)
     subjects : list of the subject ids in the database
+    flagged_videos : dict mapping frame_reason names to the videos with such frames
     """
     source_path, folder, output = Path(source.path), Path(folder), Path(output)
     names = current_schema().enums["frame_reason"]
@@ -258,6 +260,7 @@ def assemble(
     if not shards:
         raise GemFileError(source_path, "no video could be registered: nothing to build")
     reasons: Counter[int] = Counter()
+    by_reason: dict[int, list[str]] = {}
     description = f"gem3d database of {source_path.name}"
     with (
         checks.validated_output(output, folder) as staging,
@@ -280,7 +283,10 @@ def assemble(
         for vid, path in shards:
             with GemFile(path, ("database",)) as shard:
                 shard.h5.copy(shard.h5[f"videos/{vid}"], group, name=vid)
-                reasons.update(np.asarray(shard.h5[f"videos/{vid}/flags/reason"][()]).tolist())
+                codes = np.asarray(shard.h5[f"videos/{vid}/flags/reason"][()]).tolist()
+                reasons.update(codes)
+                for code in sorted(set(codes) - {0}):
+                    by_reason.setdefault(code, []).append(vid)
         if len(subjects) >= 2:
             out.add_split("loso", "leave_one_subject_out", leave_one_subject_out(subjects))
         else:
@@ -288,7 +294,8 @@ def assemble(
         for name, value in source.provenance(output).items():
             out.h5.attrs[name] = value
     flagged = {names[code]: n for code, n in sorted(reasons.items()) if code != 0}
-    return out.content_id, flagged, subjects
+    videos_of = {names[code]: vids for code, vids in sorted(by_reason.items())}
+    return out.content_id, flagged, subjects, videos_of
 
 
 def build(
@@ -383,7 +390,7 @@ def build(
                     report.built.append(outcome.video_id)
                 emit(("done", outcome))
         emit(("assemble", len(report.built) + len(report.reused)))
-        report.content_id, report.flagged, report.subjects = assemble(
+        report.content_id, report.flagged, report.subjects, report.flagged_videos = assemble(
             opened, folder, videos, output
         )
     if keep_shards:

@@ -15,6 +15,9 @@ from gem3d.tools.capture.scan_units import FACTORS
 
 from .options import is_quiet, message, output_option, progress
 
+#: Flags the summary names the videos of (the rest it counts): wrong input a user must fix.
+NAMED_REASONS = ("implausible_landmarks",)
+
 
 class Bars:
     """Progress bars from build events: one per video (frames), one overall (videos)."""
@@ -88,6 +91,11 @@ def summary(report: BuildReport) -> list[str]:
     if report.flagged:
         counts = ", ".join(f"{name} {n}" for name, n in report.flagged.items())
         lines.append(f"flagged frames: {counts}")
+        for name in NAMED_REASONS:
+            vids = report.flagged_videos.get(name, [])
+            if vids:
+                more = f" and {len(vids) - 5} more" if len(vids) > 5 else ""
+                lines.append(f"{name} in {', '.join(vids[:5])}{more} (their frames say why)")
     else:
         lines.append("flagged frames: none")
     for vid, why in report.skipped.items():

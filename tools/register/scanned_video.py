@@ -17,6 +17,14 @@ apart):
   (dense from coarse by the model's upsampling, coarse from dense by the shared vertices);
   only the head pose (`head_pose`) and the labels (`video_labels`) are computed.
 
+A landmarks-layout frame whose landmarks are not a face's feature points in the model's order
+(their similarity residual to the generic model's, or a scale that jumps from the neighbour
+frames': `plausibility`) is flagged ``implausible_landmarks`` and bridged from its neighbours;
+when no frame is plausible, all are fitted as they are, flagged. Scans and landmarks are read
+in mm (`ScanOptions.units` converts; a scan that looks like metres or centimetres is refused,
+`gem3d.tools.capture.scan_units`), landmarks of any standard convention
+(`gem3d.tools.capture.landmark_sets`).
+
 A frame whose file does not parse is flagged ``scan_unreadable``, as is a textured frame
 whose image is not of the camera's size (it cannot be tracked in; the rest of the video is);
 a gap in the numbering, or a frame without its image (textured) or landmark file (landmarks),
@@ -55,6 +63,7 @@ from gem3d.tools.face.topology import FaceModel, generic_model
 from .annotations import Annotations
 from .captured_video import frame_messages, registered_from_fit, video_labels
 from .params import RegistrationParams
+from .plausibility import implausible_frames
 from .registered import RegisteredVideo
 from .rigid_prediction import rigid_predictor
 from .sequence_fit import REASON, SequenceFit, bridge, fit_sequence, head_pose, reference_alone
@@ -427,32 +436,57 @@ def register_textured(job: _Job) -> RegisteredVideo:
     )  # fmt: skip
 
 
-def _landmark_targets(frames: list[ScanFrame], n_points: int) -> tuple[list, np.ndarray]:
-    """Per frame the scan as a closest-point surface and its landmarks (T, L, 3), NaN where
-    none (a frame not read whole has neither)."""
-    surfaces = [
-        ClosestPointSurface(f.vertices, f.triangles) if f.has_mesh and f.reason == "ok" else None
-        for f in frames
-    ]
-    landmarks = np.stack(
+def flag_implausible(frames: list[ScanFrame], model: FaceModel, files: tuple) -> None:
+    """Flag ``implausible_landmarks`` the read frames whose landmarks are not a face's
+    feature points in the model's order (`plausibility`), saying why and naming the frame's
+    landmark file (`files`, one per frame)."""
+    marks = np.stack(
         [
             f.landmarks if f.landmarks is not None and f.reason == "ok"
+            else np.full((len(model.feature_names), 3), np.nan)
+            for f in frames
+        ]
+    )  # fmt: skip
+    for t, why in implausible_frames(marks, model).items():
+        frames[t].reason, frames[t].why = "implausible_landmarks", f"{files[t].name}: {why}"
+
+
+def _landmark_targets(
+    frames: list[ScanFrame], model: FaceModel, files: tuple
+) -> tuple[list, np.ndarray, np.ndarray]:
+    """Per frame the scan as a closest-point surface, its landmarks as fit targets (T, L, 3)
+    and as read (T, L, 3), NaN where none. A frame not read whole has neither; a frame of
+    implausible landmarks is left to be bridged, unless no frame is plausible (then all are
+    fitted as they are, flagged)."""
+    flag_implausible(frames, model, files)
+    usable = {"ok"} if any(f.reason == "ok" for f in frames) else {"ok", "implausible_landmarks"}
+    n_points = len(model.feature_names)
+    surfaces = [
+        ClosestPointSurface(f.vertices, f.triangles) if f.has_mesh and f.reason in usable
+        else None
+        for f in frames
+    ]  # fmt: skip
+    read = np.stack(
+        [
+            f.landmarks if f.landmarks is not None and f.reason in ("ok", "implausible_landmarks")
             else np.full((n_points, 3), np.nan)
             for f in frames
         ]
     )  # fmt: skip
-    return surfaces, landmarks
+    fitted = read.copy()
+    fitted[[f.reason not in usable for f in frames]] = np.nan
+    return surfaces, fitted, read
 
 
 def register_landmarks(job: _Job) -> RegisteredVideo:
     frames = job.read_frames()
-    surfaces, landmarks = _landmark_targets(frames, len(job.model.feature_names))
+    surfaces, landmarks, read = _landmark_targets(frames, job.model, job.video.landmarks)
     seq = job.fit(surfaces, landmarks, frames)
     points = [
         f.vertices.astype(np.float32) if f.has_mesh else np.zeros((0, 3), np.float32)
         for f in frames
     ]  # no camera: no range pixels
-    return job.result(seq, frames, landmarks=landmarks.astype(np.float32), range_points=points)
+    return job.result(seq, frames, landmarks=read.astype(np.float32), range_points=points)
 
 
 def register_registered(job: _Job) -> RegisteredVideo:
@@ -569,7 +603,6 @@ def register_scan_reference(
         camera, frames, annotation = _textured_frames(job, first_only=True)
         surfaces, *_, lifted = _textured_targets(camera, frames, annotation)
     else:
-        surfaces, lifted = _landmark_targets(
-            job.read_frames(first_only=True), len(job.model.feature_names)
-        )
+        first = job.read_frames(first_only=True)
+        surfaces, lifted, _ = _landmark_targets(first, job.model, job.video.landmarks)
     return reference_alone(job.model, job.params, surfaces[0], lifted[0], job.neutral, job.shape)
