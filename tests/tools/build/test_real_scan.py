@@ -67,3 +67,17 @@ def test_shuffled_landmarks_are_flagged_and_the_summary_names_the_video(tmp_path
     assert "mm RMS from the generic model's feature points" in text
     _, reason = coarse(out)
     assert reason.tolist() == [10] and validate(out) == []
+
+
+def test_a_landmark_convention_other_than_the_files_is_refused_before_any_shard(tmp_path):
+    probe, source, out = built(tmp_path, "bu", "--landmarks", "bu4dfe83")
+    probe.assert_clean_failure(1)
+    assert f"{source}/{SUBJECT}/{EXPRESSION_FOLDER}/0000.ljson" in probe.lines[0]
+    assert "holds ibug68 landmarks, not bu4dfe83 (--landmarks)" in probe.lines[0]
+    assert not shard_folder(out).exists()
+
+
+def test_units_and_landmarks_are_for_scans_only(tmp_path):
+    probe = run(["build", str(tmp_path / "captures.h5"), "-o", str(tmp_path / "db.h5"),
+                 "--units", "m"], tmp_path)  # fmt: skip
+    assert probe.code == 2 and "--units and --landmarks are for a folder of scans" in probe.stderr
