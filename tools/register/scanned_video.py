@@ -17,6 +17,14 @@ apart):
   (dense from coarse by the model's upsampling, coarse from dense by the shared vertices);
   only the head pose (`head_pose`) and the labels (`video_labels`) are computed.
 
+A landmarks-layout frame whose landmarks are not a face's feature points in the model's order
+(their similarity residual to the generic model's, or a scale that jumps from the neighbour
+frames': `plausibility`) is flagged ``implausible_landmarks`` and bridged from its neighbours;
+when no frame is plausible, all are fitted as they are, flagged. Scans and landmarks are read
+in mm (`ScanOptions.units` converts; a scan that looks like metres or centimetres is refused,
+`gem3d.tools.capture.scan_units`), landmarks of any standard convention
+(`gem3d.tools.capture.landmark_sets`).
+
 A frame whose file does not parse is flagged ``scan_unreadable``, as is a textured frame
 whose image is not of the camera's size (it cannot be tracked in; the rest of the video is);
 a gap in the numbering, or a frame without its image (textured) or landmark file (landmarks),
@@ -55,6 +63,7 @@ from gem3d.tools.face.topology import FaceModel, generic_model
 from .annotations import Annotations
 from .captured_video import frame_messages, registered_from_fit, video_labels
 from .params import RegistrationParams
+from .plausibility import implausible_frames
 from .registered import RegisteredVideo
 from .rigid_prediction import rigid_predictor
 from .sequence_fit import REASON, SequenceFit, bridge, fit_sequence, head_pose, reference_alone
@@ -271,6 +280,23 @@ def _truth(
     return {k: np.asarray(v, np.float32) for k, v in truth.items()}
 
 
+@dataclass(frozen=True)
+class ScanOptions:
+    """How a scans folder is read and fitted: the unit of its scans and landmarks (`--units`:
+    mm, cm, m; None: mm, checked), its landmark files' convention (`--landmarks`:
+    ``ibug68``, ``bu4dfe83``, ``gem3d22``; ``auto``: told from each file) and the fit's
+    weights. Recorded with a build's shards like any registration parameter."""
+
+    units: str | None = None
+    landmarks: str = "auto"
+    fit: RegistrationParams | None = None
+
+
+def scan_options(params: RegistrationParams | ScanOptions | None) -> ScanOptions:
+    """`params` as ScanOptions (the fit's weights alone read the folder by its defaults)."""
+    return params if isinstance(params, ScanOptions) else ScanOptions(fit=params)
+
+
 @dataclass
 class _Job:
     """One scanned video being registered: what every layout starts from (the folder, the
@@ -278,16 +304,22 @@ class _Job:
 
     scans: ScanFolder
     video: ScanVideo
-    params: RegistrationParams | None
+    reading: ScanOptions
     progress: Progress | None
     neutral: np.ndarray | None = None  # the subject's neutral coarse mesh to start from
     neutral_source: str = "first_frame"  # where that neutral comes from (none: first_frame)
     shape: ShapeModel | None = None  # the neutral shape model, when not the default one
     model: FaceModel = field(default_factory=generic_model)
 
+    @property
+    def params(self) -> RegistrationParams | None:
+        return self.reading.fit
+
     def read_frames(self, faces: bool = True, first_only: bool = False) -> list[ScanFrame]:
-        frames = self.video.read_frames(self.model.feature_names, faces=faces,
-                                        progress=self.progress)  # fmt: skip
+        frames = self.video.read_frames(
+            self.model.feature_names, faces=faces, progress=self.progress,
+            units=self.reading.units, landmarks=self.reading.landmarks,
+        )  # fmt: skip
         return list(islice(frames, 1 if first_only else None))
 
     def fit(self, surfaces: list, targets: np.ndarray, frames: list[ScanFrame]) -> SequenceFit:
@@ -404,32 +436,57 @@ def register_textured(job: _Job) -> RegisteredVideo:
     )  # fmt: skip
 
 
-def _landmark_targets(frames: list[ScanFrame], n_points: int) -> tuple[list, np.ndarray]:
-    """Per frame the scan as a closest-point surface and its landmarks (T, L, 3), NaN where
-    none (a frame not read whole has neither)."""
-    surfaces = [
-        ClosestPointSurface(f.vertices, f.triangles) if f.has_mesh and f.reason == "ok" else None
-        for f in frames
-    ]
-    landmarks = np.stack(
+def flag_implausible(frames: list[ScanFrame], model: FaceModel, files: tuple) -> None:
+    """Flag ``implausible_landmarks`` the read frames whose landmarks are not a face's
+    feature points in the model's order (`plausibility`), saying why and naming the frame's
+    landmark file (`files`, one per frame)."""
+    marks = np.stack(
         [
             f.landmarks if f.landmarks is not None and f.reason == "ok"
+            else np.full((len(model.feature_names), 3), np.nan)
+            for f in frames
+        ]
+    )  # fmt: skip
+    for t, why in implausible_frames(marks, model).items():
+        frames[t].reason, frames[t].why = "implausible_landmarks", f"{files[t].name}: {why}"
+
+
+def _landmark_targets(
+    frames: list[ScanFrame], model: FaceModel, files: tuple
+) -> tuple[list, np.ndarray, np.ndarray]:
+    """Per frame the scan as a closest-point surface, its landmarks as fit targets (T, L, 3)
+    and as read (T, L, 3), NaN where none. A frame not read whole has neither; a frame of
+    implausible landmarks is left to be bridged, unless no frame is plausible (then all are
+    fitted as they are, flagged)."""
+    flag_implausible(frames, model, files)
+    usable = {"ok"} if any(f.reason == "ok" for f in frames) else {"ok", "implausible_landmarks"}
+    n_points = len(model.feature_names)
+    surfaces = [
+        ClosestPointSurface(f.vertices, f.triangles) if f.has_mesh and f.reason in usable
+        else None
+        for f in frames
+    ]  # fmt: skip
+    read = np.stack(
+        [
+            f.landmarks if f.landmarks is not None and f.reason in ("ok", "implausible_landmarks")
             else np.full((n_points, 3), np.nan)
             for f in frames
         ]
     )  # fmt: skip
-    return surfaces, landmarks
+    fitted = read.copy()
+    fitted[[f.reason not in usable for f in frames]] = np.nan
+    return surfaces, fitted, read
 
 
 def register_landmarks(job: _Job) -> RegisteredVideo:
     frames = job.read_frames()
-    surfaces, landmarks = _landmark_targets(frames, len(job.model.feature_names))
+    surfaces, landmarks, read = _landmark_targets(frames, job.model, job.video.landmarks)
     seq = job.fit(surfaces, landmarks, frames)
     points = [
         f.vertices.astype(np.float32) if f.has_mesh else np.zeros((0, 3), np.float32)
         for f in frames
     ]  # no camera: no range pixels
-    return job.result(seq, frames, landmarks=landmarks.astype(np.float32), range_points=points)
+    return job.result(seq, frames, landmarks=read.astype(np.float32), range_points=points)
 
 
 def register_registered(job: _Job) -> RegisteredVideo:
@@ -482,7 +539,7 @@ REGISTER = {
 def register_scan_video(
     scans: ScanFolder,
     video_id: str,
-    params: RegistrationParams | None = None,
+    params: RegistrationParams | ScanOptions | None = None,
     *,
     progress: Progress | None = None,
     annotations: Annotations | None = None,
@@ -493,7 +550,8 @@ def register_scan_video(
     ----------
     scans : the open scans folder
     video_id : e.g. "F001_anger"
-    params : the fit's weights (textured and landmarks layouts)
+    params : the fit's weights (textured and landmarks layouts), or `ScanOptions` (units and
+        landmark convention too)
     progress : called with 1 after each frame is read
     annotations : may hold the subject's neutral mesh fitted by hand (textured and landmarks
         layouts start from it; registered scans need no fit) and a population to learn the
@@ -514,22 +572,23 @@ def register_scan_video(
 def _job(
     scans: ScanFolder,
     video: ScanVideo,
-    params: RegistrationParams | None,
+    params: RegistrationParams | ScanOptions | None,
     progress: Progress | None,
     annotations: Annotations | None,
 ) -> _Job:
+    reading = scan_options(params)
     annotations = annotations or Annotations()
     neutral, source = annotations.neutral_of(video.subject)
-    shape = annotations.shape_model((params or RegistrationParams()).shape_modes)
+    shape = annotations.shape_model((reading.fit or RegistrationParams()).shape_modes)
     if video.layout == "registered":  # already in the model's topology: nothing is fitted
         neutral, source, shape = None, "first_frame", None
-    return _Job(scans, video, params, progress, neutral, source, shape)
+    return _Job(scans, video, reading, progress, neutral, source, shape)
 
 
 def register_scan_reference(
     scans: ScanFolder,
     video_id: str,
-    params: RegistrationParams | None = None,
+    params: RegistrationParams | ScanOptions | None = None,
     annotations: Annotations | None = None,
 ) -> np.ndarray | None:
     """The coarse fit (V, 3) of a scanned video's first frame alone, as `register_scan_video`
@@ -544,7 +603,6 @@ def register_scan_reference(
         camera, frames, annotation = _textured_frames(job, first_only=True)
         surfaces, *_, lifted = _textured_targets(camera, frames, annotation)
     else:
-        surfaces, lifted = _landmark_targets(
-            job.read_frames(first_only=True), len(job.model.feature_names)
-        )
+        first = job.read_frames(first_only=True)
+        surfaces, lifted, _ = _landmark_targets(first, job.model, job.video.landmarks)
     return reference_alone(job.model, job.params, surfaces[0], lifted[0], job.neutral, job.shape)
