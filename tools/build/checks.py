@@ -37,10 +37,13 @@ def _more(issues: list[Issue], hint: str = "") -> str:
     return f" (and {extra} more problem{'s' if extra > 1 else ''}{hint})" if extra > 0 else ""
 
 
-def check_captures(path: str | os.PathLike) -> None:
+def check_captures(path: str | os.PathLike, given: set[str] = frozenset()) -> None:
     """Refuse a captures file that fails validation: GemFileError, one line naming the file,
-    the HDF5 path of its first problem and what it is."""
-    issues = errors_of(path)
+    the HDF5 path of its first problem and what it is. Groups at the paths `given` may be
+    missing (the build is given them otherwise, e.g. annotations from a folder)."""
+    issues = [
+        i for i in errors_of(path) if not (i.path in given and i.reason.startswith("missing"))
+    ]
     if issues:
         first = issues[0]
         more = _more(issues, ": gem3d validate lists all")

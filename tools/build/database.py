@@ -345,8 +345,8 @@ def build(
         raise ValueError(f"workers must be at least 1, not {workers_count}")
     annotations = None if annotations is None else Path(annotations)
     with open_source(source) as opened:  # once: to check, plan and assemble
-        opened.check(params)
         notes = None if annotations is None else Annotations.read(annotations)
+        opened.check(params, annotated=set(notes.feature_points) if notes else set())
         videos, kind, subject_of, frames = _plan(opened, notes)
         default = register is None
         reference = default_reference(kind) if consensus and default else None

@@ -57,7 +57,7 @@ class Source(Protocol):
 
     def provenance(self, output: Path) -> dict[str, Any]: ...
 
-    def check(self, params: Any = None) -> None: ...
+    def check(self, params: Any = None, annotated: set[str] = frozenset()) -> None: ...
 
     def identity(self) -> str: ...
 
@@ -121,11 +121,12 @@ class CapturesSource(_Closing):
             out |= {"raw_companion": self.path.name, "raw_companion_id": cid}
         return out
 
-    def check(self, params: Any = None) -> None:
+    def check(self, params: Any = None, annotated: set[str] = frozenset()) -> None:
         """Refuse, before any work, a captures file that fails validation (structure,
         dtypes, checksums, finite values: `gem3d.tools.build.checks`); GemFileError, one line
-        naming the file and the HDF5 path."""
-        check_captures(self.path)
+        naming the file and the HDF5 path. The `annotated` videos' first-frame annotation
+        may be missing: an annotations folder gives it."""
+        check_captures(self.path, {f"/videos/{v}/annotation" for v in annotated})
 
     def identity(self) -> str:
         """The captures file's content id (what a database records in source_ids)."""
@@ -177,7 +178,7 @@ class ScansSource(_Closing):
         """The folder's fingerprint (`ScanFolder.fingerprint`: names, sizes, times)."""
         return self.handle.fingerprint()
 
-    def check(self, params: Any = None) -> None:
+    def check(self, params: Any = None, annotated: set[str] = frozenset()) -> None:
         """Refuse, before any work, a video whose own files are damaged or hold non-finite
         values (`gem3d.tools.capture.scans.check_video`: camera, annotation, ground truth),
         textured videos whose cameras differ in image size: a database's texture images
