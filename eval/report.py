@@ -22,6 +22,7 @@ from gem3d.tools.face.topology import generic_model
 from gem3d.tools.manifold.figure import manifold_image
 from gem3d.tools.manifold.training import TrainedManifold
 
+from . import targets
 from .check import pairs_of
 from .editing import TARGET, TRIGGER, edits_folder
 from .html_page import escape, page
@@ -171,11 +172,13 @@ def write_report(
     pairs = {e.path: e.pairs or pairs_of(e.results, f) for e in ranked}
     for e in ranked:
         e.pairs = pairs[e.path]
+    paired = paired_rows(ranked) if len(ranked) > 1 else []
+    protocol = ranked[0].results.protocol.name
     with atomic_dir(folder) as tmp:
         body = [f"<p class='note'>Database {escape(f.path.name)} ({escape(f.content_id)}), "
-                f"protocol {escape(ranked[0].results.protocol.name)}.</p>",
-                "<h2>Leaderboard</h2>", html_table(df),
-                paired_html(paired_rows(ranked)) if len(ranked) > 1 else "",
+                f"protocol {escape(protocol)}.</p>",
+                "<h2>Leaderboard</h2>", html_table(df), paired_html(paired),
+                targets.html(targets.targets(ranked, paired), protocol),
                 method_details(ranked)]  # fmt: skip
         body.append("<h2>Confusion matrices (frames)</h2>")
         matrices = {e.results.name: confusion(pairs[e.path]) for e in ranked}

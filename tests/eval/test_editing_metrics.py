@@ -106,3 +106,5 @@ def test_the_leaderboard_shows_the_editing_columns(direct_db, edited_run):
     assert result.exit_code == 0, result.output
     header = result.stdout.splitlines()[0]
     assert "edit error mm" in header and "random apex mm" in header and "target hit" in header
+    assert "Targets (set for the large protocol; checked here on loso)" in result.stdout
+    assert "gem3d beats nn-raw on frame acc." in result.stdout

@@ -14,6 +14,7 @@ from gem3d.dataset.reader import GemFile
 from gem3d.dataset.schema import EXPRESSIONS
 from gem3d.dataset.summary import frames_table, summary
 from gem3d.dataset.validate import validate_isolated
+from gem3d.eval import targets
 from gem3d.eval.leaderboard import leaderboard_page, markdown, paired_markdown, paired_rows, table
 from gem3d.eval.methods import METHODS
 from gem3d.eval.protocols import protocol
@@ -175,7 +176,8 @@ def evaluation_summary(database: Path, subjects: Path, folder: Path) -> str:
     message(f"report: {index}")
     return (
         f"Leaderboard, leave-one-subject-out on {database} ({len(drawn.folds)} folds):\n\n"
-        f"{markdown(df)}\n\n{paired_markdown(paired)}\n\nreport: {index}"
+        f"{markdown(df)}\n\n{paired_markdown(paired)}\n\n"
+        f"{targets.markdown(targets.targets(entries, paired), drawn.name)}\n\nreport: {index}"
     )
 
 

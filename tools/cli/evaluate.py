@@ -10,6 +10,7 @@ import click
 
 from gem3d.dataset.atomic import atomic_path
 from gem3d.dataset.reader import GemFile
+from gem3d.eval import targets
 from gem3d.eval.check import (
     AnswerKeyError,
     edit_problems,
@@ -222,6 +223,8 @@ def leaderboard_command(
     if paired and not as_csv:
         click.echo("\nPaired bootstrap over subjects (95% intervals):\n")
         click.echo(paired_markdown(paired))
+    if not as_csv:
+        click.echo("\n" + targets.markdown(targets.targets(entries, paired), protocols.pop()))
     if html_path is not None:
         with atomic_path(html_path, overwrite=True) as tmp:
             tmp.write_text(leaderboard_page(entries, df, db, paired), "utf-8")
