@@ -176,7 +176,8 @@ def evaluation_summary(database: Path, subjects: Path, folder: Path) -> str:
     message(f"report: {index}")
     return (
         f"Leaderboard, leave-one-subject-out on {database} ({len(drawn.folds)} folds):\n\n"
-        f"{markdown(df)}\n\n{paired_markdown(paired)}\n\n"
+        f"{markdown(df)}\n\nPaired bootstrap over subjects (95% intervals):\n\n"
+        f"{paired_markdown(paired)}\n\n"
         f"{targets.markdown(targets.targets(entries, paired), drawn.name)}\n\nreport: {index}"
     )
 
