@@ -162,6 +162,22 @@ atexit.register(discard_all)
 
 
 @contextmanager
+def _discarded_on_failure(tmp: Path, dst: Path) -> Iterator[None]:
+    """Remove the temporary `tmp` if the block fails; a failure to write it is raised as an
+    `OutputError` naming `dst`, the output the user asked for."""
+    try:
+        yield
+    except OSError as exc:
+        discard(tmp)
+        if concerns(exc, tmp):
+            raise output_error(dst, exc) from None
+        raise
+    except BaseException:
+        discard(tmp)
+        raise
+
+
+@contextmanager
 def atomic_path(dst: str | os.PathLike, *, overwrite: bool = False) -> Iterator[Path]:
     """Yield a temporary path beside `dst`; on success rename it onto `dst`, else remove it.
 
@@ -172,16 +188,8 @@ def atomic_path(dst: str | os.PathLike, *, overwrite: bool = False) -> Iterator[
     if dst.exists() and not overwrite:
         raise FileExistsError(f"{dst}: already exists (choose another output or remove it)")
     tmp = reserve(dst)
-    try:
+    with _discarded_on_failure(tmp, dst):
         yield tmp
-    except OSError as exc:
-        discard(tmp)
-        if concerns(exc, tmp):
-            raise output_error(dst, exc) from None
-        raise
-    except BaseException:
-        discard(tmp)
-        raise
     publish(tmp, dst)
 
 
@@ -192,16 +200,8 @@ def atomic_dir(dst: str | os.PathLike) -> Iterator[Path]:
     if dst.exists() and any(dst.iterdir()):
         raise FileExistsError(f"{dst}: folder exists and is not empty")
     tmp = reserve(dst, folder=True)
-    try:
+    with _discarded_on_failure(tmp, dst):
         yield tmp
         if dst.exists():
             dst.rmdir()
-    except OSError as exc:
-        discard(tmp)
-        if concerns(exc, tmp):
-            raise output_error(dst, exc) from None
-        raise
-    except BaseException:
-        discard(tmp)
-        raise
     publish(tmp, dst)
