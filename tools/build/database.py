@@ -15,6 +15,11 @@ kept in the shards folder for a resume).
 The same workers (one pool of local processes, or the Dask cluster) fit the reference frames
 and then register the videos, the longest first.
 
+A build gives the same bytes (and content id) whatever runs it: in this process, in local
+workers or on Dask, every process computes with one BLAS/OpenMP thread (`workers`), the
+consensus neutrals are averaged in video order and the database is assembled in the source's
+order, never in the order the videos finished.
+
 Progress goes to an optional event sink, as tuples: ``("plan", n_videos, annotations)`` once
 the source (opened once, to check, plan and assemble) and the annotations are checked,
 ``("reference", done, n_videos)`` as each reference frame is fitted (the consensus),
@@ -344,7 +349,10 @@ def build(
     if workers_count < 1:
         raise ValueError(f"workers must be at least 1, not {workers_count}")
     annotations = None if annotations is None else Path(annotations)
-    with open_source(source) as opened:  # once: to check, plan and assemble
+    with (
+        workers.single_threaded(),  # the consensus here rounds as on any worker count
+        open_source(source) as opened,  # once: to check, plan and assemble
+    ):
         notes = None if annotations is None else Annotations.read(annotations)
         opened.check(params, annotated=set(notes.feature_points) if notes else set())
         videos, kind, subject_of, frames = _plan(opened, notes)

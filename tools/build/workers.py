@@ -34,21 +34,37 @@ class MissingExtra(ClusterError):
     """An optional dependency is not installed; the message says how to install it."""
 
 
+def _limit_threads() -> None:
+    """One BLAS/OpenMP/numba thread from now on in this process (OpenMP: in this thread):
+    a BLAS product or reduction split over threads sums in another order and rounds
+    differently, so a build's bytes would depend on how many threads a library chose."""
+    for name in THREAD_VARIABLES:
+        os.environ[name] = "1"
+    from threadpoolctl import threadpool_limits  # a dependency of scikit-learn
+
+    threadpool_limits(1)
+
+
 def pin_threads(queue: Any = None) -> None:
     """Limit this process to one BLAS/OpenMP/numba thread (a worker's initializer).
 
     `queue`, when given, becomes this worker's progress channel (see `report`).
     """
-    for name in THREAD_VARIABLES:
-        os.environ[name] = "1"
-    try:
-        from threadpoolctl import threadpool_limits
-
-        threadpool_limits(1)
-    except ImportError:  # pragma: no cover - threadpoolctl ships with scikit-learn
-        pass
+    _limit_threads()
     global _QUEUE
     _QUEUE = queue
+
+
+@contextmanager
+def single_threaded() -> Iterator[None]:
+    """One BLAS/OpenMP thread in this process (OpenMP: in this thread) within the context,
+    the earlier limits restored after it: the arithmetic a build does in the calling process
+    (every video with one worker; the consensus neutrals always) rounds as a worker's does,
+    and a library user's process is not left pinned."""
+    from threadpoolctl import threadpool_limits  # a dependency of scikit-learn
+
+    with threadpool_limits(1):
+        yield
 
 
 def local_worker(queue: Any) -> None:
@@ -179,6 +195,8 @@ def _plain(event: tuple) -> list:
 def _on_dask(fn: Callable[..., Any], job: tuple, topic: str | None) -> Any:
     """`fn(*job)` on a Dask worker, its progress events logged under `topic` (the client
     subscribes to it; the worker sends them before the job's result, so they arrive first)."""
+    _limit_threads()  # in the job's own thread (OpenMP's limit is per thread), and on a
+    # worker that joined after `run_dask` pinned the cluster's
     if topic is None:
         return fn(*job)
     from distributed import get_worker
@@ -259,11 +277,14 @@ def job_runner(
 ) -> Iterator[Callable[..., Iterator[Any]]]:
     """``run(fn, jobs)``: the jobs' results as they finish, on the Dask cluster at
     `scheduler`, inline (one worker) or in `workers` processes (the same ones for every batch
-    run within the context)."""
+    run within the context). Inline, this process runs with one BLAS/OpenMP thread within
+    the context, as a worker does (`single_threaded`): the results are the same bytes
+    whichever runs them."""
     if scheduler is not None:
         yield lambda fn, jobs: run_dask(fn, jobs, scheduler, on_event)
     elif workers == 1:
-        yield lambda fn, jobs: run_inline(fn, jobs, on_event)
+        with single_threaded():
+            yield lambda fn, jobs: run_inline(fn, jobs, on_event)
     else:
         with LocalPool(workers, on_event) as pool:
             yield pool.run
