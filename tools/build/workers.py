@@ -195,8 +195,8 @@ def _plain(event: tuple) -> list:
 def _on_dask(fn: Callable[..., Any], job: tuple, topic: str | None) -> Any:
     """`fn(*job)` on a Dask worker, its progress events logged under `topic` (the client
     subscribes to it; the worker sends them before the job's result, so they arrive first)."""
-    _limit_threads()  # in the job's own thread (OpenMP's limit is per thread), and on a
-    # worker that joined after `run_dask` pinned the cluster's
+    # here too: OpenMP's limit is per thread, and a worker may join after `run_dask` pinned
+    _limit_threads()
     if topic is None:
         return fn(*job)
     from distributed import get_worker
