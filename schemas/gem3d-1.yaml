@@ -462,6 +462,28 @@ root:
                 - {name: matrix, dtype: float64, shape: [3, 3], units: px, finite: true, storage: small, doc: intrinsic matrix K}
                 - {name: distortion, dtype: float64, shape: [5], finite: true, storage: small, doc: "k1, k2, p1, p2, k3"}
                 - {name: resolution, dtype: int32, shape: [2], units: px, storage: small, doc: "image width and height"}
+                - {name: scan_rotation, dtype: float64, shape: [3, 3], finite: true, storage: small, required: false, doc: "the rotation from the scans' own frame (the coordinates of their files, in mm) to the camera frame: X_camera = scan_rotation @ X_scan + scan_translation, as camera.json gave it (1.4.0)"}
+                - {name: scan_translation, dtype: float64, shape: [3], units: mm, finite: true, storage: small, required: false, doc: "the translation of that transform (1.4.0)"}
+            - name: residuals
+              kinds: [database]
+              required: false
+              doc: >-
+                A scanned video's fit against its own scans and landmarks, per frame: fit quality
+                without ground truth (1.4.0). Distances go from each fitted vertex to the scan's
+                surface (point to triangle); a vertex whose nearest scan vertex is on the scan's
+                border (over a hole, past its edge) is not measured. NaN where a frame has no
+                scan (or no landmark); bridged and flagged frames are measured against their scan
+                all the same. Only the textured and landmarks layouts have them (a registered
+                scan is the fit).
+              datasets:
+                - {name: dense_to_scan_median, dtype: float32, shape: [T], units: mm, storage: small, doc: median distance of the measured dense vertices to the scan}
+                - {name: dense_to_scan_p95, dtype: float32, shape: [T], units: mm, storage: small, doc: their 95th percentile}
+                - {name: dense_to_scan_on_scan, dtype: float32, shape: [T], storage: small, doc: "share of the dense vertices measured (0..1): how much of the mesh has scan under it"}
+                - {name: coarse_to_scan_median, dtype: float32, shape: [T], units: mm, storage: small, doc: "median distance of the measured coarse vertices to the scan (the vertices, not the coarse quads' surface, whose 19 mm spans cut the skin's curvature)"}
+                - {name: coarse_to_scan_p95, dtype: float32, shape: [T], units: mm, storage: small, doc: their 95th percentile}
+                - {name: coarse_to_scan_on_scan, dtype: float32, shape: [T], storage: small, doc: share of the coarse vertices measured (0..1)}
+                - {name: landmarks_median, dtype: float32, shape: [T], units: mm, storage: small, required: false, doc: "median distance of the landmarks given with the scans to their dense feature vertices (scan_layout landmarks)"}
+                - {name: landmarks_max, dtype: float32, shape: [T], units: mm, storage: small, required: false, doc: their largest}
             - name: annotation
               kinds: [captures]
               doc: Hand annotation of the first frame (the paper fits the first frame by hand).

@@ -145,3 +145,10 @@ def _point_triangles(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
         closest = np.where((mask & ~done)[:, None], point, closest)
         done |= mask
     return np.linalg.norm(closest - p, axis=1)
+
+
+def james_database(root: Path) -> Path:
+    """The real scan's one-frame database (`gem3d build` of `james_folder`): root/james.h5."""
+    from gem3d.tools.build.database import build
+
+    return build(james_folder(Path(root) / "scans"), Path(root) / "james.h5").output

@@ -101,6 +101,7 @@ def stream_video(
             "flags/reason": np.uint8(reg.reason[t]),
         }
         frame |= {f"ground_truth/{name}": value[t] for name, value in truth.items()}
+        frame |= {f"residuals/{name}": value[t] for name, value in (reg.residuals or {}).items()}
         video.append(frame)
         if progress:
             progress(1)

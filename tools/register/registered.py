@@ -39,6 +39,8 @@ class RegisteredVideo:
     camera: dict[str, np.ndarray] | None = None  # a scanned video's camera: matrix, distortion,
     # resolution (its texture, range pixels and feature points refer to it)
     neutral_source: str = "first_frame"  # "annotated": fitted from a neutral mesh by hand
+    residuals: dict[str, np.ndarray] | None = None  # (T,) float32 each: a scanned fit's
+    # distances to its own scans and landmarks (`scan_residuals.frame_residuals`), NaN where none
 
     @property
     def n_frames(self) -> int:

@@ -66,6 +66,8 @@ from .params import RegistrationParams
 from .plausibility import implausible_frames
 from .registered import RegisteredVideo
 from .rigid_prediction import rigid_predictor
+from .scan_residuals import ScanSurface, frame_residuals, scan_border
+from .scan_residuals import border_vertices as border_vertices  # re-exported
 from .sequence_fit import REASON, SequenceFit, bridge, fit_sequence, head_pose, reference_alone
 from .shape_model import ShapeModel
 from .tracking import Predictor, TrackerParams, track_points
@@ -181,8 +183,7 @@ class ClosestPointSurface:
         tris = np.asarray(triangles, np.int32)
         normals = vertex_normals(self.vertices, tris)
         self.normals = normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
-        self.border = border_vertices(len(self.vertices), tris)
-        self.border |= np.bincount(tris.ravel(), minlength=len(self.vertices)) == 0  # unused
+        self.border = scan_border(len(self.vertices), tris)
         self.max_distance = max_distance
         self.tree = cKDTree(self.vertices)
 
@@ -200,18 +201,6 @@ class ClosestPointSurface:
         offset = ((p[rows] - self.vertices[idx]) * n).sum(axis=1)
         out[rows] = p[rows] - offset[:, None] * n
         return out
-
-
-def border_vertices(n: int, triangles: np.ndarray) -> np.ndarray:
-    """(n,) bool: vertices on an edge that only one triangle uses."""
-    t = np.asarray(triangles, np.int64)
-    edges = np.sort(np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]]), axis=1)
-    keys, count = np.unique(edges[:, 0] * n + edges[:, 1], return_counts=True)
-    once = keys[count == 1]
-    out = np.zeros(n, bool)
-    out[once // n] = True
-    out[once % n] = True
-    return out
 
 
 def track_square_pixels(
@@ -424,14 +413,18 @@ def register_textured(job: _Job) -> RegisteredVideo:
     shape = (k.height, k.width, 3)
     surfaces, points, pixels, tracked, lifted = _textured_targets(camera, frames, annotation)
     seq = job.fit(surfaces, lifted, frames)
+    scans = [ScanSurface(camera.to_camera(f.vertices), f.triangles) if f.has_mesh else None
+             for f in frames]  # fmt: skip
     texture = np.stack([f.texture if f.texture is not None else np.zeros(shape, np.uint8)
                         for f in frames])  # fmt: skip
     return job.result(
         seq, frames, camera,
         texture=texture, range_points=points, range_pixels=pixels, feature_points=tracked,
+        residuals=frame_residuals(scans, seq.coarse, seq.dense),
         camera={
             "matrix": k.matrix, "distortion": k.dist_coeffs,
             "resolution": np.array([k.width, k.height], np.int32),
+            "scan_rotation": camera.rotation, "scan_translation": camera.translation,
         },
     )  # fmt: skip
 
@@ -486,7 +479,11 @@ def register_landmarks(job: _Job) -> RegisteredVideo:
         f.vertices.astype(np.float32) if f.has_mesh else np.zeros((0, 3), np.float32)
         for f in frames
     ]  # no camera: no range pixels
-    return job.result(seq, frames, landmarks=read.astype(np.float32), range_points=points)
+    scans = [ScanSurface(f.vertices, f.triangles) if f.has_mesh else None for f in frames]
+    residuals = frame_residuals(scans, seq.coarse, seq.dense, read, job.model.dense_features)
+    return job.result(
+        seq, frames, landmarks=read.astype(np.float32), range_points=points, residuals=residuals
+    )
 
 
 def register_registered(job: _Job) -> RegisteredVideo:
