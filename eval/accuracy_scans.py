@@ -10,6 +10,11 @@ head rotation error relative to the first valid frame (degrees), and the correla
 derived intensity labels with the true intensity (all frames). Only valid frames are scored
 for the meshes and the pose (flagged frames are bridged). Per layout: the mean over its
 videos; then the mean over the layouts.
+
+Given built databases (`run_databases`: ``gem3d eval accuracy scans DB``), any database of
+scans is scored as it is, ground truth or not: the residuals its scanned frames keep against
+their own scans and landmarks (`gem3d.eval.scan_fit_quality`), and, for the videos that carry
+the simulator's truth, the errors above.
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ import numpy as np
 
 from gem3d.dataset.reader import GemFile, Video
 from gem3d.eval.accuracy_registration import _angle, correlation, one_per_expression
+from gem3d.eval.scan_fit_quality import format_residuals, score_residuals
 from gem3d.tools.build.database import build
 from gem3d.tools.capture.scans import LAYOUTS
 from gem3d.tools.face.pose import rigid_align
@@ -162,7 +168,47 @@ def run(
     }
 
 
+def score_database(path: Path) -> dict:
+    """One built database of scans: its fit residuals (`score_residuals`) and, for each
+    scanned video with the simulator's truth, `score_scanned` (``truth``; empty without)."""
+    result = score_residuals(path)
+    with GemFile(path, ("database",)) as db:
+        result["truth"] = [
+            score_scanned(db.video(vid))
+            for vid in sorted(db.videos)
+            if "ground_truth" in db.video(vid) and db.video(vid).attrs.get("scanned")
+        ]
+    return result
+
+
+def run_databases(databases: list[Path]) -> dict:
+    """Built databases of scans scored as they are (`score_database`): one database's result,
+    or ``{"databases": {path: result}}`` for several."""
+    scores = {str(p): score_database(Path(p)) for p in databases}
+    return next(iter(scores.values())) if len(scores) == 1 else {"databases": scores}
+
+
+def _format_database(result: dict) -> str:
+    lines = [format_residuals(result)]
+    if result["truth"]:
+        lines += ["", "against the ground truth the build copied along (mm after rigid alignment):"]
+        lines.append(f"{'video':20s} {'frames/all':>10s} {'coarse':>7s} {'c p95':>7s} "
+                     f"{'dense':>7s} {'rot deg':>7s} {'int corr':>8s}")  # fmt: skip
+        lines += [
+            f"{r['video']:20s} {r['frames']:>4d}/{r['total_frames']:<5d} {r['coarse_rms_mm']:7.2f}"
+            f" {r['coarse_p95_mm']:7.2f} {r['dense_rms_mm']:7.2f} {r['rotation_deg']:7.2f}"
+            f" {r['intensity_corr']:8.3f}"
+            for r in result["truth"]
+        ]
+    return "\n".join(lines)
+
+
 def format_report(result: dict) -> str:
+    """The text report of `run` (simulated scans) or of `run_databases`."""
+    if "databases" in result:
+        return "\n\n".join(_format_database(r) for r in result["databases"].values())
+    if "database" in result:
+        return _format_database(result)
     s = result["scanner"]
     lines = [
         f"scan build accuracy on quick-preset subjects, seed {result['seed']}:"

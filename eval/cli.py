@@ -174,7 +174,9 @@ def accuracy(
 
     Without DATABASES, synthesise data of --seed (or of each of --seeds) and score it; with
     DATABASES (registration), score those built databases' every video and frame against the
-    ground truth they carry, and with two or more the spread between them.
+    ground truth they carry, and with two or more the spread between them. With DATABASES of
+    scans (scans), report each scanned video's fit residuals against its own scans and
+    landmarks, ground truth or not (and its errors against the truth where it has some).
     """
     if stage not in ACCURACY:
         known = ", ".join(sorted(ACCURACY)) or "none yet (capture and registration add theirs)"
@@ -196,5 +198,8 @@ def accuracy(
         if "figures" not in inspect.signature(run).parameters:
             raise click.BadParameter(f"stage {stage!r} draws no figures", param_hint="--figures")
         options["figures"] = Path(figures)
-    result = run(**options)
+    try:
+        result = run(**options)
+    except ValueError as exc:  # e.g. a database with nothing to score: say so, no traceback
+        raise click.ClickException(str(exc)) from None
     click.echo(json.dumps(result, indent=2) if as_json else module.format_report(result))
