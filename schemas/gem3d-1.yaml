@@ -69,6 +69,8 @@ enums:
     - implausible_landmarks # 10: a scan's landmarks are not a face's feature points: their similarity residual to the generic model's is too large, or their scale jumps from the neighbour frames' (1.4.0)
   # What a scanned video's folder held (gem3d build on a folder of per-frame scans).
   scan_layout: [textured, landmarks, registered]
+  # The unit a scanned video's scan files were in (1.4.0).
+  scan_units: [mm, cm, m]
 
 dimensions:
   T: {scope: video, doc: frames in one video}
@@ -402,6 +404,7 @@ root:
             - {name: scanned, dtype: bool, required: false, kinds: [database], doc: "registered from a folder of per-frame scans of another scanner (gem3d build SCANS): no session or raw fields"}
             - {name: scan_layout, dtype: str, enum: scan_layout, required: false, kinds: [database], doc: "what the scans came with: textured (texture images and a camera), landmarks (per-frame 3D feature points) or registered (meshes already in the generic model's topology)"}
             - {name: scan_folder, dtype: str, required: false, kinds: [database], doc: "the video's folder inside the scans folder, e.g. F001/Angry"}
+            - {name: scan_units, dtype: str, enum: scan_units, required: false, kinds: [database], doc: "the unit of the scan files (gem3d build --units; the database holds mm): with camera/scan_rotation and scan_translation, what maps a fit back into the scan's own frame (1.4.0)"}
           datasets:
             # generator truth (subjects kind)
             - {name: coarse, dtype: float32, shape: [T, V, 3], units: mm, finite: true, storage: mesh, kinds: [subjects, database], doc: "coarse vertices per frame. subjects: head frame, local deformation without pose; database: registered, camera frame"}

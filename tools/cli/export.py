@@ -11,6 +11,7 @@ from gem3d.dataset.export import write_mesh, write_png
 from gem3d.dataset.reader import GemFile
 from gem3d.dataset.schema import current_schema
 from gem3d.tools.capture.rig import PinholeIntrinsics
+from gem3d.tools.capture.scan_units import FACTORS
 from gem3d.tools.capture.video_camera import video_intrinsics
 from gem3d.tools.face.overlay import TextureGeometry, facing_camera, fit_overlay
 from gem3d.tools.register.annotations import annotations_in, write_annotations
@@ -40,6 +41,51 @@ def _frame(f: GemFile, video: str, frame: int) -> int:
     return frame
 
 
+COORDS = ("camera", "head", "scan")
+
+
+def scan_frame(f: GemFile, video: str, V: np.ndarray) -> np.ndarray:
+    """Camera-frame vertices (n, 3) of a scanned database video in its scans' own frame: the
+    coordinates and unit of the scan files, so that a fit lies over its scan in a viewer.
+
+    A textured video's scans were moved into its camera (``X_camera = R X_scan + t``, the
+    camera's scan_rotation and scan_translation); the other layouts' scans are the frame
+    the build read. Either way the build's unit conversion (``scan_units``) is undone.
+    """
+    v = f.video(video)
+    if not v.attrs.get("scanned"):
+        raise GemFileError(f.path, "not a scanned video: it has no scan frame", f"/videos/{video}")
+    if v.attrs.get("scan_layout") == "textured":
+        if "camera/scan_rotation" not in v:
+            raise GemFileError(
+                f.path, "the camera does not record the scans' frame (camera/scan_rotation, "
+                "schema 1.4.0): build the scans again", f"/videos/{video}/camera",
+            )  # fmt: skip
+        R = f.checked(f"videos/{video}/camera/scan_rotation", finite=True)
+        t = f.checked(f"videos/{video}/camera/scan_translation", finite=True)
+        V = (np.asarray(V, np.float64) - t) @ R  # X_scan = R^T (X_camera - t)
+    return np.asarray(V, np.float64) / FACTORS[v.attrs.get("scan_units", "mm")]
+
+
+def in_coords(f: GemFile, video: str, t: int, V: np.ndarray, coords: str) -> np.ndarray:
+    """Frame t's camera-frame vertices (n, 3) of a database video in `coords`: ``camera`` as
+    stored, ``head`` with the head pose removed (the generic model's frame), ``scan`` in the
+    scans' own frame (`scan_frame`)."""
+    if coords == "head":
+        R = f.checked(f"videos/{video}/pose/rotation", t, finite=True)
+        T = f.checked(f"videos/{video}/pose/translation", t, finite=True)
+        return (V - T) @ R  # X_head = R^T (X - t)
+    if coords == "scan":
+        return scan_frame(f, video, V)
+    return V
+
+
+def _local_alias(ctx: click.Context, param: click.Parameter, value: bool) -> bool:
+    if value:
+        message("--local is deprecated: use --coords head")
+    return value
+
+
 @export.command()
 @click.argument("file", type=click.Path(dir_okay=False))
 @click.option("--video", help="Video id (with --frame).")
@@ -49,7 +95,14 @@ def _frame(f: GemFile, video: str, frame: int) -> int:
 @click.option(
     "--resolution", type=click.Choice(["coarse", "dense"]), default="dense", show_default=True
 )
-@click.option("--local", is_flag=True, help="Database: remove the head pose (head frame).")
+@click.option(
+    "--coords",
+    type=click.Choice(COORDS),
+    help="Database video: its frame's coordinates: camera (as stored), head (head pose "
+    "removed) or scan (a scanned video's scan files' own frame and unit, to lay the fit over "
+    "its scan).  [default: camera]",
+)
+@click.option("--local", is_flag=True, callback=_local_alias, help="Deprecated: --coords head.")
 @output_option
 def mesh(
     file: str,
@@ -58,12 +111,18 @@ def mesh(
     subject: str | None,
     generic: bool,
     resolution: str,
+    coords: str | None,
     local: bool,
     output: str,
 ) -> None:
     """Write a mesh of FILE as PLY or OBJ (by the output's suffix)."""
     if sum([video is not None, subject is not None, generic]) != 1:
         raise click.UsageError("give exactly one of --video V [--frame T] / --subject S / --model")
+    if local and coords not in (None, "head"):
+        raise click.UsageError(f"--local is --coords head, not --coords {coords}")
+    coords = "head" if local else coords or "camera"
+    if coords != "camera" and video is None:
+        raise click.UsageError("--coords is a database video's: give --video V")
     with GemFile(file, ("subjects", "database")) as f:
         if generic:
             V = f.checked(f"model/{resolution}/vertices", finite=True)
@@ -75,10 +134,10 @@ def mesh(
             f.video(video)
             t = _frame(f, video, frame)
             V = f.checked(f"videos/{video}/{resolution}", t, finite=True)
-            if local and f.kind == "database":
-                R = f.checked(f"videos/{video}/pose/rotation", t, finite=True)
-                T = f.checked(f"videos/{video}/pose/translation", t, finite=True)
-                V = (V - T) @ R  # X_head = R^T (X - t)
+            if f.kind == "database":
+                V = in_coords(f, video, t, V, coords)
+            elif coords == "scan":
+                raise GemFileError(file, "--coords scan: only a database has scanned videos")
         faces = _faces(f, resolution, len(V))
     try:
         write_mesh(output, V, faces)

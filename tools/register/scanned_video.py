@@ -247,6 +247,12 @@ def _attrs(scans: ScanFolder, video: ScanVideo, fps: float | None = None) -> dic
     }
 
 
+def _units_attr(reading: ScanOptions) -> dict:
+    """The unit the scan files were read in (the database is in mm): what undoes the
+    conversion when a fit is exported in the scan's own frame."""
+    return {"scan_units": reading.units or "mm"}
+
+
 def _unusable(video: ScanVideo, why: str) -> GemFileError:
     return GemFileError(video.folder, f"unusable video: no valid first frame ({why})")
 
@@ -337,7 +343,8 @@ class _Job:
         (none by default)."""
         return registered_from_fit(
             self.video.id,
-            _attrs(self.scans, self.video, scan_camera.fps if scan_camera else None),
+            _attrs(self.scans, self.video, scan_camera.fps if scan_camera else None)
+            | _units_attr(self.reading),
             seq,
             video_labels(None, seq.local, seq.reference),
             neutral_source=self.neutral_source,
