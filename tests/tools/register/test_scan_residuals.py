@@ -3,6 +3,7 @@ one-frame build: stored, finite, and what an independent computation finds."""
 
 from __future__ import annotations
 
+import h5py
 import numpy as np
 import pytest
 from realscan import james_database, surface_distance
@@ -93,3 +94,17 @@ def test_a_point_over_the_border_or_not_finite_is_not_measured():
     F = np.array([[0, 1, 2], [1, 3, 2]])
     d = ScanSurface(V, F).distances(np.array([[0.5, 0.5, 1.0], [np.nan, 0, 0]]))
     assert np.isnan(d).all()  # every vertex of a lone quad is on its border
+
+
+def test_a_textured_build_keeps_its_scans_residuals_and_a_registered_one_none(scan_builds):
+    with h5py.File(scan_builds("textured").output) as f:
+        (v,) = f["videos"].values()
+        res = {k: d[()] for k, d in v["residuals"].items()}
+        valid = v["flags/valid"][()]
+    assert "landmarks_median" not in res  # tracked in the images: no 3D landmarks given
+    assert np.isfinite(res["dense_to_scan_median"][valid]).all()
+    assert np.nanmedian(res["dense_to_scan_median"]) < 2.0
+    assert (res["dense_to_scan_on_scan"][valid] > 0.5).all()
+    with h5py.File(scan_builds("registered").output) as f:
+        (v,) = f["videos"].values()
+        assert "residuals" not in v  # the scans are the fit
