@@ -13,6 +13,8 @@ says how much of the mesh the figures cover (a fit slid off its scan measures li
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -135,7 +137,7 @@ def mesh_residuals(distances: np.ndarray) -> tuple[float, float, float]:
 
 
 def frame_residuals(
-    surfaces: list[ScanSurface | None],
+    surfaces: Iterable[ScanSurface | None],
     coarse: np.ndarray,
     dense: np.ndarray,
     landmarks: np.ndarray | None = None,
@@ -145,7 +147,8 @@ def frame_residuals(
 
     Parameters
     ----------
-    surfaces : per frame its scan (None: the frame has none)
+    surfaces : per frame its scan (None: the frame has none), consumed one at a time (a
+        generator keeps one frame's search tree in memory)
     coarse, dense : (T, V, 3), (T, Vd, 3) fitted meshes, in the scans' frame
     landmarks : (T, L, 3) the landmarks given with the scans (NaN where missing), or None
     features : (L,) the dense vertices of the feature points (with `landmarks`)

@@ -32,6 +32,9 @@ is ``missing_frame``. All are bridged from their neighbours, and the tracker car
 points over a frame without an image. A video without a usable first frame raises an error
 saying "no valid first frame" (the build skips it).
 
+Textured and landmarks fits keep their residuals against their own scans and landmarks, per
+frame (`scan_residuals.frame_residuals`): fit quality without ground truth.
+
 The simulator's ``ground_truth.npz`` is read only at the very end, to be copied along for
 scoring (its pose expressed in the database's frame, like the scans); no step above reads it.
 """
@@ -420,8 +423,8 @@ def register_textured(job: _Job) -> RegisteredVideo:
     shape = (k.height, k.width, 3)
     surfaces, points, pixels, tracked, lifted = _textured_targets(camera, frames, annotation)
     seq = job.fit(surfaces, lifted, frames)
-    scans = [ScanSurface(camera.to_camera(f.vertices), f.triangles) if f.has_mesh else None
-             for f in frames]  # fmt: skip
+    scans = (ScanSurface(camera.to_camera(f.vertices), f.triangles) if f.has_mesh else None
+             for f in frames)  # fmt: skip
     texture = np.stack([f.texture if f.texture is not None else np.zeros(shape, np.uint8)
                         for f in frames])  # fmt: skip
     return job.result(
@@ -486,7 +489,7 @@ def register_landmarks(job: _Job) -> RegisteredVideo:
         f.vertices.astype(np.float32) if f.has_mesh else np.zeros((0, 3), np.float32)
         for f in frames
     ]  # no camera: no range pixels
-    scans = [ScanSurface(f.vertices, f.triangles) if f.has_mesh else None for f in frames]
+    scans = (ScanSurface(f.vertices, f.triangles) if f.has_mesh else None for f in frames)
     residuals = frame_residuals(scans, seq.coarse, seq.dense, read, job.model.dense_features)
     return job.result(
         seq, frames, landmarks=read.astype(np.float32), range_points=points, residuals=residuals
