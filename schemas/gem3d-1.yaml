@@ -69,6 +69,8 @@ enums:
     - implausible_landmarks # 10: a scan's landmarks are not a face's feature points: their similarity residual to the generic model's is too large, or their scale jumps from the neighbour frames' (1.4.0)
   # What a scanned video's folder held (gem3d build on a folder of per-frame scans).
   scan_layout: [textured, landmarks, registered]
+  # The unit a scanned video's scan files were in (1.4.0).
+  scan_units: [mm, cm, m]
 
 dimensions:
   T: {scope: video, doc: frames in one video}
@@ -402,6 +404,7 @@ root:
             - {name: scanned, dtype: bool, required: false, kinds: [database], doc: "registered from a folder of per-frame scans of another scanner (gem3d build SCANS): no session or raw fields"}
             - {name: scan_layout, dtype: str, enum: scan_layout, required: false, kinds: [database], doc: "what the scans came with: textured (texture images and a camera), landmarks (per-frame 3D feature points) or registered (meshes already in the generic model's topology)"}
             - {name: scan_folder, dtype: str, required: false, kinds: [database], doc: "the video's folder inside the scans folder, e.g. F001/Angry"}
+            - {name: scan_units, dtype: str, enum: scan_units, required: false, kinds: [database], doc: "the unit of the scan files (gem3d build --units; the database holds mm): with camera/scan_rotation and scan_translation, what maps a fit back into the scan's own frame (1.4.0)"}
           datasets:
             # generator truth (subjects kind)
             - {name: coarse, dtype: float32, shape: [T, V, 3], units: mm, finite: true, storage: mesh, kinds: [subjects, database], doc: "coarse vertices per frame. subjects: head frame, local deformation without pose; database: registered, camera frame"}
@@ -462,6 +465,28 @@ root:
                 - {name: matrix, dtype: float64, shape: [3, 3], units: px, finite: true, storage: small, doc: intrinsic matrix K}
                 - {name: distortion, dtype: float64, shape: [5], finite: true, storage: small, doc: "k1, k2, p1, p2, k3"}
                 - {name: resolution, dtype: int32, shape: [2], units: px, storage: small, doc: "image width and height"}
+                - {name: scan_rotation, dtype: float64, shape: [3, 3], finite: true, storage: small, required: false, doc: "the rotation from the scans' own frame (the coordinates of their files, in mm) to the camera frame: X_camera = scan_rotation @ X_scan + scan_translation, as camera.json gave it (1.4.0)"}
+                - {name: scan_translation, dtype: float64, shape: [3], units: mm, finite: true, storage: small, required: false, doc: "the translation of that transform (1.4.0)"}
+            - name: residuals
+              kinds: [database]
+              required: false
+              doc: >-
+                A scanned video's fit against its own scans and landmarks, per frame: fit quality
+                without ground truth (1.4.0). Distances go from each fitted vertex to the scan's
+                surface (point to triangle); a vertex whose nearest scan vertex is on the scan's
+                border (over a hole, past its edge) is not measured. NaN where a frame has no
+                scan (or no landmark); bridged and flagged frames are measured against their scan
+                all the same. Only the textured and landmarks layouts have them (a registered
+                scan is the fit).
+              datasets:
+                - {name: dense_to_scan_median, dtype: float32, shape: [T], units: mm, storage: small, doc: median distance of the measured dense vertices to the scan}
+                - {name: dense_to_scan_p95, dtype: float32, shape: [T], units: mm, storage: small, doc: their 95th percentile}
+                - {name: dense_to_scan_on_scan, dtype: float32, shape: [T], storage: small, doc: "share of the dense vertices measured (0..1): how much of the mesh has scan under it"}
+                - {name: coarse_to_scan_median, dtype: float32, shape: [T], units: mm, storage: small, doc: "median distance of the measured coarse vertices to the scan (the vertices, not the coarse quads' surface, whose 19 mm spans cut the skin's curvature)"}
+                - {name: coarse_to_scan_p95, dtype: float32, shape: [T], units: mm, storage: small, doc: their 95th percentile}
+                - {name: coarse_to_scan_on_scan, dtype: float32, shape: [T], storage: small, doc: share of the coarse vertices measured (0..1)}
+                - {name: landmarks_median, dtype: float32, shape: [T], units: mm, storage: small, required: false, doc: "median distance of the landmarks given with the scans to their dense feature vertices (scan_layout landmarks)"}
+                - {name: landmarks_max, dtype: float32, shape: [T], units: mm, storage: small, required: false, doc: their largest}
             - name: annotation
               kinds: [captures]
               doc: Hand annotation of the first frame (the paper fits the first frame by hand).
