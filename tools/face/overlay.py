@@ -13,6 +13,7 @@ from matplotlib import colormaps
 TEXTURE_ROW_OFFSET = 0.25  # decoded texture row r sits at field-0 coordinate y = r + 0.25
 MESH_COLOUR = (90, 230, 255)
 FEATURE_COLOUR = (255, 60, 40)
+LANDMARK_COLOUR = (60, 255, 90)
 
 
 @dataclass(frozen=True)
@@ -72,10 +73,13 @@ def fit_overlay(
     *,
     geometry: TextureGeometry = FIELD,
     scale: int = 2,
+    landmarks: np.ndarray | None = None,
+    marker: int | None = None,
 ) -> np.ndarray:
     """The texture (H, W, 3) uint8, enlarged, with a fitted mesh's quads (F, 4) drawn where
-    `facing` (F,) (toward the camera) from its vertices' pixels (V, 2), and the tracked
-    feature points (L, 2) as crosses; NaN points (lost) are left out."""
+    `facing` (F,) (toward the camera) from its vertices' pixels (V, 2), the tracked
+    feature points (L, 2) as crosses and given `landmarks` (pixels, (M, 2)) as circles;
+    NaN points (lost) are left out; markers are sized by `marker` (default `scale`)."""
     big = np.ascontiguousarray(np.clip(geometry.enlarge(texture, scale) * 0.8, 0, 255))
     big = big.astype(np.uint8)
     shift = 4  # cv2 draws at 1/16 px
@@ -83,9 +87,14 @@ def fit_overlay(
     quads = faces[facing & np.isfinite(at[faces]).all(axis=(1, 2))]
     polylines = [np.round(at[q] * 2**shift).astype(np.int32) for q in quads]
     cv2.polylines(big, polylines, True, MESH_COLOUR, 1, cv2.LINE_AA, shift)
+    marker = scale if marker is None else marker
     points = geometry.to_image(np.asarray(features, np.float64), scale)
     for x, y in np.round(points[np.isfinite(points).all(axis=1)]).astype(int):
-        cv2.drawMarker(big, (int(x), int(y)), FEATURE_COLOUR, cv2.MARKER_CROSS, 4 * scale, 2)
+        cv2.drawMarker(big, (int(x), int(y)), FEATURE_COLOUR, cv2.MARKER_CROSS, 4 * marker, 2)
+    if landmarks is not None:
+        marks = geometry.to_image(np.asarray(landmarks, np.float64).reshape(-1, 2), scale)
+        for x, y in np.round(marks[np.isfinite(marks).all(axis=1)]).astype(int):
+            cv2.circle(big, (int(x), int(y)), 2 * marker, LANDMARK_COLOUR, 1, cv2.LINE_AA)
     return big
 
 

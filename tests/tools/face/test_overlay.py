@@ -5,6 +5,7 @@ import numpy as np
 from gem3d.tools.face.overlay import (
     FEATURE_COLOUR,
     FIELD,
+    LANDMARK_COLOUR,
     MESH_COLOUR,
     SQUARE,
     depth_overlay,
@@ -57,6 +58,17 @@ def test_fit_overlay_draws_facing_quads_and_found_features():
     assert not _colour_near(image, (corners[0] + corners[2]) / 2 + [10, 0], MESH_COLOUR, 3)
     hidden = fit_overlay(texture, pixels, FACES, np.array([False]), features[1:], scale=2)
     np.testing.assert_array_equal(hidden, np.full_like(hidden, 32))  # the dimmed texture only
+
+
+def test_fit_overlay_draws_given_landmarks_as_circles_sized_by_marker():
+    texture = np.full((60, 80, 3), 40, np.uint8)
+    no_quads = np.zeros((0, 4), int)
+    marks = np.array([[40.0, 30.0], [np.nan, np.nan]])
+    image = fit_overlay(texture, np.zeros((0, 2)), no_quads, np.zeros(0, bool), np.zeros((0, 2)),
+                        geometry=SQUARE, scale=1, landmarks=marks, marker=4)  # fmt: skip
+    assert image.shape == (60, 80, 3)
+    assert _colour_near(image, (48.0, 30.0), LANDMARK_COLOUR)  # on the circle, radius 8
+    assert not _colour_near(image, (40.0, 30.0), LANDMARK_COLOUR, 1)  # not filled
 
 
 def test_depth_overlay_colours_points_by_depth():
