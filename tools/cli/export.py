@@ -3,6 +3,8 @@ frame's fit drawn over its texture as PNG, a file's annotations as an annotation
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import click
 import numpy as np
 
@@ -10,10 +12,11 @@ from gem3d.dataset.errors import GemFileError
 from gem3d.dataset.export import write_mesh, write_png
 from gem3d.dataset.reader import GemFile
 from gem3d.dataset.schema import current_schema
-from gem3d.tools.capture.rig import PinholeIntrinsics
 from gem3d.tools.capture.scan_units import FACTORS
-from gem3d.tools.capture.video_camera import video_intrinsics
-from gem3d.tools.face.overlay import TextureGeometry, facing_camera, fit_overlay
+from gem3d.tools.capture.video_camera import video_intrinsics, video_view
+from gem3d.tools.face.overlay import SQUARE, facing_camera, fit_overlay
+from gem3d.tools.face.render import Camera
+from gem3d.tools.face.splat import splat_image
 from gem3d.tools.register.annotations import annotations_in, write_annotations
 
 from .options import message, output_option
@@ -183,21 +186,27 @@ def texture(
     message(f"wrote {output} ({image.shape[1]}x{image.shape[0]})")
 
 
-def _camera(f: GemFile, video: str) -> tuple[PinholeIntrinsics, TextureGeometry]:
-    """The camera a database video's texture, pixels and meshes refer to."""
-    found = video_intrinsics(f, video)
-    if found is None or "texture" not in f.video(video):
-        raise GemFileError(f.path, "no camera or texture: nothing to draw on", f"/videos/{video}")
-    return found
+class FitPicture(NamedTuple):
+    """A drawn fit: the image (RGB uint8), the frame's reason code, and what it is drawn on
+    when not the video's texture ("" for the texture)."""
+
+    image: np.ndarray
+    reason: int
+    backdrop: str
 
 
 def fit_picture(
     f: GemFile, video: str, t: int, resolution: str = "coarse", scale: int = 2
-) -> tuple[np.ndarray, int]:
-    """A database frame's fitted mesh and tracked feature points over its texture (RGB
-    uint8), and the frame's reason code."""
-    camera, geometry = _camera(f, video)
+) -> FitPicture:
+    """A database frame's fitted mesh and tracked feature points over its texture; a scan
+    without one (the `landmarks` and `registered` layouts) over its range points rendered
+    as a shaded splat, from the video's view (`video_view`: the default camera)."""
     v, at = f.video(video), f"videos/{video}"
+    reason = int(f.checked(f"{at}/flags/reason", t))
+    found = video_intrinsics(f, video)
+    if found is None or "texture" not in v:
+        return FitPicture(*_over_scan(f, video, t, resolution, scale, reason))
+    camera, geometry = found
     vertices = f.checked(f"{at}/{resolution}", t, finite=True).astype(np.float64)
     faces = _faces(f, resolution, len(vertices))
     features = f.checked(f"{at}/feature_points", t) if "feature_points" in v else np.zeros((0, 2))
@@ -205,7 +214,41 @@ def fit_picture(
         f.checked(f"{at}/texture", t), camera.project(vertices), faces,
         facing_camera(vertices, faces), features, geometry=geometry, scale=scale,
     )  # fmt: skip
-    return image, int(f.checked(f"{at}/flags/reason", t))
+    return FitPicture(image, reason, "")
+
+
+def _over_scan(
+    f: GemFile, video: str, t: int, resolution: str, scale: int, reason: int
+) -> tuple[np.ndarray, int, str]:
+    """A scanned frame's fit (its feature vertices as crosses, the given landmarks as
+    circles) over its range points splatted and shaded, seen from the video's view at
+    `scale` x its size."""
+    v, at = f.video(video), f"videos/{video}"
+    if not v.attrs.get("scanned") or "range" not in v:
+        raise GemFileError(
+            f.path, "no camera, texture or scan: nothing to draw on", f"/videos/{video}"
+        )
+    view = video_view(f, video)
+    c = view.camera
+    camera = Camera(fx=c.fx * scale, fy=c.fy * scale * view.row_scale,
+                    cx=(c.cx + 0.5) * scale - 0.5, cy=(c.cy + 0.5) * scale * view.row_scale - 0.5,
+                    width=c.width * scale, height=c.height * scale * view.row_scale)  # fmt: skip
+    points = np.asarray(v.range(t)["points"], np.float64)
+    points = view(points[np.isfinite(points).all(axis=1)])
+    backdrop, _ = splat_image(points, camera)
+    vertices = view(f.checked(f"{at}/{resolution}", t, finite=True).astype(np.float64))
+    faces = _faces(f, resolution, len(vertices))
+    index = f.checked(f"model/feature_points/{resolution}_index")
+    landmarks = None
+    if "landmarks" in v:
+        landmarks = camera.project(view(f.checked(f"{at}/landmarks", t).astype(np.float64)))
+    image = fit_overlay(
+        backdrop, camera.project(vertices), faces, facing_camera(vertices, faces),
+        camera.project(vertices[index]), geometry=SQUARE, scale=1, landmarks=landmarks,
+        marker=scale,
+    )  # fmt: skip
+    where = "the default camera" if view.default else "the video's camera"
+    return image, reason, f"drawn from {where} over the shaded scan (its range points splatted)"
 
 
 @export.command()
@@ -219,12 +262,15 @@ def fit_picture(
 @output_option
 def fit(file: str, video: str, frame: int, resolution: str, scale: int, output: str) -> None:
     """Draw a registered frame of database FILE as PNG: its fitted mesh (the quads facing
-    the camera) and its tracked feature points over the texture (the paper's Fig. 4, 5a)."""
+    the camera) and its tracked feature points over the texture (the paper's Fig. 4, 5a).
+    A scan without texture or camera is drawn over its range points, shaded, from the
+    default camera, with its feature vertices and given landmarks."""
     with GemFile(file, ("database",)) as f:
         t = _frame(f, video, frame)
-        image, reason = fit_picture(f, video, t, resolution, scale)
+        image, reason, backdrop = fit_picture(f, video, t, resolution, scale)
     write_png(output, image)
     note = "" if reason == 0 else f", flagged {current_schema().enums['frame_reason'][reason]}"
+    note += f"; {backdrop}" if backdrop else ""
     message(f"wrote {output} ({image.shape[1]}x{image.shape[0]}, frame {t}{note})")
 
 

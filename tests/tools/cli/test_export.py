@@ -1,5 +1,8 @@
 """`gem3d export fit`: a registered frame drawn over its texture, from captures and scans."""
 
+import shutil
+
+import h5py
 import numpy as np
 from click.testing import CliRunner
 from PIL import Image
@@ -53,13 +56,15 @@ def test_fit_of_a_scanned_frame(scan_builds, tmp_path):
 
 def test_fit_bad_input_is_one_line(tiny_database, scan_builds, tiny_captures, tmp_path):
     out = tmp_path / "x.png"
-    landmarks = scan_builds("landmarks").output
-    with open_file(landmarks) as f:
-        scanned = sorted(f.videos)[0]
+    landmarks = tmp_path / "no_range.h5"  # a scan without texture, camera or range points
+    shutil.copy(scan_builds("landmarks").output, landmarks)
+    with h5py.File(landmarks, "a") as f:
+        scanned = sorted(f["videos"])[0]
+        del f[f"videos/{scanned}/range"]
     for args, text in [
         ((tiny_database, "--video", "S01_happiness", "--frame", "999"), "no frame 999"),
         ((tiny_database, "--video", "S09_anger"), "S09_anger"),
-        ((landmarks, "--video", scanned), "no camera"),
+        ((landmarks, "--video", scanned), "nothing to draw on"),
         ((tiny_captures(3, ["S01_anger", "S01_happiness"]) / "captures.h5", "--video",
           "S01_anger"), "database"),
     ]:  # fmt: skip
