@@ -36,6 +36,7 @@ import numpy as np
 from gem3d.tools.capture.decode import Decoder, DecoderParams
 from gem3d.tools.capture.field_sim import CaptureTruth, FieldTruth
 from gem3d.tools.capture.rig import Rig
+from gem3d.tools.face.point_triangle import point_triangle_distance
 
 __all__ = [
     "FrameScore",
@@ -335,38 +336,9 @@ def _surface_distance(
             zs = np.where(ok[:, None], zs, 0.0)
             ok &= (zs.max(axis=1) - zs.min(axis=1)) < continuity_mm
             for tri in ((0, 1, 2), (0, 2, 3)):
-                d = _point_triangle_distance(points, *(corners[t] for t in tri))
+                d = point_triangle_distance(points, np.stack([corners[t] for t in tri], axis=1))
                 best = np.where(ok & (d < best), d, best)
     return np.where(np.isfinite(best), best, np.nan)
-
-
-def _point_triangle_distance(p, a, b, c) -> np.ndarray:
-    """Distance from points ``p`` to triangles ``(a, b, c)``, all (n, 3) (Ericson 5.1.5)."""
-    ab, ac, ap = b - a, c - a, p - a
-    d1, d2 = np.sum(ab * ap, 1), np.sum(ac * ap, 1)
-    bp = p - b
-    d3, d4 = np.sum(ab * bp, 1), np.sum(ac * bp, 1)
-    cp = p - c
-    d5, d6 = np.sum(ab * cp, 1), np.sum(ac * cp, 1)
-    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
-    with np.errstate(invalid="ignore", divide="ignore"):
-        denom = va + vb + vc
-        v, w_ = vb / denom, vc / denom
-        q = a + ab * v[:, None] + ac * w_[:, None]  # inside the face
-        # edges and vertices
-        t_ab = np.clip(d1 / (d1 - d3), 0, 1)
-        t_ac = np.clip(d2 / (d2 - d6), 0, 1)
-        t_bc = np.clip((d4 - d3) / ((d4 - d3) + (d5 - d6)), 0, 1)
-    on_ab = (vc <= 0) & (d1 >= 0) & (d3 <= 0)
-    on_ac = (vb <= 0) & (d2 >= 0) & (d6 <= 0)
-    on_bc = (va <= 0) & ((d4 - d3) >= 0) & ((d5 - d6) >= 0)
-    q = np.where(on_bc[:, None], b + (c - b) * t_bc[:, None], q)
-    q = np.where(on_ac[:, None], a + ac * t_ac[:, None], q)
-    q = np.where(on_ab[:, None], a + ab * t_ab[:, None], q)
-    q = np.where(((d6 >= 0) & (d5 <= d6))[:, None], c, q)
-    q = np.where(((d3 >= 0) & (d4 <= d3))[:, None], b, q)
-    q = np.where(((d1 <= 0) & (d2 <= 0))[:, None], a, q)
-    return np.linalg.norm(p - q, axis=1)
 
 
 def summarize(scores: list[FrameScore]) -> dict:

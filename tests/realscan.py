@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from gem3d.tools.face.point_triangle import point_triangle_distance
+
 DATA = Path(__file__).parent / "data" / "menpo3d-james"
 MESH = DATA / "james.obj"
 LJSON = DATA / "james.ljson"
@@ -112,39 +114,9 @@ def surface_distance(points: np.ndarray, vertices: np.ndarray, triangles: np.nda
     out = np.empty(len(p))
     for i, vs in enumerate(near):
         faces = np.unique(np.concatenate([incident[v] for v in vs if incident[v]] or [[0]]))
-        out[i] = _point_triangles(p[i], V[F[faces]]).min()
+        tri = V[F[faces]]
+        out[i] = point_triangle_distance(np.broadcast_to(p[i], (len(tri), 3)), tri).min()
     return out
-
-
-def _point_triangles(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
-    """Distance of one point to each triangle (k, 3, 3) (Ericson's closest-point regions)."""
-    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
-    ab, ac, ap = b - a, c - a, p - a
-    d1, d2 = (ab * ap).sum(1), (ac * ap).sum(1)
-    bp, cp = p - b, p - c
-    d3, d4 = (ab * bp).sum(1), (ac * bp).sum(1)
-    d5, d6 = (ab * cp).sum(1), (ac * cp).sum(1)
-    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        denom = va + vb + vc
-        v, w = vb / denom, vc / denom
-        closest = a + ab * v[:, None] + ac * w[:, None]
-        t_ab = d1 / (d1 - d3)
-        t_ac = d2 / (d2 - d6)
-        t_bc = (d4 - d3) / ((d4 - d3) + (d5 - d6))
-    cases = [
-        ((d1 <= 0) & (d2 <= 0), a),
-        ((d3 >= 0) & (d4 <= d3), b),
-        ((d6 >= 0) & (d5 <= d6), c),
-        ((vc <= 0) & (d1 >= 0) & (d3 <= 0), a + ab * t_ab[:, None]),
-        ((vb <= 0) & (d2 >= 0) & (d6 <= 0), a + ac * t_ac[:, None]),
-        ((va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0), b + (c - b) * t_bc[:, None]),
-    ]
-    done = np.zeros(len(tri), bool)
-    for mask, point in cases:  # the first region that holds wins; else the face's interior
-        closest = np.where((mask & ~done)[:, None], point, closest)
-        done |= mask
-    return np.linalg.norm(closest - p, axis=1)
 
 
 def james_database(root: Path) -> Path:

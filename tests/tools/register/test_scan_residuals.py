@@ -11,7 +11,7 @@ from realscan import james_database, surface_distance
 from gem3d.dataset.reader import GemFile
 from gem3d.tools.capture.scans import read_mesh
 from gem3d.tools.face.topology import generic_model
-from gem3d.tools.register.scan_residuals import ScanSurface, point_triangle_distance
+from gem3d.tools.register.scan_residuals import ScanSurface
 
 MODEL = generic_model()
 
@@ -80,13 +80,6 @@ def test_the_stored_figures_are_the_fits(built):
     assert arrays["landmarks_median"][0] == pytest.approx(np.median(marks), abs=1e-4)
     assert arrays["landmarks_max"][0] == pytest.approx(marks.max(), abs=1e-4)
     print({k: round(float(v[0]), 3) for k, v in arrays.items()})
-
-
-def test_point_triangle_distance_in_each_region():
-    tri = np.array([[[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]] * 4)
-    p = np.array([[0.2, 0.2, 3.0], [-1, -1, 0], [2, 0, 1], [0.5, -2, 0]])
-    d = point_triangle_distance(p, tri)
-    assert np.allclose(d, [3.0, np.sqrt(2), np.sqrt(2), 2.0])
 
 
 def test_a_point_over_the_border_or_not_finite_is_not_measured():
