@@ -20,7 +20,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from .errors import GemFileError
+from .errors import GemFileError, first_line
 
 SUFFIX = ".partial"
 _LIVE: set[Path] = set()  # temporaries not yet renamed into place or removed
@@ -77,8 +77,7 @@ def output_error(dst: str | os.PathLike, exc: BaseException) -> OutputError:
     code = error_number(exc) or 0
     reason = REASONS.get(code)
     if reason is None:
-        text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        reason = os.strerror(code).lower() if code else text
+        reason = os.strerror(code).lower() if code else first_line(exc)
     return OutputError(dst, reason, code=code)
 
 

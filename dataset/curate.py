@@ -15,9 +15,9 @@ from collections.abc import Callable, Mapping
 import h5py
 import numpy as np
 
-from .errors import GemFileError
+from .errors import GemFileError, first_line
 from .reader import GemFile
-from .schema import current_schema
+from .schema import check_id, current_schema
 from .writer import FileWriter, create, set_attrs
 
 Edit = Callable[[h5py.File, FileWriter], list[str]]
@@ -29,10 +29,10 @@ SLAB_BYTES = 64 << 20
 
 def new_id(file: str | os.PathLike, name: object, what: str, where: str) -> str:
     """`name` if it is an id of the schema's grammar; a GemFileError naming the file if not."""
-    problem = current_schema().id_problem(name)
-    if problem is not None:
-        raise GemFileError(file, f"bad {what} id: {problem}", where)
-    return str(name)
+    try:
+        return check_id(name, what)
+    except ValueError as exc:
+        raise GemFileError(file, str(exc), where) from None
 
 
 def uncached(f: h5py.File, path: str) -> h5py.Dataset:
@@ -73,8 +73,7 @@ def check_readable(f: h5py.File, paths: list[str]) -> None:
             for start in range(0, ds.shape[0], step):
                 ds[start : start + step]
         except (OSError, RuntimeError) as exc:
-            reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-            why = f"unreadable data: checksum mismatch or corrupt ({reason})"
+            why = f"unreadable data: checksum mismatch or corrupt ({first_line(exc)})"
             raise GemFileError(f.filename, why, path) from None
 
 

@@ -18,6 +18,12 @@ class GemFileError(Exception):
         super().__init__(f"{where}: {reason}")
 
 
+def first_line(exc: BaseException) -> str:
+    """An exception's message as one line (its first), or its type's name when it has none."""
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
 class Severity(StrEnum):
     ERROR = "error"
     WARNING = "warning"

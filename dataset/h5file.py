@@ -14,7 +14,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from .errors import GemFileError, Issue, Severity
+from .errors import GemFileError, Issue, Severity, first_line
 from .schema import SPEC_GROUP, Schema, current_schema, parse_version, shipped_schema
 
 # Written files stay readable by the HDF5 1.10 tools (h5ls, h5dump of Debian's hdf5-tools).
@@ -33,11 +33,7 @@ def open_h5(path: str | os.PathLike, mode: str = "r") -> h5py.File:
             raise GemFileError(path, "not an HDF5 file")
         return h5py.File(path, mode, libver=LIBVER if mode != "r" else None)
     except OSError as exc:
-        raise GemFileError(path, f"cannot open: truncated or corrupt ({_first_line(exc)})") from exc
-
-
-def _first_line(exc: BaseException) -> str:
-    return str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise GemFileError(path, f"cannot open: truncated or corrupt ({first_line(exc)})") from exc
 
 
 def dtype_matches(spec_dtype: str, dtype: np.dtype) -> bool:
@@ -126,10 +122,17 @@ def foreign_data(ds: h5py.Dataset) -> str | None:
     return None
 
 
+def plain_name_problem(name: str) -> str | None:
+    """Why `name` is not a plain file name (one that stays in its folder); None if it is."""
+    if not name or name in (".", "..") or name != Path(name).name or "\\" in name or "\0" in name:
+        return "is not a plain file name in the database's folder"
+    return None
+
+
 def _resolves_outside(folder: Path, name: str) -> bool:
     """Whether HDF5 may open an external link's target outside `folder`: anything but a plain
     name of a file that is there (HDF5 falls back to the working directory otherwise)."""
-    if name != Path(name).name or name in ("", ".", ".."):
+    if plain_name_problem(name) is not None:
         return True
     target = folder / name
     return target.is_symlink() or not target.is_file()

@@ -23,7 +23,7 @@ from .atomic import atomic_dir, atomic_path
 from .content_id import compute_content_id
 from .curate import withhold_labels
 from .errors import GemFileError, Severity
-from .h5file import LIBVER, open_gem3d
+from .h5file import LIBVER, open_gem3d, plain_name_problem
 from .reader import GemFile
 from .summary import frame_reasons, frames_table, human_bytes, summary
 from .validate import validate_isolated
@@ -60,13 +60,6 @@ def _checksums(paths: list[Path], progress: Progress | None) -> list[str]:
 
 def _errors(path: Path) -> list[str]:
     return [str(i) for i in validate_isolated(path) if i.severity is Severity.ERROR]
-
-
-def plain_name_problem(name: str) -> str | None:
-    """Why `name` is not a plain file name (one that stays in its folder); None if it is."""
-    if not name or name in (".", "..") or name != Path(name).name or "\\" in name or "\0" in name:
-        return "is not a plain file name in the database's folder"
-    return None
 
 
 def companion_of(db: Path, name: object) -> Path:

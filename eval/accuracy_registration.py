@@ -57,17 +57,13 @@ from gem3d.tools.synth.subjects_file import write_subjects
 
 from .aligned_error import aligned_local
 from .error_maps import error_sheet
-from .registration_score import Fit, ScoredVideo, score_videos
+from .registration_score import Fit, ScoredVideo, rotation_angles, score_videos
 from .registration_table import format_score
 from .score_database import score_database
 from .seed_spread import format_spread, spread
 
 SEEN_MM = 4.0  # within half a stripe spacing (about 5 mm) and a bit of a decoded point
 TARGETS = {"coarse_rms_mm": 1.5, "mouth_p95_mm": 3.0, "drift_px": 1.0, "rotation_deg": 1.0}
-
-
-def _angle(a: np.ndarray, b: np.ndarray) -> float:
-    return float(np.degrees(np.arccos(np.clip((np.trace(a @ b.T) - 1) / 2, -1, 1))))
 
 
 def correlation(labels: np.ndarray, truth: np.ndarray) -> float:
@@ -91,9 +87,11 @@ def score_video(r: RegisteredVideo) -> dict:
         points = np.asarray(r.range_points[t], np.float64).reshape(-1, 3)
         near = cKDTree(points).query(truth)[0] if len(points) else np.full(len(truth), np.inf)
         seen.append(near <= SEEN_MM)
-        rot.append(
-            _angle(r.rotation[t] @ r.rotation[ref].T, gt["rotation"][t] @ gt["rotation"][ref].T)
+        since, true_since = (
+            r.rotation[t] @ r.rotation[ref].T,
+            gt["rotation"][t] @ gt["rotation"][ref].T,
         )
+        rot.append(float(rotation_angles(since[None], true_since[None])[0]))
         # where the fitted head motion since the reference takes the true head origin: at
         # the head, not at the camera's origin 750 mm away (where a rotation error of 0.5
         # deg alone would be a translation error of 6.5 mm)

@@ -27,7 +27,9 @@ from pathlib import Path
 import numpy as np
 
 from gem3d.dataset.reader import GemFile, Video
-from gem3d.eval.accuracy_registration import _angle, correlation, one_per_expression
+from gem3d.eval.accuracy_registration import correlation, one_per_expression
+from gem3d.eval.aligned_error import local_meshes
+from gem3d.eval.registration_score import rotation_angles
 from gem3d.eval.scan_fit_quality import format_residuals, score_residuals
 from gem3d.tools.build.database import build
 from gem3d.tools.capture.scans import LAYOUTS
@@ -45,13 +47,6 @@ METRICS = (
     "rotation_max_deg",
     "intensity_corr",
 )
-
-
-def _local(video: Video, name: str) -> np.ndarray:
-    """A video's fitted meshes (T, n, 3) in its head frame (pose removed)."""
-    R = video["pose/rotation"].read().astype(np.float64)
-    t = video["pose/translation"].read().astype(np.float64)
-    return np.einsum("tji,tvj->tvi", R, video[name].read().astype(np.float64) - t[:, None])
 
 
 def score_scanned(video: Video) -> dict:
@@ -73,13 +68,15 @@ def score_scanned(video: Video) -> dict:
     gt = {k: video[f"ground_truth/{k}"].read().astype(np.float64) for k in video["ground_truth"]}
     errors = {}
     for name in ("coarse", "dense"):
-        local, truth = _local(video, name), gt[name]
+        local = local_meshes(video[name].read(), video["pose/rotation"].read(),
+                             video["pose/translation"].read())  # fmt: skip
+        truth = gt[name]
         errors[name] = np.stack(
             [np.linalg.norm(rigid_align(local[t], truth[t]) - truth[t], axis=1) for t in frames]
         )
     R, ref = video["pose/rotation"].read().astype(np.float64), frames[0]
     true_R = gt["rotation"]
-    rotation = [_angle(R[t] @ R[ref].T, true_R[t] @ true_R[ref].T) for t in frames]
+    rotation = rotation_angles(R[frames] @ R[ref].T, true_R[frames] @ true_R[ref].T).tolist()
     corr = correlation(video["labels/intensity"].read(), gt["intensity"])
     c, d = errors["coarse"], errors["dense"]
     return {
@@ -173,10 +170,9 @@ def score_database(path: Path) -> dict:
     scanned video with the simulator's truth, `score_scanned` (``truth``; empty without)."""
     result = score_residuals(path)
     with GemFile(path, ("database",)) as db:
+        videos = [db.video(vid) for vid in sorted(db.videos)]
         result["truth"] = [
-            score_scanned(db.video(vid))
-            for vid in sorted(db.videos)
-            if "ground_truth" in db.video(vid) and db.video(vid).attrs.get("scanned")
+            score_scanned(v) for v in videos if "ground_truth" in v and v.attrs.get("scanned")
         ]
     return result
 

@@ -34,9 +34,13 @@ ACCURACY = {
 }
 
 
-def _run(table: dict[str, str], stage: str, as_json: bool, **options) -> None:
-    module = importlib.import_module(table[stage])
-    result = module.run(**options)
+def _run(module: ModuleType, run: Callable[..., dict], as_json: bool, **options) -> None:
+    """Run a stage's report and print it (JSON, or the module's text form); a ValueError (e.g.
+    a database with nothing to score) is one line, no traceback."""
+    try:
+        result = run(**options)
+    except ValueError as exc:
+        raise click.ClickException(str(exc)) from None
     click.echo(json.dumps(result, indent=2) if as_json else module.format_report(result))
 
 
@@ -115,7 +119,8 @@ def bench(ctx: click.Context, stage: str | None, repeat: int | None, as_json: bo
     (value, target, ratio to the baseline, whether the target is met); exits 1 if any failed.
     """
     if stage is not None:
-        _run(BENCHMARKS, stage, as_json, repeat=DEFAULT_REPEAT if repeat is None else repeat)
+        module = importlib.import_module(BENCHMARKS[stage])
+        _run(module, module.run, as_json, repeat=DEFAULT_REPEAT if repeat is None else repeat)
         return
     rows, seconds = bench_all({} if repeat is None else {"repeat": repeat})
     if as_json:
@@ -198,8 +203,4 @@ def accuracy(
         if "figures" not in inspect.signature(run).parameters:
             raise click.BadParameter(f"stage {stage!r} draws no figures", param_hint="--figures")
         options["figures"] = Path(figures)
-    try:
-        result = run(**options)
-    except ValueError as exc:  # e.g. a database with nothing to score: say so, no traceback
-        raise click.ClickException(str(exc)) from None
-    click.echo(json.dumps(result, indent=2) if as_json else module.format_report(result))
+    _run(module, run, as_json, **options)

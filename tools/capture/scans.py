@@ -60,7 +60,7 @@ from typing import Any
 
 import numpy as np
 
-from gem3d.dataset.errors import GemFileError
+from gem3d.dataset.errors import GemFileError, first_line
 from gem3d.dataset.schema import EXPRESSIONS, current_schema
 
 from . import landmark_sets
@@ -199,7 +199,7 @@ def read_camera(path: Path) -> ScanCamera:
     try:
         return ScanCamera.from_json(json.loads(Path(path).read_text("utf-8")))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError, ValueError) as exc:
-        raise GemFileError(path, f"not a scan camera file: {_first_line(exc)}") from None
+        raise GemFileError(path, f"not a scan camera file: {first_line(exc)}") from None
 
 
 def read_annotation(path: Path, names: tuple[str, ...]) -> tuple[int, np.ndarray, str]:
@@ -213,7 +213,7 @@ def read_annotation(path: Path, names: tuple[str, ...]) -> tuple[int, np.ndarray
         xy = np.array([[float(v) for v in points[n]] for n in names], np.float64)
         frame = int(data.get("frame", 0))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise GemFileError(path, f"not an annotation file: {_first_line(exc)}") from None
+        raise GemFileError(path, f"not an annotation file: {first_line(exc)}") from None
     except (KeyError, TypeError, ValueError) as exc:
         raise GemFileError(path, f"not an annotation of the 22 feature points: {exc}") from None
     if xy.shape != (len(names), 2) or not np.isfinite(xy).all():
@@ -285,7 +285,7 @@ def _ljson_points(path: Path) -> np.ndarray:
         data = json.loads(Path(path).read_text("utf-8"))
         return landmark_sets.ibug_from_ljson(data)
     except (OSError, UnicodeDecodeError, json.JSONDecodeError, ValueError) as exc:
-        raise ScanUnreadable(f"{Path(path).name}: not menpo LJSON ({_first_line(exc)})") from None
+        raise ScanUnreadable(f"{Path(path).name}: not menpo LJSON ({first_line(exc)})") from None
 
 
 def _text_points(path: Path, names: tuple[str, ...]) -> tuple[str, np.ndarray]:
@@ -340,7 +340,7 @@ def read_truth(path: Path) -> dict[str, np.ndarray]:
         with np.load(path, allow_pickle=False) as data:
             return {k: np.asarray(data[k]) for k in TRUTH_KEYS if k in data.files}
     except (OSError, ValueError, EOFError) as exc:
-        raise GemFileError(path, f"not a ground truth file: {_first_line(exc)}") from None
+        raise GemFileError(path, f"not a ground truth file: {first_line(exc)}") from None
 
 
 #: ground_truth.npz arrays and the shape of one frame of each (None: any), all but the
@@ -508,11 +508,6 @@ class ScanVideo:
             yield frame
 
 
-def _first_line(exc: BaseException) -> str:
-    text = str(exc).strip()
-    return text.splitlines()[0] if text else type(exc).__name__
-
-
 def _frame_files(folder: Path) -> dict[str, dict[int, Path]]:
     """The numbered files of a video folder by kind: mesh, texture, landmarks."""
     found: dict[str, dict[int, Path]] = {"mesh": {}, "texture": {}, "landmarks": {}}
@@ -587,7 +582,7 @@ class ScanFolder:
             if "fps" in info and not 0 < float(info["fps"]) < float("inf"):
                 raise ValueError("fps must be positive")
         except (OSError, UnicodeDecodeError, ValueError, TypeError) as exc:
-            raise GemFileError(path, f"not a scans description: {_first_line(exc)}") from None
+            raise GemFileError(path, f"not a scans description: {first_line(exc)}") from None
         return info
 
     def _discover(self) -> None:

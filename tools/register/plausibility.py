@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gem3d.tools.face.pose import umeyama
 from gem3d.tools.face.topology import FaceModel
 
 RESIDUAL_MM = 14.0  # similarity residual (RMS, mm) above which a landmark set is implausible
@@ -45,20 +46,6 @@ class Alignment:
     n_points: int
 
 
-def similarity(source: np.ndarray, target: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-    """Umeyama's least-squares similarity (scale, rotation (3, 3), translation (3,)) with
-    ``target ~ scale * source @ R.T + t``, a proper rotation (no reflection)."""
-    mu_s, mu_t = source.mean(axis=0), target.mean(axis=0)
-    s, t = source - mu_s, target - mu_t
-    U, sigma, Vt = np.linalg.svd(t.T @ s / len(s))
-    d = np.ones(3)
-    d[2] = np.sign(np.linalg.det(U @ Vt)) or 1.0
-    R = U @ np.diag(d) @ Vt
-    var = (s**2).sum() / len(s)
-    scale = float((sigma * d).sum() / var) if var > 0 else 1.0
-    return scale, R, mu_t - scale * mu_s @ R.T
-
-
 def align(landmarks: np.ndarray, model: FaceModel) -> Alignment:
     """The similarity of one frame's feature points (L, 3), NaN where missing, onto the
     model's feature vertices (`FaceModel.coarse_features`, same order)."""
@@ -67,7 +54,7 @@ def align(landmarks: np.ndarray, model: FaceModel) -> Alignment:
     found = np.isfinite(points).all(axis=1)
     if found.sum() < MIN_POINTS:
         return Alignment(float("nan"), float("nan"), int(found.sum()))
-    scale, R, t = similarity(points[found], target[found])
+    scale, R, t = umeyama(points[found], target[found])
     moved = scale * points[found] @ R.T + t
     rms = float(np.sqrt(((moved - target[found]) ** 2).sum(axis=1).mean()))
     return Alignment(rms, scale, int(found.sum()))
