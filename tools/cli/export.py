@@ -72,7 +72,7 @@ def scan_frame(f: GemFile, video: str, V: np.ndarray) -> np.ndarray:
 
 def in_coords(f: GemFile, video: str, t: int, V: np.ndarray, coords: str) -> np.ndarray:
     """Frame t's camera-frame vertices (n, 3) of a database video in `coords`: ``camera`` as
-    stored, ``head`` with the head pose removed (the generic model's frame), ``scan`` in the
+    stored, ``head`` with the head pose removed (the subject's head frame), ``scan`` in the
     scans' own frame (`scan_frame`)."""
     if coords == "head":
         R = f.checked(f"videos/{video}/pose/rotation", t, finite=True)

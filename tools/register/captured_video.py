@@ -130,6 +130,7 @@ def texture_skin_tracker(
     track: Callable[[int, np.ndarray], np.ndarray],
     flow: Callable[[int, np.ndarray], np.ndarray] | None = None,
     slip_mm: float = np.inf,
+    fill: tuple[str, ...] = ("mouth",),
 ) -> SkinTracker:
     """The skin tracker of a video with texture images seen by `intrinsics`: `track(ref, p)`
     follows pixels (m, 2) of frame `ref` through the later images (T - ref, m, 2), NaN where
@@ -143,7 +144,9 @@ def texture_skin_tracker(
     n = len(model.coarse_vertices)
     laplacian = mesh_laplacian(n, model.coarse_faces)
     is_feature = np.isin(np.arange(n), model.coarse_features)
-    not_mouth = is_feature | ~np.isin(np.arange(n), model.coarse_regions["mouth"])
+    regions = [model.coarse_regions[k] for k in fill if k != "features"]
+    filled = np.isin(np.arange(n), np.concatenate([[], *regions]).astype(int)) & ~is_feature
+    not_filled = ~(filled | (is_feature & ("features" in fill)))
     smooth = SkinTrackingParams(neighbour_px=np.inf)
 
     def skin(reference: np.ndarray, ref: int) -> np.ndarray:
@@ -156,7 +159,7 @@ def texture_skin_tracker(
             return tracked
         flowed = track_skin(
             lambda p: flow(ref, p), surfaces, intrinsics, reference, normals, ref, laplacian,
-            not_mouth, smooth,
+            not_filled, smooth,
         )  # fmt: skip
         with np.errstate(invalid="ignore"):
             slid = np.linalg.norm(tracked - flowed, axis=2) > slip_mm
@@ -296,7 +299,7 @@ def register_video(
     flow = None if params.flow is None else partial(_flowed, textures, params.flow)
     skin = texture_skin_tracker(
         model, surfaces, intrinsics, lambda ref, p: track_points(textures[ref:], p)[0], flow,
-        params.lk_slip_mm,
+        params.lk_slip_mm, params.flow.fill if params.flow else (),
     )  # fmt: skip
     again = texture_skin_reacquirer(model, surfaces, intrinsics, textures, params.reacquire)
     opening = texture_opening_finder(model, intrinsics, textures)

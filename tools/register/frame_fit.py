@@ -191,21 +191,28 @@ class FrameFit:
         skin_targets: np.ndarray | None = None,
         lips: LipPulls | None = None,
         feature_weight: float | None = None,
+        detail: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """The coarse and dense fit of one frame; `skin_targets` (n, 3), NaN rows where
         none, are vertices' skin points tracked in the texture, `lips` the pulls on the lip
-        vertices; `feature_weight` None: `params.feature_weight`."""
+        vertices; `feature_weight` None: `params.feature_weight`; `detail` as in `dense`."""
         coarse = self.coarse(
             prior, feature_targets, surface, skin_targets, self.params.frame, lips, feature_weight
         )
-        return coarse, self.dense(coarse, surface)
+        return coarse, self.dense(coarse, surface, detail)
 
-    def dense(self, coarse: np.ndarray, surface: Surface) -> np.ndarray:
-        """The dense mesh (Vd, 3): the coarse fit upsampled, its vertices drawn onto the
-        surface along their normals; for a surface matched along camera rays only those that
-        face the camera, as in the coarse fit (a vertex at a grazing angle would meet the
+    def dense(
+        self, coarse: np.ndarray, surface: Surface, detail: np.ndarray | None = None
+    ) -> np.ndarray:
+        """The dense mesh (Vd, 3): the coarse fit upsampled plus `detail` (Vd, 3), the dense
+        shape's offsets from its upsampled coarse mesh (the lips' and nostrils' shape, which
+        the coarse quads cannot hold and the range data do not show), its vertices drawn onto
+        the surface along their normals; for a surface matched along camera rays only those
+        that face the camera, as in the coarse fit (a vertex at a grazing angle would meet the
         surface anywhere along its ray)."""
         D0 = self.upsample @ coarse
+        if detail is not None:
+            D0 = D0 + detail
         normals = vertex_normals(D0, self.dense_faces)
         onto = normal_foot(surface, D0, normals)
         if surface.along_rays:

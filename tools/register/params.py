@@ -77,6 +77,7 @@ class RegistrationParams:
     min_facing: float = 0.3  # cosine between a vertex normal and its ray, to be drawn along it
     dense_smoothness: float = 2.0  # weight of the Laplacian of the dense refinement
     dense_prior: float = 0.2  # pull of the dense refinement toward the upsampled coarse fit
+    dense_detail: bool = True  # the dense shape's detail carried from the reference frame on
     refit_mm: tuple[float, float] | None = (2.0, 6.0)  # fitted again where it moved this far
     temporal_weight: float = 0.25  # each neighbour frame's share in a frame's local shape
     reacquire: ReacquireParams = ReacquireParams()  # lost lower-face skin looked for again

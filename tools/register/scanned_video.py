@@ -531,8 +531,9 @@ def register_registered(job: _Job) -> RegisteredVideo:
     if not good.any():
         raise _unusable(video, "no readable mesh")
     coarse, dense = bridge(coarse, good), bridge(dense, good)
-    rotation, translation = head_pose(model, coarse)
-    seq = SequenceFit(coarse, dense, rotation, translation, reason, int(np.flatnonzero(good)[0]))
+    ref = int(np.flatnonzero(good)[0])
+    rotation, translation = head_pose(model, coarse, ref)
+    seq = SequenceFit(coarse, dense, rotation, translation, reason, ref)
     return job.result(seq, frames)
 
 

@@ -18,7 +18,7 @@ from functools import partial
 import numpy as np
 
 from gem3d.dataset.schema import current_schema
-from gem3d.tools.face.pose import rigid_align, robust_rigid_fit
+from gem3d.tools.face.pose import rigid_align, robust_rigid_fit, weighted_kabsch
 from gem3d.tools.face.topology import FaceModel
 
 from .asap import AsapFit
@@ -133,15 +133,36 @@ def least_deforming(model: FaceModel, step: int = 3) -> np.ndarray:
     return np.sort(region)[::step]
 
 
-def head_pose(model: FaceModel, coarse: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per-frame rigid pose (T, 3, 3), (T, 3) of the generic model's rigid vertices onto the
-    fitted coarse meshes (T, V, 3): robust weighted Kabsch, head -> camera."""
+def head_frame(model: FaceModel, neutral: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The head frame of a subject's neutral coarse fit (V, 3), camera frame, as a rigid
+    motion head -> camera: turned as the generic model's coarse vertices lie best on the
+    neutral (least squares over every vertex), its origin midway between the neutral's inner
+    eye corners (as the generic model's is). It follows from the neutral alone, and a face's
+    own shape (a longer nose, a sloped forehead) turns it far less than a fit of the few rigid
+    vertices does (synthetic faces' true neutrals: 0.1-1.6 degrees from the generator's
+    frame, against 2-7)."""
+    neutral = np.asarray(neutral, np.float64)
+    generic = model.coarse_vertices.astype(np.float64)
+    R, _ = weighted_kabsch(generic, neutral, np.ones(len(generic)))
+    corners = [model.feature_names.index(k) for k in ("right_eye_inner", "left_eye_inner")]
+    origin = neutral[np.asarray(model.coarse_features)[corners]].mean(axis=0)
+    return R, origin - R @ generic[np.asarray(model.coarse_features)[corners]].mean(axis=0)
+
+
+def head_pose(
+    model: FaceModel, coarse: np.ndarray, reference: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per-frame rigid pose (T, 3, 3), (T, 3), head -> camera, of fitted coarse meshes (T, V,
+    3): the head frame of the reference frame's fit (`head_frame`), and in every frame the
+    robust weighted Kabsch of that fit's own rigid vertices onto the frame's."""
+    R0, t0 = head_frame(model, coarse[reference])
     rigid = np.asarray(model.coarse_rigid)
-    generic_rigid = model.coarse_vertices[rigid].astype(np.float64)
+    own = (np.asarray(coarse[reference][rigid], np.float64) - t0) @ R0  # head frame
     rotation = np.zeros((len(coarse), 3, 3))
     translation = np.zeros((len(coarse), 3))
     for t in range(len(coarse)):
-        rotation[t], translation[t] = robust_rigid_fit(generic_rigid, coarse[t][rigid])
+        rotation[t], translation[t] = robust_rigid_fit(own, coarse[t][rigid])
+    rotation[reference], translation[reference] = R0, t0
     return rotation, translation
 
 
@@ -235,7 +256,17 @@ def fit_reference(
     lay_on = params.reference if generic else params.frame
     weight = params.feature_weight if generic else params.reference_feature_weight
     laid = fit.coarse(placed, feature_targets, surface, None, lay_on, feature_weight=weight)
-    return fit(laid, feature_targets, surface, feature_weight=weight)
+    detail = generic_detail(model, head_frame(model, laid)[0]) if params.dense_detail else None
+    return fit(laid, feature_targets, surface, feature_weight=weight, detail=detail)
+
+
+def generic_detail(model: FaceModel, rotation: np.ndarray) -> np.ndarray:
+    """The generic model's dense detail (Vd, 3): its dense vertices' offsets from its coarse
+    mesh upsampled, turned by `rotation` (head -> camera); where the range data show the
+    skin the reference frame's dense fit replaces it with the subject's own."""
+    coarse = model.coarse_vertices.astype(np.float64)
+    offsets = model.dense_vertices.astype(np.float64) - model.upsample_matrix() @ coarse
+    return offsets @ np.asarray(rotation).T
 
 
 def reference_alone(
@@ -320,9 +351,10 @@ def fit_sequence(
     offsets = np.nan_to_num(reference[features] - feature_targets[ref])
     still = least_deforming(model)
     still_points = dense[ref][still]
+    detail = dense[ref] - fit.upsample @ coarse[ref] if params.dense_detail else None
     still_normals = vertex_normals(dense[ref], model.dense_faces)[still]
     tracked = skin(reference, ref) if skin is not None else np.full((n, *reference.shape), np.nan)
-    axes = head_pose(model, reference[None])[0][0]
+    axes = head_frame(model, reference)[0]
     right, up = axes[:, 0], axes[:, 1]  # the head's axes in the camera frame
     rim = None
     if params.rim_weight > 0:
@@ -370,13 +402,16 @@ def fit_sequence(
                         ends=on_corners(edges, model, guess, R @ right),
                     )
             targets = feature_targets[t] + offsets @ R.T  # each point's offset moved along
-            coarse[t], dense[t] = fit(prior, targets, surfaces[t], tracked[t], lips)
+            moved_detail = None if detail is None else detail @ R.T
+            coarse[t], dense[t] = fit(
+                prior, targets, surfaces[t], tracked[t], lips, detail=moved_detail
+            )
             last = t
             step(1)
     coarse, dense = bridge(coarse, has_geometry), bridge(dense, has_geometry)
     reason[~has_geometry & (reason == 0)] = REASON["bridged"]
     step(int((~has_geometry).sum()))
-    rotation, translation = head_pose(model, coarse)
+    rotation, translation = head_pose(model, coarse, ref)
     for t in np.flatnonzero(has_geometry):  # the reference's pose moved with the head
         rotation[t] = motion[t, :3, :3] @ rotation[ref]
         translation[t] = motion[t, :3, :3] @ translation[ref] + motion[t, :3, 3]

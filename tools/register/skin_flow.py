@@ -50,6 +50,8 @@ class FlowParams:
     margin_px: float = 32.0  # the flow's box: the points' bounding box grown by this, field-0 px
     refine_alpha: float | None = 20.0  # smoothness, refined against the first image (None: off)
     refine_levels: int = 2  # scales of that refinement: halved, then the image's own
+    fill: tuple[str, ...] = ("mouth",)  # the regions whose lost skin it fills; "features": the
+    # feature vertices, a lost feature point then followed as skin
 
 
 def _box(points: np.ndarray, shape: tuple[int, int], margin: tuple[float, float]) -> tuple:

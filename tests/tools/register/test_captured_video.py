@@ -478,3 +478,30 @@ def test_only_dense_vertices_facing_the_camera_are_drawn_along_its_rays():
     moved = np.linalg.norm(rays - upsampled, axis=1)
     assert np.median(moved[~away]) > 1.0  # toward the surface 2 mm away (less the prior)
     assert moved[away].mean() < 0.5 * np.linalg.norm(anywhere - upsampled, axis=1)[away].mean()
+
+
+def test_optical_flow_fills_the_regions_asked_for_and_lost_feature_points():
+    """With `fill` naming the brows and "features", the flow fills what LK lost there and the
+    feature vertices (which LK's skin tracks leave to the feature tracker), and nowhere else."""
+    model = generic_model()
+    facing = model.coarse_vertices.astype(np.float64) * [-1, 1, -1] + [0, 0, 600]
+    surface = RaysAt600()
+    n = len(facing)
+    features = np.isin(np.arange(n), model.coarse_features)
+    brows = np.isin(np.arange(n), model.coarse_regions["brows"]) & ~features
+
+    def lk(ref, pixels):  # loses every skin point after the first frame
+        out = np.repeat(pixels[None], 2, axis=0)
+        out[1:] = np.nan
+        return out
+
+    def flow(ref, pixels):
+        return np.repeat(pixels[None], 2, axis=0)
+
+    skin = texture_skin_tracker(
+        model, [surface] * 2, surface.K, lk, flow, fill=("brows", "features")
+    )(facing, 0)
+    seen = np.isfinite(skin[0]).all(axis=1) | features  # frame 0: LK's own, feature vertices not
+    filled = np.isfinite(skin[1]).all(axis=1)
+    assert filled[brows & seen].all() and filled[features & seen].sum() >= 15
+    assert not filled[~(brows | features)].any()

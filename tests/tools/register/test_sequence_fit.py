@@ -1,0 +1,71 @@
+"""The head frame and head pose of a video's fit (`sequence_fit.head_frame`, `head_pose`)."""
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from gem3d.eval.registration_score import rotation_angles
+from gem3d.tools.face.pose import robust_rigid_fit
+from gem3d.tools.face.topology import generic_model
+from gem3d.tools.register.sequence_fit import head_frame, head_pose
+from gem3d.tools.synth import population
+
+MODEL = generic_model()
+
+
+def _pose(seed: int) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    R = Rotation.from_rotvec(rng.normal(scale=0.3, size=3)).as_matrix()
+    return R, rng.normal(scale=50, size=3) + (0, 0, 750)
+
+
+def test_head_frame_of_the_generic_model_is_its_pose():
+    R, t = _pose(1)
+    found_R, found_t = head_frame(MODEL, MODEL.coarse_vertices @ R.T + t)
+    np.testing.assert_allclose(found_R, R, atol=1e-9)
+    np.testing.assert_allclose(found_t, t, atol=1e-6)
+
+
+def test_head_frame_of_synthetic_faces_is_the_generators_within_two_degrees():
+    """The generator's own frame (its true neutral, posed): every vertex's fit finds it within
+    2 degrees, where a fit of the 9 rigid vertices is turned further on some face."""
+    plan = population.Plan(population.PRESETS["quick"], 5)
+    frame, rigid = [], []
+    for k, sid in enumerate(plan.subject_ids()):
+        neutral = population.subject(plan, sid, MODEL).neutral[MODEL.coarse_to_dense]
+        R, t = _pose(k)
+        posed = neutral @ R.T + t
+        found_R, found_t = head_frame(MODEL, posed)
+        np.testing.assert_allclose(found_t, t, atol=1e-6)  # both: between the inner eye corners
+        frame.append(rotation_angles(found_R[None], R[None])[0])
+        r = np.asarray(MODEL.coarse_rigid)
+        fit = robust_rigid_fit(MODEL.coarse_vertices[r].astype(float), posed[r])[0]
+        rigid.append(rotation_angles(fit[None], R[None])[0])
+    assert max(frame) < 2.0
+    assert max(rigid) > max(frame)
+
+
+def test_head_pose_follows_the_reference_frames_own_rigid_vertices():
+    R0, t0 = _pose(2)
+    plan = population.Plan(population.PRESETS["quick"], 6)
+    neutral = population.subject(plan, "S01", MODEL).neutral[MODEL.coarse_to_dense]
+    reference = neutral @ R0.T + t0
+    M, m = _pose(3)
+    moved = reference @ M.T + m
+    rotation, translation = head_pose(MODEL, np.stack([moved, reference]), reference=1)
+    hR, ht = head_frame(MODEL, reference)
+    np.testing.assert_allclose(rotation[1], hR, atol=1e-9)
+    np.testing.assert_allclose(rotation[0], M @ hR, atol=1e-9)
+    np.testing.assert_allclose(translation[0], M @ ht + m, atol=1e-6)
+
+
+def test_the_same_neutral_gives_the_same_head_frame_however_it_is_posed():
+    """The frame follows from the neutral alone: its local shape is the same in any pose."""
+    plan = population.Plan(population.PRESETS["quick"], 7)
+    neutral = population.subject(plan, "S02", MODEL).neutral[MODEL.coarse_to_dense]
+    local = []
+    for seed in (4, 5):
+        R, t = _pose(seed)
+        posed = neutral @ R.T + t
+        hR, ht = head_frame(MODEL, posed)
+        local.append((posed - ht) @ hR)
+    np.testing.assert_allclose(local[0], local[1], atol=1e-6)
