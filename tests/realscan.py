@@ -4,12 +4,14 @@ holds its LICENSE.txt and AUTHORS.txt) laid out as a `landmarks`-layout scans fo
 `james_folder(root)` writes ``root/J001/Happy/0000.obj`` with its landmarks as
 ``0000.ljson`` (menpo LJSON, as shipped), ``0000.landmarks.txt`` as 68 ``x y z`` lines in
 iBUG order or as the 22 named points; `scale` rescales the scan and its landmarks (0.001:
-metres) and `permutation` reorders the points (wrong landmarks).
+metres) and `permutation` reorders the points (wrong landmarks); `frames` repeats the scan
+(a face held still) and `folder` names another folder than Happy (``Neutral``).
 """
 
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -50,8 +52,11 @@ def james_folder(
     scale: float = 1.0,
     mesh_scale: float | None = None,
     permutation: np.ndarray | None = None,
+    frames: int = 1,
+    folder: str = EXPRESSION_FOLDER,
 ) -> Path:
-    """A scans folder of the real scan, one frame (returns `root`).
+    """A scans folder of the real scan, `frames` copies of it in SUBJECT/`folder` (returns
+    `root`).
 
     landmarks : "ljson" (the file as shipped; with `scale` or `permutation`, rewritten),
         "ibug68" (68 ``x y z`` lines in iBUG order) or "gem3d22" (the 22 named points by the
@@ -62,7 +67,7 @@ def james_folder(
     from gem3d.tools.capture.landmark_sets import to_features
     from gem3d.tools.face.layout import FEATURE_NAMES
 
-    video = Path(root) / SUBJECT / EXPRESSION_FOLDER
+    video = Path(root) / SUBJECT / folder
     video.mkdir(parents=True, exist_ok=True)
     write_obj(video / "0000.obj", scale, mesh_scale)
     points = ibug_points() * scale
@@ -90,6 +95,9 @@ def james_folder(
         (video / "0000.landmarks.txt").write_text(text, "utf-8")
     else:
         raise ValueError(f"unknown landmarks {landmarks!r}")
+    for first in list(video.glob("0000.*")):
+        for k in range(1, frames):
+            shutil.copy(first, video / f"{k:04d}{first.name[4:]}")
     return Path(root)
 
 

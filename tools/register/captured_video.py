@@ -38,6 +38,7 @@ from gem3d.tools.face.topology import FaceModel, generic_model
 
 from .annotations import Annotations, first_frame_annotation
 from .frame_fit import mesh_laplacian, vertex_normals
+from .intensity import video_labels
 from .mouth_opening import LipEdges, opening_edges
 from .params import OpeningFinder, RegistrationParams, SkinReacquirer, SkinTracker, Surface
 from .range_surface import fit_range_surface
@@ -46,7 +47,6 @@ from .rigid_prediction import rigid_predictor
 from .sequence_fit import (
     FeatureTracker,
     SequenceFit,
-    derived_intensity,
     fit_sequence,
     reference_alone,
 )
@@ -165,20 +165,6 @@ def texture_skin_tracker(
         return tracked
 
     return skin
-
-
-def video_labels(video, local: np.ndarray, reference: int) -> tuple[np.ndarray, int, str]:
-    """The video's intensity (T,), apex frame and label source: annotated where the input
-    carries per-frame intensity, else derived from the local deformation (T, V, 3) of the
-    feature points: they are tracked and re-acquired on their own, while the skin between
-    them drifts over a long video and would read as a slowly growing expression."""
-    if video is not None and "labels/intensity" in video:
-        intensity = video["labels/intensity"][()].astype(np.float32)
-        apex = int(video["labels"].attrs.get("apex_frame", np.argmax(intensity)))
-        return intensity, apex, "annotated"
-    features = local[:, generic_model().coarse_features]
-    intensity, apex = derived_intensity(features, features[reference])
-    return intensity, apex, "derived"
 
 
 def frame_messages(reason: np.ndarray) -> list[str]:

@@ -15,7 +15,7 @@ apart):
   pixels (there is no camera).
 - ``registered`` (meshes already in the generic model's topology): the meshes are the fit
   (dense from coarse by the model's upsampling, coarse from dense by the shared vertices);
-  only the head pose (`head_pose`) and the labels (`video_labels`) are computed.
+  only the head pose (`head_pose`) and the labels (`intensity.video_labels`) are computed.
 
 A landmarks-layout frame whose landmarks are not a face's feature points in the model's order
 (their similarity residual to the generic model's, or a scale that jumps from the neighbour
@@ -64,7 +64,8 @@ from gem3d.tools.face.render import Camera, rasterize, vertex_normals
 from gem3d.tools.face.topology import FaceModel, generic_model
 
 from .annotations import Annotations
-from .captured_video import frame_messages, registered_from_fit, video_labels
+from .captured_video import frame_messages, registered_from_fit
+from .intensity import video_labels
 from .params import RegistrationParams
 from .plausibility import implausible_frames
 from .registered import RegisteredVideo

@@ -18,7 +18,7 @@ from functools import partial
 import numpy as np
 
 from gem3d.dataset.schema import current_schema
-from gem3d.tools.face.pose import rigid_align, robust_rigid_fit
+from gem3d.tools.face.pose import robust_rigid_fit
 from gem3d.tools.face.topology import FaceModel
 
 from .asap import AsapFit
@@ -158,22 +158,6 @@ def bridge(values: np.ndarray, good: np.ndarray) -> np.ndarray:
         else:
             out[t] = values[before[-1] if len(before) else after[0]]
     return out
-
-
-def derived_intensity(local: np.ndarray, reference: np.ndarray) -> tuple[np.ndarray, int]:
-    """Intensity (T,) from the local deformation's magnitude (neutral 0, apex 1) and the apex.
-
-    Each frame's points (T, n, 3) are first rigidly aligned to the reference (n, 3): what is
-    left of the pose's error is not expression. The magnitude is the 90th percentile of the
-    points' displacements, not their RMS: an expression moves part of the face, and the mean
-    over all of it dilutes it with the fit's noise.
-    """
-    aligned = np.stack([rigid_align(x, reference) for x in local])
-    magnitude = np.percentile(np.linalg.norm(aligned - reference, axis=2), 90, axis=1)
-    smooth = np.convolve(np.pad(magnitude, 2, mode="edge"), np.ones(5) / 5, mode="valid")
-    low, high = np.percentile(smooth, 5), smooth.max()
-    intensity = np.clip((smooth - low) / max(high - low, 1e-6), 0, 1)
-    return intensity.astype(np.float32), int(np.argmax(smooth))
 
 
 @dataclass

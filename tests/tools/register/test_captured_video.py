@@ -33,7 +33,6 @@ from gem3d.tools.register.sequence_fit import (
     MIN_TRACKED,
     REASON,
     LipBorders,
-    derived_intensity,
     fit_sequence,
     frame_fit,
     lost_lower_face,
@@ -144,26 +143,6 @@ def test_accuracy_scores_against_the_truth(registered):
     s = score_video(registered)
     assert s["frames"] >= 10 and s["drift_px"] < 1.0 and s["rotation_deg"] < 3.0
     assert 0 < s["coarse_rms_mm"] < 8.0 and s["coarse_p95_mm"] >= s["coarse_rms_mm"] * 0.8
-
-
-def test_derived_intensity_follows_a_local_expression_not_the_pose_error():
-    """A bump on a fifth of the face rises and falls while the whole mesh wobbles by a
-    degree (a pose error): the derived intensity follows the bump, the apex is its peak."""
-    rng = np.random.default_rng(0)
-    reference = generic_model().coarse_vertices.astype(np.float64)
-    T = 21
-    truth = np.sin(np.linspace(0, np.pi, T)) ** 2
-    region = reference[:, 1] < np.percentile(reference[:, 1], 20)  # the lower fifth
-    bump = np.zeros_like(reference)
-    bump[region, 2] = 6.0
-    wobble = Rotation.from_rotvec(rng.normal(0, np.radians(1.0), (T, 3))).as_matrix()
-    local = np.stack(
-        [(reference + truth[t] * bump) @ wobble[t].T + rng.normal(0, 0.3, reference.shape)
-         for t in range(T)]
-    )  # fmt: skip
-    intensity, apex = derived_intensity(local, local[0])
-    assert np.corrcoef(intensity, truth)[0, 1] > 0.97
-    assert abs(apex - T // 2) <= 1 and intensity[0] < 0.1 and intensity.max() == 1.0
 
 
 def test_a_given_feature_tracker_replaces_the_images_one(captures, registered):

@@ -43,3 +43,12 @@ def test_the_real_scans_fit_lies_on_it(fitted):
     assert figures["coarse median"] < 0.6 and figures["coarse p95"] < 2.5
     assert figures["nose dense median"] < 1.0
     assert figures["landmarks median"] < 3.5 and figures["landmarks max"] < 11.0
+
+
+def test_three_copies_of_the_real_scan_get_the_same_intensity_near_zero(tmp_path):
+    """A face held still: the fits of the three copies differ by under 0.1 mm, which a
+    per-video stretch read as intensities 0, 0.47 and 1; they are all 0."""
+    with ScanFolder(james_folder(tmp_path, "gem3d22", frames=3)) as scans:
+        reg = register_scan_video(scans, VIDEO)
+    assert reg.reason.tolist() == [0, 0, 0] and reg.intensity_source == "derived"
+    assert np.ptp(reg.intensity) <= 0.05 and reg.intensity.max() <= 0.05
