@@ -17,6 +17,10 @@ class GemFileError(Exception):
         where = f"{self.file}:{path}" if path else self.file
         super().__init__(f"{where}: {reason}")
 
+    def __reduce__(self) -> tuple:
+        """Pickled by its parts, so that one raised in a build's worker reaches the parent."""
+        return type(self), (self.file, self.reason, self.path)
+
 
 def first_line(exc: BaseException) -> str:
     """An exception's message as one line (its first), or its type's name when it has none."""
