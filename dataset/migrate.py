@@ -4,10 +4,10 @@ A migration for major version M takes the old file (open, read-only) and a `File
 current schema and copies what it keeps, converted. `upgrade` applies it atomically.
 
 A minor version only adds (a member, an enum value such as 1.4.0's frame reason
-`implausible_landmarks`), so a file of an older minor version of the current major stays
-readable and valid against its own shipped schema; its migration (`MINOR_MIGRATIONS`, by the
-version it starts from) copies it whole into a file of the current version, with the current
-schema cached and a new content id.
+`implausible_landmarks` or 1.5.0's neutral source `neutral_scan`), so a file of an older minor
+version of the current major stays readable and valid against its own shipped schema; its
+migration (`MINOR_MIGRATIONS`, by the version it starts from) copies it whole into a file of
+the current version, with the current schema cached and a new content id.
 """
 
 from __future__ import annotations
@@ -35,6 +35,7 @@ def copy_whole(old: h5py.File, out: FileWriter) -> None:
 #: Minor versions of the current major a file migrates from (each to the current version).
 MINOR_MIGRATIONS: dict[str, Migration] = {
     "1.3.0": copy_whole,  # 1.4.0 adds the frame reason implausible_landmarks (10)
+    "1.4.0": copy_whole,  # 1.5.0 adds the neutral source neutral_scan
 }
 
 

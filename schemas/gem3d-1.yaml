@@ -31,7 +31,7 @@
 #   a non-finite value where `finite` is set, a broken reference or an out-of-range index is
 #   an error; an item the schema does not know is a warning.
 name: gem3d
-version: 1.4.0
+version: 1.5.0
 doc: >-
   Files of the gem3d toolkit for 3D facial-expression video: generator ground truth,
   structured-light captures, the registered expression database, and (in later versions)
@@ -53,7 +53,7 @@ enums:
   sex: [female, male, unknown]
   label_source: [annotated, derived, generator]
   split_type: [holdout, leave_one_subject_out, kfold]
-  neutral_source: [annotated, first_frame, generator, consensus]
+  neutral_source: [annotated, first_frame, generator, consensus, neutral_scan]  # neutral_scan: 1.5.0
   # Per-frame validity reason codes of /videos/{video}/flags/reason (index = code).
   frame_reason:
     - ok              # 0: frame is valid
@@ -374,9 +374,9 @@ root:
                 The subject's neutral meshes in its head frame. In a database: the registered
                 neutral frame with its pose removed; every later stage uses these same meshes.
               attributes:
-                - {name: source, dtype: str, enum: neutral_source, kinds: [database], doc: "where the neutral frame comes from: its fit started from a neutral fitted by hand (annotated), from the neutral its subject's videos agreed on (consensus), from nothing but its own first frame (first_frame); the generator's truth (generator)"}
-                - {name: video, dtype: str, kinds: [database], doc: "video of the neutral frame (provenance: it may have been dropped since)"}
-                - {name: frame, dtype: int64, kinds: [database], doc: frame index of the neutral frame}
+                - {name: source, dtype: str, enum: neutral_source, kinds: [database], doc: "where the neutral frame comes from: its fit started from a neutral fitted by hand (annotated), from the neutral its subject's videos agreed on (consensus), from nothing but its own first frame (first_frame); the subject's Neutral folder of a scans folder, fitted and averaged over its frames, every video of the subject started from it (neutral_scan, 1.5.0); the generator's truth (generator)"}
+                - {name: video, dtype: str, kinds: [database], doc: "video of the neutral frame (provenance: it may have been dropped since); for neutral_scan, the scans folder's SUBJECT/Neutral folder"}
+                - {name: frame, dtype: int64, kinds: [database], doc: "frame index of the neutral frame (neutral_scan: the Neutral folder's frame whose pose and image it has)"}
                 - {name: scanned, dtype: bool, required: false, kinds: [database], doc: "the neutral frame comes from a scanned video (its texture only where the scanner gave images)"}
               datasets:
                 - {name: coarse, dtype: float32, shape: [V, 3], units: mm, frame: head, finite: true, storage: mesh, doc: neutral coarse mesh}

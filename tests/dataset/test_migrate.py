@@ -43,27 +43,37 @@ def test_no_migration_registered(example, tmp_path):
         migrate.upgrade(example(name="current.h5"), tmp_path / "y.h5")
 
 
-def test_a_file_of_the_previous_minor_version_migrates_to_the_current(example, tmp_path):
-    """1.4.0 only adds the frame reason implausible_landmarks: a 1.3.0 file is valid as it
-    is, and its migration copies it whole under the current version and schema."""
+@pytest.mark.parametrize(
+    ("version", "added"),
+    [
+        ("1.3.0", ("frame_reason", "implausible_landmarks")),
+        ("1.4.0", ("neutral_source", "neutral_scan")),
+    ],
+)
+def test_a_file_of_an_older_minor_version_migrates_to_the_current(
+    example, tmp_path, version, added
+):
+    """1.4.0 only adds the frame reason implausible_landmarks, 1.5.0 the neutral source
+    neutral_scan: a file of an older minor version is valid as it is, and its migration
+    copies it whole under the current version and schema."""
     from gem3d.dataset.schema import SPEC_GROUP, Schema, shipped_schema
 
     p = example()
-    old = shipped_schema("1.3.0")
-    assert "implausible_landmarks" not in old.enums["frame_reason"]
-    assert current_schema().enums["frame_reason"][10] == "implausible_landmarks"
+    old = shipped_schema(version)
+    enum, value = added
+    assert value not in old.enums[enum] and value in current_schema().enums[enum]
     with h5py.File(p, "r+") as f:
         del f[SPEC_GROUP]
         f.require_group(SPEC_GROUP).create_dataset(
-            "1.3.0", data=Schema.from_document(old.document).to_json(), dtype=h5py.string_dtype()
+            version, data=Schema.from_document(old.document).to_json(), dtype=h5py.string_dtype()
         )
-        f.attrs["gem3d_schema_version"] = "1.3.0"
+        f.attrs["gem3d_schema_version"] = version
     assert validate(p) == []
     new = tmp_path / "new.h5"
     content_id = migrate.upgrade(p, new)
     assert validate(new) == []
     with open_file(p) as before, open_file(new) as after:
-        assert after.schema_version == current_schema().version == "1.4.0"
+        assert after.schema_version == current_schema().version == "1.5.0"
         assert after.content_id == content_id and list(after.videos) == list(before.videos)
         for vid in before.videos:
             path = f"videos/{vid}/coarse"

@@ -23,7 +23,7 @@ def walk(spec: GroupSpec):
 
 def test_current_schema_loads_and_round_trips_json():
     schema = current_schema()
-    assert schema.version == "1.4.0" and schema.major == 1
+    assert schema.version == "1.5.0" and schema.major == 1
     assert set(schema.kinds) == {"subjects", "captures", "database", "model", "edit"}
     again = Schema.from_json(schema.to_json())
     assert again.root == schema.root
@@ -105,7 +105,7 @@ def test_files_of_older_minor_versions_still_open_and_validate(example, version)
 def test_every_released_minor_version_ships():
     """The last document of each minor version in the history of gem3d-1.yaml ships in
     schemas/ (validate checks a file against it, not against the copy the file caches)."""
-    for version in ("1.0.0", "1.1.0", "1.2.0", "1.3.0", current_schema().version):
+    for version in ("1.0.0", "1.1.0", "1.2.0", "1.3.0", "1.4.0", current_schema().version):
         schema = shipped_schema(version)
         assert schema is not None and schema.version == version
     assert shipped_schema("1.99.0") is None and shipped_schema("not a version") is None
