@@ -8,12 +8,13 @@ at a time and a kill never corrupts finished work. The database is then assemble
 shards into a temporary file, validated in full and renamed into place only when valid
 (`gem3d.tools.build.checks`, which also checks the source before the first video);
 `resume=True` redoes only the videos whose shard is missing, and only when the shards folder
-records the same source and parameters (`gem3d.tools.build.identity`). Before that, with
-the default registration, every fitted video's reference frame is fitted alone and each
-subject's fits agree on the neutral its videos start from (`gem3d.tools.build.consensus`;
-kept in the shards folder for a resume).
-The same workers (one pool of local processes, or the Dask cluster) fit the reference frames
-and then register the videos, the longest first.
+records the same source and parameters (`gem3d.tools.build.identity`). Before that, the
+subjects of a scans folder with a Neutral folder have it fitted into their neutral
+(`gem3d.tools.build.neutral_scans`), and, with the default registration, every other fitted
+video's reference frame is fitted alone and each subject's fits agree on the neutral its
+videos start from (`gem3d.tools.build.consensus`); both are kept in the shards folder for a
+resume. The same workers (one pool of local processes, or the Dask cluster) fit the neutrals
+and the reference frames, then register the videos, the longest first.
 
 A build gives the same bytes (and content id) whatever runs it: in this process, in local
 workers or on Dask, every process computes with one BLAS/OpenMP thread (`workers`), the
@@ -22,6 +23,7 @@ order, never in the order the videos finished.
 
 Progress goes to an optional event sink, as tuples: ``("plan", n_videos, annotations)`` once
 the source (opened once, to check, plan and assemble) and the annotations are checked,
+``("neutral", done, n_subjects)`` as each Neutral folder is fitted,
 ``("reference", done, n_videos)`` as each reference frame is fitted (the consensus),
 ``("video", video_id, n_frames)`` when a video starts, ``("frames", video_id, n)`` as frames
 get done, ``("done", VideoOutcome)`` when it is finished or skipped, ``("assemble", n_shards)``.
@@ -49,7 +51,7 @@ from gem3d.dataset.writer import create
 from gem3d.tools.register.annotations import Annotations
 from gem3d.tools.register.registered import RegisteredVideo
 
-from . import checks, identity, workers
+from . import checks, identity, neutral_scans, workers
 from . import consensus as agreed
 from .shards import shard_folder, shard_path, write_shard
 from .sources import Source, open_source
@@ -136,6 +138,7 @@ def build_video(
     params: Any = None,
     annotations: str | None = None,
     consensus: dict[str, np.ndarray] | None = None,
+    scanned: neutral_scans.ScannedNeutral | None = None,
 ) -> VideoOutcome:
     """Register one video and write its shard (a worker's job: paths in, a summary out).
 
@@ -153,6 +156,9 @@ def build_video(
         on as ``annotations=`` (the register must take that keyword)
     consensus : the subject's agreed neutral (`gem3d.tools.build.consensus`), by subject, passed on
         in those annotations
+    scanned : the subject's neutral fitted from its Neutral folder
+        (`gem3d.tools.build.neutral_scans`): passed on in those annotations, and the shard's
+        neutral where the registration started from it
     """
     start = time.perf_counter()
     with open_source(source_path) as source:
@@ -164,9 +170,11 @@ def build_video(
             workers.report(("frames", video_id, int(n)))
 
         kwargs: dict[str, Any] = {"progress": step} if _takes(register, "progress") else {}
-        if annotations is not None or consensus:
+        if annotations is not None or consensus or scanned is not None:
             notes = Annotations() if annotations is None else Annotations.read(annotations)
             notes.consensus = consensus or {}
+            if scanned is not None:
+                notes.neutral_scans = {source.subject_of(video_id): scanned.meshes()}
             kwargs["annotations"] = notes
         try:
             reg = register(source.handle, video_id, params, **kwargs)
@@ -174,7 +182,10 @@ def build_video(
             if not is_unusable(exc):
                 raise
             return VideoOutcome(video_id, n_frames, skipped=str(exc))
-        write_shard(shard, source, reg, progress=None if "progress" in kwargs else step)
+        write_shard(
+            shard, source, reg, progress=None if "progress" in kwargs else step,
+            neutral=scanned.neutral if reg.neutral_source == neutral_scans.SOURCE else None,
+        )  # fmt: skip
         messages = tuple(reg.messages)
         del reg
     return VideoOutcome(video_id, n_frames, messages=messages, seconds=time.perf_counter() - start)
@@ -196,6 +207,26 @@ def _partials(folder: Path, name: str = "*") -> list[Path]:
     return sorted(folder.glob(f".{name}.*.partial"))
 
 
+def _scanned_neutrals(
+    source: Path,
+    folder: Path,
+    subjects: list[str],
+    params: Any,
+    annotations: Path | None,
+    run: Callable[..., Any],
+    emit: Events,
+) -> dict[str, neutral_scans.ScannedNeutral]:
+    """The `subjects`' neutrals fitted from their Neutral folders, kept in the shards folder."""
+    folder_arg = None if annotations is None else str(annotations)
+    jobs = [(str(source), s, params, folder_arg) for s in subjects]
+    found: dict[str, neutral_scans.ScannedNeutral] = {}
+    for subject, neutral in run(neutral_scans.neutral_job, jobs):
+        found[subject] = neutral
+        emit(("neutral", len(found), len(jobs)))
+    neutral_scans.write_neutral_scans(folder / neutral_scans.FILE, found)
+    return found
+
+
 def _agreed_neutrals(
     source: Path,
     folder: Path,
@@ -203,22 +234,22 @@ def _agreed_neutrals(
     reference: agreed.Reference,
     params: Any,
     annotations: Path | None,
-    notes: Annotations | None,
+    given: set[str],
     run: Callable[..., Any],
     emit: Events,
 ) -> dict[str, np.ndarray]:
     """The subjects' consensus neutrals, fitted from the reference frames of every subject
-    with two or more videos and no hand-fitted neutral, and kept in the shards folder."""
-    hand = set() if notes is None else set(notes.neutrals)
+    with two or more videos whose neutral is not `given` (fitted by hand or from its Neutral
+    folder), and kept in the shards folder."""
     count = Counter(subject_of.values())
-    voters = [v for v, s in subject_of.items() if count[s] >= agreed.MIN_VIDEOS and s not in hand]
+    voters = [v for v, s in subject_of.items() if count[s] >= agreed.MIN_VIDEOS and s not in given]
     folder_arg = None if annotations is None else str(annotations)
     jobs = [(str(source), v, reference, params, folder_arg) for v in voters]
     fits: dict[str, np.ndarray | None] = {}
     for video_id, mesh in run(agreed.reference_job, jobs) if jobs else ():
         fits[video_id] = mesh
         emit(("reference", len(fits), len(jobs)))
-    neutrals = agreed.subject_consensus(fits, subject_of.__getitem__, hand)
+    neutrals = agreed.subject_consensus(fits, subject_of.__getitem__, given)
     agreed.write_consensus(folder / agreed.FILE, neutrals)
     return neutrals
 
@@ -237,7 +268,8 @@ def _prepare_shards(
     folder.mkdir(parents=True, exist_ok=True)
     for stale in _partials(folder):  # left by a killed worker: never complete
         stale.unlink()
-    if any(folder.glob("*.h5")) or (folder / agreed.FILE).exists():  # work done: the same?
+    neutrals = [folder / agreed.FILE, folder / neutral_scans.FILE]
+    if any(folder.glob("*.h5")) or any(p.exists() for p in neutrals):  # work done: the same?
         identity.check_resume(folder, record)
     else:  # nothing done yet (a first run, or one stopped before any work)
         identity.write_record(folder, record)
@@ -375,20 +407,31 @@ def build(
         emit(("plan", len(videos), notes))  # checked: the source, annotations and shards
         report = BuildReport(output, "", reused=[v for v in videos if v in done])
         with workers.job_runner(scheduler, workers_count, emit) as run:
+            hand = set() if notes is None else set(notes.neutrals)
+            scanned: dict[str, neutral_scans.ScannedNeutral] = {}
+            if (folder / neutral_scans.FILE).exists():  # resumed: what the first run fitted
+                scanned = neutral_scans.read_neutral_scans(folder / neutral_scans.FILE)
+            elif _takes(register, "annotations"):
+                own = [s for s in opened.neutral_subjects if s not in hand]
+                if own:
+                    scanned = _scanned_neutrals(
+                        source, folder, own, params, annotations, run, emit
+                    )  # fmt: skip
             neutrals: dict[str, np.ndarray] = {}
             if (folder / agreed.FILE).exists():  # resumed: what the first run agreed on
                 neutrals = agreed.read_consensus(folder / agreed.FILE)
             elif reference is not None and not done:  # (done without it: the first run had none)
                 neutrals = _agreed_neutrals(
-                    source, folder, subject_of, reference, params, annotations, notes, run, emit
-                )
+                    source, folder, subject_of, reference, params, annotations,
+                    hand | set(scanned), run, emit,
+                )  # fmt: skip
             if not _takes(register, "annotations"):  # a registration of its own, resumed
                 neutrals = {}
             folder_arg = None if annotations is None else str(annotations)
             longest_first = sorted((v for v in videos if v not in done), key=lambda v: -frames[v])
             jobs = [
                 (str(source), v, str(shard_path(folder, v)), register, params, folder_arg,
-                 {s: neutrals[s]} if (s := subject_of[v]) in neutrals else None)
+                 {s: neutrals[s]} if (s := subject_of[v]) in neutrals else None, scanned.get(s))
                 for v in longest_first
             ]  # fmt: skip
             for outcome in run(build_video, jobs):  # the longest first: no long one left alone

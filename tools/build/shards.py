@@ -2,14 +2,16 @@
 
 A build writes each finished video to `<DB>.shards/<video>.h5` (atomically: a shard exists
 only if complete) and assembles the database from the shards. A shard holds the generic model,
-the video's session (none for scans), its subject with a neutral from this video's frame 0,
-an empty /splits and the video itself, so it passes `gem3d.dataset.validate` on its own.
+the video's session (none for scans), its subject with a neutral from this video's frame 0
+(or the one fitted from the subject's Neutral scans folder, `neutral_scans`), an empty /splits
+and the video itself, so it passes `gem3d.dataset.validate` on its own.
 """
 
 from __future__ import annotations
 
 import os
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -62,14 +64,35 @@ def neutral_from_frame(reg: RegisteredVideo, t: int = 0) -> dict[str, np.ndarray
     return {k: v for k, v in out.items() if v is not None}
 
 
-def write_neutral(out: FileWriter, subject: str, reg: RegisteredVideo) -> None:
-    """`/subjects/<subject>/neutral` from the video's registered first frame (annotated: its
-    fit started from the subject's neutral mesh fitted by hand)."""
+@dataclass(frozen=True)
+class SubjectNeutral:
+    """What `/subjects/<subject>/neutral` holds: the arrays of `neutral_from_frame`, and the
+    attributes saying where they come from (the schema's `neutral_source`, the video or
+    folder and frame, whether it was scanned)."""
+
+    arrays: dict[str, np.ndarray]
+    source: str
+    video: str
+    frame: int
+    scanned: bool
+
+
+def frame_neutral(reg: RegisteredVideo) -> SubjectNeutral:
+    """The video's registered first frame as its subject's neutral (annotated: its fit
+    started from the subject's neutral mesh fitted by hand)."""
+    scanned = bool(reg.attrs.get("scanned"))
+    return SubjectNeutral(neutral_from_frame(reg, 0), reg.neutral_source, reg.video_id, 0, scanned)
+
+
+def write_neutral(out: FileWriter, subject: str, neutral: SubjectNeutral) -> None:
+    """`/subjects/<subject>/neutral` from `neutral`."""
     base = f"/subjects/{subject}/neutral"
-    for name, value in neutral_from_frame(reg, 0).items():
+    for name, value in neutral.arrays.items():
         out.write(f"{base}/{name}", value)
-    scanned = True if reg.attrs.get("scanned") else None
-    out.set_attrs(base, source=reg.neutral_source, video=reg.video_id, frame=0, scanned=scanned)
+    out.set_attrs(
+        base, source=neutral.source, video=neutral.video, frame=neutral.frame,
+        scanned=True if neutral.scanned else None,
+    )  # fmt: skip
 
 
 def stream_video(
@@ -119,6 +142,7 @@ def write_shard(
     reg: RegisteredVideo,
     *,
     progress: Callable[[int], None] | None = None,
+    neutral: SubjectNeutral | None = None,
 ) -> str:
     """Write one registered video as a valid `database` file at `path`; returns its content id.
 
@@ -129,6 +153,7 @@ def write_shard(
         (`gem3d.tools.build.sources`), captures `GemFile` or `ScanFolder`
     reg : the registered video
     progress : called with 1 after each frame written
+    neutral : the subject's neutral, when not the video's frame 0 (`frame_neutral`)
     """
     source = as_source(source)
     attrs = dict(reg.attrs)
@@ -139,7 +164,7 @@ def write_shard(
         if session is not None:
             source.copy_session(session, sessions)
         out.add_subject(subject, sex=source.sex(subject))
-        write_neutral(out, subject, reg)
+        write_neutral(out, subject, neutral or frame_neutral(reg))
         out.require_splits()
         video = out.add_video(
             reg.video_id,

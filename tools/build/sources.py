@@ -47,6 +47,9 @@ class Source(Protocol):
     @property
     def sessions(self) -> list[str]: ...
 
+    @property
+    def neutral_subjects(self) -> list[str]: ...  # subjects with neutral scans of their own
+
     def n_frames(self, video_id: str) -> int: ...
 
     def subject_of(self, video_id: str) -> str: ...
@@ -95,6 +98,10 @@ class CapturesSource(_Closing):
     @property
     def sessions(self) -> list[str]:
         return list(self.handle.sessions)
+
+    @property
+    def neutral_subjects(self) -> list[str]:
+        return []  # captures hold videos only
 
     def n_frames(self, video_id: str) -> int:
         return self.handle.video(video_id).n_frames
@@ -159,6 +166,11 @@ class ScansSource(_Closing):
     def sessions(self) -> list[str]:
         return []  # scanned videos have no capture session
 
+    @property
+    def neutral_subjects(self) -> list[str]:
+        """The subjects with a Neutral folder (`gem3d.tools.build.neutral_scans`)."""
+        return self.handle.neutral_subjects
+
     def n_frames(self, video_id: str) -> int:
         return self.handle.video(video_id).n_frames
 
@@ -179,18 +191,19 @@ class ScansSource(_Closing):
         return self.handle.fingerprint()
 
     def check(self, params: Any = None, annotated: set[str] = frozenset()) -> None:
-        """Refuse, before any work, a video whose own files are damaged or hold non-finite
-        values (`gem3d.tools.capture.scans.check_video`: camera, annotation, ground truth),
-        textured videos whose cameras differ in image size: a database's texture images
-        share one size (the schema's Hf x Wf), and a first video whose first scan or
+        """Refuse, before any work, a video or Neutral folder whose own files are damaged or
+        hold non-finite values (`gem3d.tools.capture.scans.check_video`: camera, annotation,
+        ground truth), textured ones whose cameras differ in image size: a database's texture
+        images share one size (the schema's Hf x Wf), and a first video whose first scan or
         landmarks are not in mm once read with `params`' units and landmark convention
         (`check_first_frame`; every frame is checked again as it is registered).
         GemFileError, one line naming the file."""
         names = generic_model().feature_names
         first: tuple[tuple[int, int], str] | None = None
         units, landmarks = getattr(params, "units", None), getattr(params, "landmarks", "auto")
-        for n, vid in enumerate(self.videos):
-            video = self.handle.video(vid)
+        folders = [self.handle.video(vid) for vid in self.videos]
+        folders += [self.handle.neutral(s) for s in self.neutral_subjects]
+        for n, video in enumerate(folders):
             check_video(video, names)
             if n == 0:
                 check_first_frame(video, names, units, landmarks)

@@ -5,6 +5,8 @@ Layout (BU-4DFE ships per-frame VRML like this)::
     SCANS/
       scans.json                      optional: {"fps": 25.0, "scanner": "...", ...}
       F001/                           one folder per subject (F.../M...: sex, as in BU-4DFE)
+        Neutral/                      optional: the subject's neutral face, one frame or
+                                      more in any layout (not a video: see below)
         Angry/                        one folder per expression (EXPRESSION_FOLDERS)
           0000.wrl 0001.wrl ...       one mesh per frame: .ply, .obj or .wrl (read by pymeshlab)
           0000.png ...                textured layout: the scanner's image of each frame
@@ -20,6 +22,11 @@ landmark files make it *landmarks*, else its meshes must be in the generic model
 numbered by their file names (digits); the first number is frame 0 and a number missing in
 between is a missing frame, as is a frame without its image (textured) or its landmark file
 (landmarks). Files of other names are ignored.
+
+A subject's ``Neutral`` folder (`NEUTRAL_FOLDER`, any case) is laid out as a video and told
+apart the same way, but is no video of the database: it is the subject's neutral, which every
+one of its videos starts from (`gem3d.tools.build.neutral_scans`); `ScanFolder.neutral` lists
+it. A subject needs an expression folder beside it.
 
 Formats
 -------
@@ -99,6 +106,7 @@ LAYOUTS = ("textured", "landmarks", "registered")
 DEFAULT_FPS = 25.0  # BU-4DFE's frame rate
 TRUTH_KEYS = ("coarse", "dense", "rotation", "translation", "intensity", "feature_points")
 LAYOUT_HINT = "expected SUBJECT/EXPRESSION/NNNN.ply|.obj|.wrl, e.g. F001/Angry/0000.wrl"
+NEUTRAL_FOLDER = "Neutral"  # a subject's neutral scans, beside its expression folders
 _FRAME = re.compile(r"^(\d+)(\..+)$")
 
 
@@ -556,6 +564,7 @@ class ScanFolder:
             raise GemFileError(self.path, f"not a folder of scans ({LAYOUT_HINT})")
         self.info = self._read_info()
         self._folders: dict[str, tuple[str, str, Path]] = {}
+        self._neutral_folders: dict[str, Path] = {}
         self._videos: dict[str, ScanVideo] = {}
         self._discover()
 
@@ -597,13 +606,25 @@ class ScanFolder:
                 raise GemFileError(subject, f"a subject folder's name must be an id: {problem}")
             found = []
             for folder in inner:
+                if folder.name.casefold() == NEUTRAL_FOLDER.casefold():
+                    if subject.name in self._neutral_folders:
+                        other = self._neutral_folders[subject.name].name
+                        raise GemFileError(folder, f"a second neutral folder (besides {other})")
+                    self._neutral_folders[subject.name] = folder
+                    continue
                 expression = expression_of(folder.name)
                 if expression is None:
                     known = ", ".join(EXPRESSION_FOLDERS[e] for e in EXPRESSIONS)
                     raise GemFileError(
-                        folder, f"unknown expression folder {folder.name!r} (expected {known})"
+                        folder,
+                        f"unknown expression folder {folder.name!r} (expected {known}, "
+                        f"or {NEUTRAL_FOLDER})",
                     )
                 found.append((order[expression], expression, folder))
+            if not found and subject.name in self._neutral_folders:
+                raise GemFileError(
+                    subject, f"a {NEUTRAL_FOLDER} folder but no expression folder beside it"
+                )
             for _, expression, folder in sorted(found):
                 vid = video_id(subject.name, expression)
                 if vid in self._folders:
@@ -637,15 +658,20 @@ class ScanFolder:
     def subject_of(self, vid: str) -> str:
         return self._entry(vid)[0]
 
+    @property
+    def neutral_subjects(self) -> list[str]:
+        """The subjects with a Neutral folder, in folder order."""
+        return list(self._neutral_folders)
+
     def fingerprint(self) -> str:
-        """'sha256:<hex>' of every file the build reads (scans.json and each video's files:
-        relative name, size, modification time), to tell whether the folder changed; its
-        contents are not read (a lab's scans run to hundreds of GB)."""
+        """'sha256:<hex>' of every file the build reads (scans.json and each video's and
+        Neutral folder's files: relative name, size, modification time), to tell whether the
+        folder changed; its contents are not read (a lab's scans run to hundreds of GB)."""
         h = hashlib.sha256()
         info = self._root / FOLDER_FILE
         files = [info] if info.exists() else []
-        for vid in self.videos:
-            v = self.video(vid)
+        neutrals = [self.neutral(s) for s in self.neutral_subjects]
+        for v in [self.video(vid) for vid in self.videos] + neutrals:
             files += [p for p in (*v.meshes, *v.textures, *v.landmarks) if p is not None]
             files += [p for p in (v.camera, v.annotation, v.truth) if p is not None]
         for path in sorted(files):
@@ -665,8 +691,18 @@ class ScanFolder:
             self._videos[vid] = self._list(vid)
         return self._videos[vid]
 
-    def _list(self, vid: str) -> ScanVideo:
-        subject, expression, folder = self._entry(vid)
+    def neutral(self, subject: str) -> ScanVideo:
+        """A subject's Neutral folder's files, listed as a video's (expression "neutral")."""
+        if subject not in self._neutral_folders:
+            raise GemFileError(self.path, f"subject {subject!r} has no {NEUTRAL_FOLDER} folder")
+        key = f"{subject}/{NEUTRAL_FOLDER}"  # never a video id
+        if key not in self._videos:
+            entry = (subject, "neutral", self._neutral_folders[subject])
+            self._videos[key] = self._list(video_id(subject, "neutral"), entry)
+        return self._videos[key]
+
+    def _list(self, vid: str, entry: tuple[str, str, Path] | None = None) -> ScanVideo:
+        subject, expression, folder = entry or self._entry(vid)
         files = _frame_files(folder)
         meshes = files["mesh"]
         numbers_seen = set(meshes) | set(files["texture"]) | set(files["landmarks"])

@@ -10,7 +10,9 @@ from typing import Any
 import click
 
 from gem3d.dataset.atomic import OutputError
+from gem3d.dataset.errors import GemFileError
 from gem3d.tools.build import consensus as agreed_neutrals
+from gem3d.tools.build import neutral_scans
 from gem3d.tools.build.database import BuildReport, VideoOutcome, build
 from gem3d.tools.build.shards import shard_folder
 from gem3d.tools.build.workers import ClusterError, require_dask
@@ -75,6 +77,9 @@ class Bars:
         elif kind == "reference":
             _, done, n = event
             self.overall.set_postfix_str(f"neutrals: first frames {done}/{n}")
+        elif kind == "neutral":
+            _, done, n = event
+            self.overall.set_postfix_str(f"neutrals: Neutral folders {done}/{n}")
         elif kind == "assemble":
             self.overall.set_postfix_str(f"assembling {event[1]} shards")
 
@@ -87,13 +92,17 @@ class Bars:
 
 def kept_shards(output: str) -> str | None:
     """What a stopped build leaves for --resume ("N videos kept, ..."), or None when it
-    leaves nothing worth resuming (no shard, no subject's consensus: its folder is removed)."""
+    leaves nothing worth resuming (no shard, no subject's consensus or Neutral folder's fit:
+    its folder is removed)."""
     folder = shard_folder(output)
     if not folder.is_dir():
         return None
     n = len(list(folder.glob("*.h5")))
-    agreed = folder / agreed_neutrals.FILE
-    if not n and not (agreed.is_file() and agreed_neutrals.read_consensus(agreed)):
+    agreed, scanned = folder / agreed_neutrals.FILE, folder / neutral_scans.FILE
+    fitted = (agreed.is_file() and agreed_neutrals.read_consensus(agreed)) or (
+        scanned.is_file() and neutral_scans.read_neutral_scans(scanned)
+    )
+    if not n and not fitted:
         shutil.rmtree(folder)
         return None
     return f"{n} video{'' if n == 1 else 's'} kept, continue with --resume"
@@ -211,9 +220,13 @@ def build_command(
     population/*.obj|.ply, neutral meshes of other faces to learn the neutral shape model
     from (instead of the synthetic population's).
 
-    Without a hand-fitted neutral, the videos of a subject filmed more than once start from
-    the neutral their reference frames agree on: each is fitted alone first, and the fits
-    are aligned and averaged (--no-consensus: each video from its own).
+    A scans folder's SUBJECT/Neutral/ (one frame or more of the subject's neutral face, any
+    layout) is no video: it is fitted first, and every video of the subject starts from it
+    and has its intensity measured against it (neutral source neutral_scan).
+
+    Without a hand-fitted neutral or a Neutral folder, the videos of a subject filmed more
+    than once start from the neutral their reference frames agree on: each is fitted alone
+    first, and the fits are aligned and averaged (--no-consensus: each video from its own).
 
     Scans and landmarks are in mm unless --units says m or cm (each frame is checked against
     a face's size: a scan that looks like metres is refused, naming it). Landmarks may be
@@ -239,6 +252,8 @@ def build_command(
         raise click.ClickException(str(exc)) from None
     except BaseException as exc:
         if signals.received() is None and not (isinstance(exc, OutputError) and exc.no_space):
+            if isinstance(exc, GemFileError):  # e.g. a Neutral folder that gives no neutral
+                kept_shards(output)  # a shards folder with nothing to resume goes
             raise
         raise stopped(output, exc) from None
     finally:

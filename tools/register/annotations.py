@@ -48,22 +48,29 @@ POPULATION = "population"  # subfolder of neutral meshes the shape model is lear
 class Annotations:
     """Hand annotations: first-frame feature points (L, 2) by video, neutral coarse meshes
     (V, 3) by subject, neutral meshes of a population by name (none by default), and the
-    folder they were read from; `consensus` holds no hand work but the neutrals a build
-    agreed on from each subject's videos (`gem3d.tools.build.consensus`), used where a subject has
-    no hand-fitted one."""
+    folder they were read from; `neutral_scans` and `consensus` hold no hand work but the
+    neutrals a build fitted from the subjects' Neutral scans folders
+    (`gem3d.tools.build.neutral_scans`: by subject, the coarse mesh its videos start from and
+    the one their derived intensity is measured against) and agreed on from each subject's
+    videos (`gem3d.tools.build.consensus`), used in that order where a subject has no
+    hand-fitted one."""
 
     feature_points: dict[str, np.ndarray] = field(default_factory=dict)
     neutrals: dict[str, np.ndarray] = field(default_factory=dict)
     population: dict[str, np.ndarray] = field(default_factory=dict)
     path: Path | None = None
     consensus: dict[str, np.ndarray] = field(default_factory=dict)
+    neutral_scans: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
 
     def neutral_of(self, subject: str) -> tuple[np.ndarray | None, str]:
         """The neutral coarse mesh a subject's videos start from, with its `neutral_source`:
-        fitted by hand ("annotated"), else agreed by its videos ("consensus"), else none
-        (each video starts from its own first frame: "first_frame")."""
+        fitted by hand ("annotated"), else fitted from the subject's Neutral scans
+        ("neutral_scan"), else agreed by its videos ("consensus"), else none (each video
+        starts from its own first frame: "first_frame")."""
         if subject in self.neutrals:
             return self.neutrals[subject], "annotated"
+        if subject in self.neutral_scans:
+            return self.neutral_scans[subject][0], "neutral_scan"
         if subject in self.consensus:
             return self.consensus[subject], "consensus"
         return None, "first_frame"

@@ -17,6 +17,12 @@ apart):
   (dense from coarse by the model's upsampling, coarse from dense by the shared vertices);
   only the head pose (`head_pose`) and the labels (`intensity.video_labels`) are computed.
 
+A subject's neutral given to the registration (`Annotations.neutral_of`: by hand, from its
+Neutral scans folder or agreed by its videos) is where the fit starts (registered scans are
+not fitted). With one from the Neutral folder, the derived intensity is measured against the
+folder's neutral as the subject's fits see it (`Annotations.neutral_scans`), not against the
+video's first frame, which need not be neutral.
+
 A landmarks-layout frame whose landmarks are not a face's feature points in the model's order
 (their similarity residual to the generic model's, or a scale that jumps from the neighbour
 frames': `plausibility`) is flagged ``implausible_landmarks`` and bridged from its neighbours;
@@ -308,6 +314,8 @@ class _Job:
     neutral: np.ndarray | None = None  # the subject's neutral coarse mesh to start from
     neutral_source: str = "first_frame"  # where that neutral comes from (none: first_frame)
     shape: ShapeModel | None = None  # the neutral shape model, when not the default one
+    against: np.ndarray | None = None  # the neutral the labels are measured against (None:
+    # the reference frame)
     model: FaceModel = field(default_factory=generic_model)
 
     @property
@@ -350,7 +358,7 @@ class _Job:
             _attrs(self.scans, self.video, scan_camera.fps if scan_camera else None)
             | _units_attr(self.reading),
             seq,
-            video_labels(None, seq.local, seq.reference),
+            video_labels(None, seq.local, seq.reference, self.against),
             neutral_source=self.neutral_source,
             ground_truth=_truth(self.video, len(frames), scan_camera),
             messages=_messages(frames, seq.reason),
@@ -546,7 +554,7 @@ REGISTER = {
 
 def register_scan_video(
     scans: ScanFolder,
-    video_id: str,
+    video_id: str | ScanVideo,
     params: RegistrationParams | ScanOptions | None = None,
     *,
     progress: Progress | None = None,
@@ -557,13 +565,14 @@ def register_scan_video(
     Parameters
     ----------
     scans : the open scans folder
-    video_id : e.g. "F001_anger"
+    video_id : e.g. "F001_anger"; or the folder's `ScanVideo` (a subject's Neutral folder,
+        `ScanFolder.neutral`)
     params : the fit's weights (textured and landmarks layouts), or `ScanOptions` (units and
         landmark convention too)
     progress : called with 1 after each frame is read
-    annotations : may hold the subject's neutral mesh fitted by hand (textured and landmarks
-        layouts start from it; registered scans need no fit) and a population to learn the
-        neutral shape model from
+    annotations : may hold the subject's neutral mesh, fitted by hand, from its Neutral
+        folder or agreed by its videos (textured and landmarks layouts start from it;
+        registered scans need no fit), and a population to learn the neutral shape model from
 
     Raises
     ------
@@ -571,7 +580,7 @@ def register_scan_video(
         a bad camera, annotation or truth file; "no valid first frame" when the video is
         unusable (the build skips it)
     """
-    video = scans.video(video_id)
+    video = video_id if isinstance(video_id, ScanVideo) else scans.video(video_id)
     if not any(m is not None for m in video.meshes):
         raise _unusable(video, "no scan files NNNN.ply|.obj|.wrl in its folder")
     return REGISTER[video.layout](_job(scans, video, params, progress, annotations))
@@ -589,8 +598,11 @@ def _job(
     neutral, source = annotations.neutral_of(video.subject)
     shape = annotations.shape_model((reading.fit or RegistrationParams()).shape_modes)
     if video.layout == "registered":  # already in the model's topology: nothing is fitted
-        neutral, source, shape = None, "first_frame", None
-    return _Job(scans, video, reading, progress, neutral, source, shape)
+        shape = None
+        if source != "neutral_scan":  # frame 0 is the neutral (a Neutral folder's is kept)
+            neutral, source = None, "first_frame"
+    against = annotations.neutral_scans[video.subject][1] if source == "neutral_scan" else None
+    return _Job(scans, video, reading, progress, neutral, source, shape, against)
 
 
 def register_scan_reference(

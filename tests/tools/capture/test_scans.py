@@ -198,7 +198,46 @@ def test_unknown_expression_folder_is_one_clear_error(tmp_path):
         ScanFolder(tmp_path)
     text = str(err.value)
     assert "unknown expression folder 'Bored'" in text and "Angry, Disgust" in text
+    assert "or Neutral" in text
     assert str(tmp_path / "F001" / "Bored") in text and "\n" not in text
+
+
+def test_a_neutral_folder_is_its_subjects_neutral_not_a_video(tmp_path):
+    video_folder(tmp_path, "F001", "Happy")
+    video_folder(tmp_path, "F001", "neutral", frames=(0, 1))  # any case
+    video_folder(tmp_path, "M002", "Sad")
+    with ScanFolder(tmp_path) as scans:
+        assert scans.videos == ["F001_happiness", "M002_sadness"]
+        assert scans.subjects == ["F001", "M002"] and scans.neutral_subjects == ["F001"]
+        neutral = scans.neutral("F001")
+        assert (neutral.subject, neutral.expression, neutral.relative) == (
+            "F001", "neutral", "F001/neutral",
+        )  # fmt: skip
+        assert neutral.layout == "registered" and neutral.numbers == (0, 1)
+        with pytest.raises(GemFileError, match="no Neutral folder"):
+            scans.neutral("M002")
+        with pytest.raises(GemFileError, match="no video 'F001_neutral'"):
+            scans.video("F001_neutral")
+        before = scans.fingerprint()
+    V, F = plane()
+    write_scan_mesh(tmp_path / "F001" / "neutral" / "0002.ply", V, F)
+    with ScanFolder(tmp_path) as scans:
+        assert scans.fingerprint() != before  # the build reads the Neutral folder too
+
+
+@pytest.mark.parametrize("case", ["second", "alone"])
+def test_a_second_neutral_folder_or_one_without_videos_is_one_error(tmp_path, case):
+    video_folder(tmp_path, "F001", "Neutral")
+    video_folder(tmp_path, "F001", "NEUTRAL" if case == "second" else "Angry")
+    if case == "alone":
+        video_folder(tmp_path, "M002", "Neutral")
+    with pytest.raises(GemFileError) as err:
+        ScanFolder(tmp_path)
+    text = str(err.value)
+    if case == "second":
+        assert "a second neutral folder" in text and "\n" not in text
+    else:
+        assert str(tmp_path / "M002") in text and "no expression folder beside it" in text
 
 
 @pytest.mark.parametrize("make", ["empty", "flat", "subject", "file"])

@@ -151,12 +151,17 @@ def test_build_refuses_annotations_of_another_source(stripped, tmp_path):
     assert not (tmp_path / "db.h5").exists()
 
 
-def test_a_subjects_neutral_is_the_hand_fit_else_the_consensus_else_none():
-    hand, agreed = np.zeros((4, 3)), np.ones((4, 3))
-    notes = Annotations(neutrals={"S01": hand}, consensus={"S01": agreed, "S02": agreed})
+def test_a_subjects_neutral_is_the_hand_fit_else_its_neutral_scans_else_the_consensus():
+    hand, agreed, start, seen = (np.full((4, 3), k, np.float64) for k in range(4))
+    notes = Annotations(
+        neutrals={"S01": hand},
+        neutral_scans={"S01": (start, seen), "S02": (start, seen)},
+        consensus={"S01": agreed, "S02": agreed, "S03": agreed},
+    )
     assert notes.neutral_of("S01") == (hand, "annotated")
-    assert notes.neutral_of("S02") == (agreed, "consensus")
-    assert notes.neutral_of("S03") == (None, "first_frame")
+    assert notes.neutral_of("S02") == (start, "neutral_scan")  # it starts from the first fit
+    assert notes.neutral_of("S03") == (agreed, "consensus")
+    assert notes.neutral_of("S04") == (None, "first_frame")
 
 
 def test_a_population_is_read_and_must_be_two_or_more(tmp_path):
