@@ -51,7 +51,7 @@ from .sequence_fit import (
     reference_alone,
 )
 from .shape_model import ShapeModel
-from .skin_flow import FlowParams, flow_tracks
+from .skin_flow import FILL, FlowParams, flow_tracks
 from .skin_reacquire import ReacquireParams, local_affines, reacquire
 from .skin_tracking import SkinTrackingParams, track_skin
 from .tracking import (
@@ -130,13 +130,15 @@ def texture_skin_tracker(
     track: Callable[[int, np.ndarray], np.ndarray],
     flow: Callable[[int, np.ndarray], np.ndarray] | None = None,
     slip_mm: float = np.inf,
-    fill: tuple[str, ...] = ("mouth",),
+    fill: tuple[str, ...] = FILL,
 ) -> SkinTracker:
     """The skin tracker of a video with texture images seen by `intrinsics`: `track(ref, p)`
     follows pixels (m, 2) of frame `ref` through the later images (T - ref, m, 2), NaN where
-    lost; where it lost mouth skin, or its track lies more than `slip_mm` from the flow's
-    (LK's window slid on stretching skin: 12 mm at a laugh's apex where the flow's was within
-    1), `flow(ref, p)` (the same, by dense optical flow) takes its place.
+    lost; where it lost the skin of the `fill` regions (`FlowParams.fill`; "features": the
+    feature vertices, whose lost points are then followed as skin), or its track lies more
+    than `slip_mm` from the flow's (LK's window slid on stretching skin: 12 mm at a laugh's
+    apex where the flow's was within 1), `flow(ref, p)` (the same, by dense optical flow)
+    takes its place.
 
     The flow's tracks skip the check against their neighbours' motion: a flow field is smooth
     by construction, and where a laugh stretches the lips neighbours rightly differ by more

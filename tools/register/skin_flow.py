@@ -42,6 +42,12 @@ import numpy as np
 
 from .tracking import TrackerParams, contrast_gain, from_tracking, to_tracking, tracking_image
 
+#: where the flow fills what LK lost, chosen on quick seeds 1 and 2 (development): the mouth
+#: alone -> these, with the dense detail, coarse RMS 1.72 -> 1.67 and 1.60 -> 1.56 mm (seed 1's
+#: brows 1.75 -> 1.33, eyes 1.22 -> 1.06); every region measured worse on seed 1 (1.85: the
+#: forehead 1.37 -> 1.99, weak texture where the flow drifts), as did the brows and eyes alone
+FILL = ("mouth", "features", "brows", "eyes", "chin")
+
 
 @dataclass(frozen=True)
 class FlowParams:
@@ -50,7 +56,7 @@ class FlowParams:
     margin_px: float = 32.0  # the flow's box: the points' bounding box grown by this, field-0 px
     refine_alpha: float | None = 20.0  # smoothness, refined against the first image (None: off)
     refine_levels: int = 2  # scales of that refinement: halved, then the image's own
-    fill: tuple[str, ...] = ("mouth",)  # the regions whose lost skin it fills; "features": the
+    fill: tuple[str, ...] = FILL  # the regions whose lost skin it fills; "features": the
     # feature vertices, a lost feature point then followed as skin
 
 

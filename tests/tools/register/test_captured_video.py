@@ -229,7 +229,10 @@ def test_optical_flow_fills_in_only_the_mouth_skin_lk_lost():
 
     without = texture_skin_tracker(model, [surface] * 3, surface.K, lk)(facing, 0)
     chosen = np.flatnonzero(np.isfinite(without[0]).all(axis=1))  # seen squarely at frame 0
-    skin = texture_skin_tracker(model, [surface] * 3, surface.K, lk, flow)(facing, 0)
+    mouth_only = ("mouth",)
+    skin = texture_skin_tracker(model, [surface] * 3, surface.K, lk, flow, fill=mouth_only)(
+        facing, 0
+    )
     filled = np.isfinite(skin[2]).all(axis=1) & ~np.isfinite(without[2]).all(axis=1)
     assert set(np.flatnonzero(filled)) == set(chosen) & (set(mouth) - set(kept))
     np.testing.assert_allclose(skin[2][kept], without[2][kept])  # LK's own tracks are kept
@@ -254,7 +257,9 @@ def test_an_lk_track_far_from_the_flows_has_slid_and_the_flows_replaces_it(slid_
     def flow(ref, pixels):
         return np.stack([pixels, pixels])
 
-    skin = texture_skin_tracker(model, [surface] * 2, surface.K, lk, flow, slip_mm=8.0)(facing, 0)
+    skin = texture_skin_tracker(
+        model, [surface] * 2, surface.K, lk, flow, slip_mm=8.0, fill=("mouth",)
+    )(facing, 0)
     tracked = np.isfinite(skin[1]).all(axis=1)
     moved = skin[1] - skin[0]
     assert tracked[mouth].sum() > 10 and tracked[~mouth].sum() > 50
@@ -393,13 +398,13 @@ def test_annotation_errors_bend_neither_the_reference_nor_the_frames_after_it():
     model = generic_model()
     quads, shift = model.dense_faces, np.array([0.0, 0.0, 600.0])
     triangles = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
-    face, upsample = model.coarse_vertices.astype(np.float64), model.upsample_matrix()
+    face, dense = model.coarse_vertices.astype(np.float64), model.dense_vertices.astype(float)
     error = np.random.default_rng(3).normal(0, 1, (len(model.feature_names), 3))
     error *= 2.0 / np.linalg.norm(error, axis=1, keepdims=True)
     surfaces, targets = [], []
     for angle in (0.0, 0.05, 0.1):
         turn = Rotation.from_rotvec([0.0, angle, 0.0]).as_matrix()
-        surfaces.append(ClosestPointSurface((upsample @ face) @ turn.T + shift, triangles))
+        surfaces.append(ClosestPointSurface(dense @ turn.T + shift, triangles))
         targets.append((face[model.coarse_features] + error) @ turn.T + shift)
     params = RegistrationParams(rim_weight=0.0, temporal_weight=0.0)
     seq = fit_sequence(model, surfaces, np.stack(targets), np.zeros(3, np.uint8), params,
