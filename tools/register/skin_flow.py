@@ -45,7 +45,7 @@ from .tracking import TrackerParams, contrast_gain, from_tracking, to_tracking, 
 #: where the flow fills what LK lost, chosen on quick seeds 1 and 2 (development): the mouth
 #: alone -> these, with the dense detail, coarse RMS 1.72 -> 1.67 and 1.60 -> 1.56 mm (seed 1's
 #: brows 1.75 -> 1.33, eyes 1.22 -> 1.06); every region measured worse on seed 1 (1.85: the
-#: forehead 1.37 -> 1.99, weak texture where the flow drifts), as did the brows and eyes alone
+#: forehead 1.37 -> 1.99, weak texture where the flow drifts); without the chin 1.70
 FILL = ("mouth", "features", "brows", "eyes", "chin")
 
 
