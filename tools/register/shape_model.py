@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from gem3d.tools.face.pose import weighted_kabsch
 from gem3d.tools.face.topology import generic_model
@@ -113,8 +114,12 @@ def _aligned(meshes: np.ndarray, passes: int = 3) -> np.ndarray:
 
 @lru_cache(maxsize=4)
 def population_shape_model(n_modes: int) -> ShapeModel:
-    """The generic model's shape model of the synthetic population, `n_modes` modes."""
-    return learn_shape_model(_population(), n_modes)
+    """The generic model's shape model of the synthetic population, `n_modes` modes, learned
+    with one BLAS thread: an SVD split over threads rounds otherwise, and the model is kept
+    for the process, so one first learned outside a build (whose arithmetic is pinned to one
+    thread) would fit that build's videos differently from its workers, in the last bits."""
+    with threadpool_limits(1):
+        return learn_shape_model(_population(), n_modes)
 
 
 @lru_cache(maxsize=1)

@@ -3,9 +3,11 @@
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
+from threadpoolctl import threadpool_limits
 
 from gem3d.tools.face.pose import rigid_align
 from gem3d.tools.face.topology import generic_model
+from gem3d.tools.register import shape_model
 from gem3d.tools.register.frame_fit import place_model
 from gem3d.tools.register.shape_model import learn_shape_model, population_shape_model
 from gem3d.tools.synth.identity import neutral_face, sample_identity
@@ -109,3 +111,13 @@ def test_aligned_learning_ignores_each_face_s_rigid_frame():
     a, b = learn_shape_model(X, 3, align=True), learn_shape_model(moved_each, 3, align=True)
     np.testing.assert_allclose(a.sd, b.sd, rtol=1e-6)
     np.testing.assert_allclose(rigid_align(b.mean, a.mean), a.mean, atol=1e-6)
+
+
+def test_the_population_model_is_the_same_whatever_blas_threads_the_process_has():
+    """Learned with one BLAS thread, as a build's workers are pinned to: the process keeps the
+    model, and one first learned with more threads fit the build's videos otherwise."""
+    with threadpool_limits(1):
+        pinned = learn_shape_model(shape_model._population(), 5)
+    with threadpool_limits(2):
+        kept = population_shape_model(5)
+    assert np.array_equal(kept.modes, pinned.modes) and np.array_equal(kept.sd, pinned.sd)
