@@ -182,6 +182,7 @@ class FrameFit:
     features: np.ndarray  # (L,) coarse feature vertices
     coarse_faces: np.ndarray
     dense_faces: np.ndarray
+    coarse_in_dense: np.ndarray  # (V,) the dense vertices that are coarse ones
 
     def __call__(
         self,
@@ -190,12 +191,13 @@ class FrameFit:
         surface: Surface,
         skin_targets: np.ndarray | None = None,
         lips: LipPulls | None = None,
-        feature_weight: float | None = None,
+        feature_weight: float | np.ndarray | None = None,
         detail: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """The coarse and dense fit of one frame; `skin_targets` (n, 3), NaN rows where
         none, are vertices' skin points tracked in the texture, `lips` the pulls on the lip
-        vertices; `feature_weight` None: `params.feature_weight`; `detail` as in `dense`."""
+        vertices; `feature_weight` None: `params.feature_weight` (one weight, or one per
+        feature point (L,)); `detail` as in `dense`."""
         coarse = self.coarse(
             prior, feature_targets, surface, skin_targets, self.params.frame, lips, feature_weight
         )
@@ -209,15 +211,28 @@ class FrameFit:
         the coarse quads cannot hold and the range data do not show), its vertices drawn onto
         the surface along their normals; for a surface matched along camera rays only those
         that face the camera, as in the coarse fit (a vertex at a grazing angle would meet the
-        surface anywhere along its ray)."""
-        D0 = self.upsample @ coarse
+        surface anywhere along its ray). `params.dense_steps` such draws, each from the last;
+        with `params.dense_pinned` the coarse vertices stay where the coarse fit put them."""
+        x = self.upsample @ coarse
         if detail is not None:
-            D0 = D0 + detail
-        normals = vertex_normals(D0, self.dense_faces)
-        onto = normal_foot(surface, D0, normals)
-        if surface.along_rays:
-            onto[turned_away(D0, normals, self.params.min_facing)] = np.nan
-        return D0 + self._dense_solver.solve(np.nan_to_num(onto - D0))
+            x = x + detail
+        for _ in range(self.params.dense_steps):
+            normals = vertex_normals(x, self.dense_faces)
+            onto = normal_foot(surface, x, normals)
+            if surface.along_rays:
+                onto[turned_away(x, normals, self.params.min_facing)] = np.nan
+            x = x + self._dense_move(np.nan_to_num(onto - x))
+        return x
+
+    def _dense_move(self, pull: np.ndarray) -> np.ndarray:
+        """One draw's move (Vd, 3) of the dense mesh toward its surface points, `pull` (Vd, 3)
+        from each vertex to its point (0 where none); none at pinned vertices."""
+        if not self.params.dense_pinned:
+            return self._dense_solver.solve(pull)
+        free = self._dense_free
+        move = np.zeros_like(pull)
+        move[free] = self._dense_solver.solve(pull[free])
+        return move
 
     def coarse(
         self,
@@ -227,7 +242,7 @@ class FrameFit:
         skin_targets: np.ndarray | None,
         asap: AsapParams,
         lips: LipPulls | None = None,
-        feature_weight: float | None = None,
+        feature_weight: float | np.ndarray | None = None,
     ) -> np.ndarray:
         """The coarse mesh (V, 3) fitted from `prior`, as similar to it as possible; where
         that fit moved far from `prior` (`params.refit_mm`), fitted again from it."""
@@ -238,9 +253,9 @@ class FrameFit:
             pull_lips(handles, weights, lips, p)
         found = np.isfinite(feature_targets).all(axis=1)  # a lost one keeps the lips' pull
         handles[self.features[found]] = feature_targets[found]
-        weights[self.features[found]] = (
-            p.feature_weight if feature_weight is None else feature_weight
-        ) * np.eye(3)
+        w = p.feature_weight if feature_weight is None else feature_weight
+        w = np.broadcast_to(w, found.shape)  # one per feature point
+        weights[self.features[found]] = w[found, None, None] * np.eye(3)
         planes = tangent_planes(surface, self.coarse_faces, p.min_facing)
         if lips is not None and lips.exits is not None:
             planes = lips.exits(planes)
@@ -254,11 +269,20 @@ class FrameFit:
     def _dense_solver(self) -> SuperLU:
         """The dense refinement's system, factorised once: every dense vertex is drawn
         toward its surface point, or where it has none toward the upsampled coarse fit
-        (min |x - onto|^2 + smooth |L (x - D0)|^2 + prior |x - D0|^2)."""
+        (min |x - onto|^2 + smooth |L (x - D0)|^2 + prior |x - D0|^2, D0 the mesh before the
+        draw); pinned, over the free vertices only (the pinned ones do not move)."""
         p = self.params
         n = self.Ld.shape[0]
         A = sp.identity(n) * (1.0 + p.dense_prior) + p.dense_smoothness * (self.Ld.T @ self.Ld)
+        if p.dense_pinned:
+            free = self._dense_free
+            A = A.tocsr()[free][:, free]
         return splu(A.tocsc())
+
+    @cached_property
+    def _dense_free(self) -> np.ndarray:
+        """The dense vertices a pinned refinement moves: all but the coarse ones."""
+        return np.setdiff1d(np.arange(self.Ld.shape[0]), self.coarse_in_dense)
 
 
 def released_rest(

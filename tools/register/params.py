@@ -65,6 +65,7 @@ class RegistrationParams:
 
     feature_weight: float = 20.0  # tracked feature points
     reference_feature_weight: float = 1.0  # the annotated first-frame points on a face's shape
+    reference_tight: tuple[str, ...] = ()  # feature points it follows at feature_weight instead
     skin_weight: float = 4.0  # skin points tracked in the texture (or by flow, at the mouth)
     rim_weight: float = 10.0  # lips pulled to the mouth hole's edges (0: off, no exits either)
     opening_weight: float = 10.0  # lips' edges and corners seen in the texture (0: off)
@@ -78,6 +79,8 @@ class RegistrationParams:
     dense_smoothness: float = 2.0  # weight of the Laplacian of the dense refinement
     dense_prior: float = 0.2  # pull of the dense refinement toward the upsampled coarse fit
     dense_detail: bool = True  # the dense shape's detail carried from the reference frame on
+    dense_steps: int = 1  # draws of the dense mesh onto the surface, each from the last
+    dense_pinned: bool = False  # the dense mesh's coarse vertices kept at the coarse fit
     refit_mm: tuple[float, float] | None = (2.0, 6.0)  # fitted again where it moved this far
     temporal_weight: float = 0.25  # each neighbour frame's share in a frame's local shape
     reacquire: ReacquireParams = ReacquireParams()  # lost lower-face skin looked for again

@@ -214,6 +214,7 @@ def frame_fit(model: FaceModel, params: RegistrationParams | None = None) -> Fra
         np.asarray(model.coarse_features),
         model.coarse_faces,
         model.dense_faces,
+        np.asarray(model.coarse_to_dense),
     )
 
 
@@ -238,10 +239,19 @@ def fit_reference(
     generic = neutral is None and shape is None
     # a face's own shape: laid as a frame, its points followed loosely (a hand annotation)
     lay_on = params.reference if generic else params.frame
-    weight = params.feature_weight if generic else params.reference_feature_weight
+    weight = params.feature_weight if generic else reference_weights(model, params)
     laid = fit.coarse(placed, feature_targets, surface, None, lay_on, feature_weight=weight)
     detail = generic_detail(model, head_frame(model, laid)[0]) if params.dense_detail else None
     return fit(laid, feature_targets, surface, feature_weight=weight, detail=detail)
+
+
+def reference_weights(model: FaceModel, params: RegistrationParams) -> np.ndarray:
+    """The weight of each feature point (L,) laying a face's own shape on the reference:
+    `params.reference_feature_weight` (loosely, as a hand annotation), but
+    `params.feature_weight` (as in every later frame) for those `params.reference_tight`
+    names."""
+    tight = np.isin(model.feature_names, params.reference_tight)
+    return np.where(tight, params.feature_weight, params.reference_feature_weight)
 
 
 def generic_detail(model: FaceModel, rotation: np.ndarray) -> np.ndarray:

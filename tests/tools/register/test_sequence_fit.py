@@ -1,4 +1,5 @@
-"""The head frame and head pose of a video's fit (`sequence_fit.head_frame`, `head_pose`)."""
+"""The head frame and head pose of a video's fit (`sequence_fit.head_frame`, `head_pose`), and
+the feature points' weights laying a face's shape on its reference frame."""
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -6,7 +7,8 @@ from scipy.spatial.transform import Rotation
 from gem3d.eval.registration_score import rotation_angles
 from gem3d.tools.face.pose import robust_rigid_fit
 from gem3d.tools.face.topology import generic_model
-from gem3d.tools.register.sequence_fit import head_frame, head_pose
+from gem3d.tools.register.params import RegistrationParams
+from gem3d.tools.register.sequence_fit import head_frame, head_pose, reference_weights
 from gem3d.tools.synth import population
 
 MODEL = generic_model()
@@ -69,3 +71,14 @@ def test_the_same_neutral_gives_the_same_head_frame_however_it_is_posed():
         hR, ht = head_frame(MODEL, posed)
         local.append((posed - ht) @ hR)
     np.testing.assert_allclose(local[0], local[1], atol=1e-6)
+
+
+def test_the_reference_follows_the_points_it_names_as_every_frame_the_rest_loosely():
+    params = RegistrationParams()
+    assert (reference_weights(MODEL, params) == params.reference_feature_weight).all()
+    tight = ("nose_tip", "chin")
+    weights = reference_weights(MODEL, RegistrationParams(reference_tight=tight))
+    named = np.isin(MODEL.feature_names, tight)
+    assert weights.shape == (len(MODEL.feature_names),) and named.sum() == 2
+    assert (weights[named] == params.feature_weight).all()
+    assert (weights[~named] == params.reference_feature_weight).all()
