@@ -12,13 +12,14 @@ as its first valid frame:
 - alone (from the neutral shape model): every video of the subject starts from this mean, as
   from a neutral fitted by hand, whatever its own first frame shows;
 - again, from that mean, as one of the subject's videos: the neutral as the videos' fits see
-  it. A fit started from a neutral does not give that neutral back (on the real test scan its
-  feature points move 2.1 mm at the 90th percentile, the brows up to 3 mm); a video's neutral
-  frame, fitted so, lies close to this one. Each video's derived intensity is measured against it
-  (`register.intensity`), and it is the database's `/subjects/{s}/neutral`, with that first
-  valid frame's head pose and, textured, its image (the editor maps it through each video's
-  camera, so a textured Neutral folder wants the videos' camera); ``source: neutral_scan``,
-  ``video`` the folder (``F001/Neutral``), ``frame`` that frame.
+  it. A fit started from a neutral does not give that neutral back (on the real test scan the
+  brows, which the fit follows loosely, move up to 3.4 mm, its other feature points under
+  0.5 mm); a video's neutral frame, fitted so, lies close to this one. Each video's derived
+  intensity is measured against it (`register.intensity`), and it is the database's
+  `/subjects/{s}/neutral`, with that first valid frame's head pose and, textured, its image
+  (the editor maps it through each video's camera, so a textured Neutral folder wants the
+  videos' camera); ``source: neutral_scan``, ``video`` the folder (``F001/Neutral``),
+  ``frame`` that frame.
 
 A subject with a hand-fitted neutral (``--annotations``) keeps that, and its Neutral folder is
 not registered; one with a Neutral folder has no consensus. A Neutral folder without a usable

@@ -38,8 +38,9 @@ is ``missing_frame``. All are bridged from their neighbours, and the tracker car
 points over a frame without an image. A video without a usable first frame raises an error
 saying "no valid first frame" (the build skips it).
 
-Textured and landmarks fits keep their residuals against their own scans and landmarks, per
-frame (`scan_residuals.frame_residuals`): fit quality without ground truth.
+Textured and landmarks fits weigh the scan's dense surface more than a capture's stripes
+(`scan_fit`), and keep their residuals against their own scans and landmarks, per frame
+(`scan_residuals.frame_residuals`): fit quality without ground truth.
 
 The simulator's ``ground_truth.npz`` is read only at the very end, to be copied along for
 scoring (its pose expressed in the database's frame, like the scans); no step above reads it.
@@ -76,6 +77,7 @@ from .params import RegistrationParams
 from .plausibility import implausible_frames
 from .registered import RegisteredVideo
 from .rigid_prediction import rigid_predictor
+from .scan_fit import scan_params
 from .scan_residuals import ScanSurface, frame_residuals, scan_border
 from .scan_residuals import border_vertices as border_vertices  # re-exported
 from .sequence_fit import REASON, SequenceFit, bridge, fit_sequence, head_pose, reference_alone
@@ -290,7 +292,8 @@ class ScanOptions:
     """How a scans folder is read and fitted: the unit of its scans and landmarks (`--units`:
     mm, cm, m; None: mm, checked), its landmark files' convention (`--landmarks`:
     ``ibug68``, ``bu4dfe83``, ``gem3d22``; ``auto``: told from each file) and the fit's
-    weights. Recorded with a build's shards like any registration parameter."""
+    weights (None: the scans' own, `scan_fit.scan_params`). Recorded with a build's shards like
+    any registration parameter."""
 
     units: str | None = None
     landmarks: str = "auto"
@@ -319,8 +322,9 @@ class _Job:
     model: FaceModel = field(default_factory=generic_model)
 
     @property
-    def params(self) -> RegistrationParams | None:
-        return self.reading.fit
+    def params(self) -> RegistrationParams:
+        """The fit's weights: those given, else the scans' (`scan_fit.scan_params`)."""
+        return self.reading.fit or scan_params(self.video.layout)
 
     def read_frames(self, faces: bool = True, first_only: bool = False) -> list[ScanFrame]:
         frames = self.video.read_frames(
@@ -597,7 +601,7 @@ def _job(
     reading = scan_options(params)
     annotations = annotations or Annotations()
     neutral, source = annotations.neutral_of(video.subject)
-    shape = annotations.shape_model((reading.fit or RegistrationParams()).shape_modes)
+    shape = annotations.shape_model((reading.fit or scan_params(video.layout)).shape_modes)
     if video.layout == "registered":  # already in the model's topology: nothing is fitted
         shape = None
         if source != "neutral_scan":  # frame 0 is the neutral (a Neutral folder's is kept)

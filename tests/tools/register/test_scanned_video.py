@@ -2,8 +2,9 @@
 bad scans are flagged and bridged; the truth beside the scans is only copied along.
 
 Measured (seed 2 subjects, seed 0 scans, S01_happiness, 20 frames, the small 320 x 240
-scanner): coarse RMS after rigid alignment textured 3.5 mm, landmarks 2.5 mm, registered
-0.17 mm; mean head rotation error 1.1, 0.7, 0.14 degrees.
+scanner): coarse RMS after rigid alignment textured 1.9 mm, landmarks 1.3 mm (1.9 and 1.25
+before the scans' own fit weights, `scan_fit`), registered 0.17 mm; mean head rotation error
+0.57, 0.51 (0.65, 0.61 before), 0.14 degrees.
 """
 
 import json
