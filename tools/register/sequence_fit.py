@@ -249,7 +249,10 @@ def reference_weights(model: FaceModel, params: RegistrationParams) -> np.ndarra
     """The weight of each feature point (L,) laying a face's own shape on the reference:
     `params.reference_feature_weight` (loosely, as a hand annotation), but
     `params.feature_weight` (as in every later frame) for those `params.reference_tight`
-    names."""
+    names (ValueError for a name that is no feature point's)."""
+    unknown = sorted(set(params.reference_tight) - set(model.feature_names))
+    if unknown:
+        raise ValueError(f"reference_tight: no feature point {', '.join(unknown)}")
     tight = np.isin(model.feature_names, params.reference_tight)
     return np.where(tight, params.feature_weight, params.reference_feature_weight)
 

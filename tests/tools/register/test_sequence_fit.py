@@ -2,6 +2,7 @@
 the feature points' weights laying a face's shape on its reference frame."""
 
 import numpy as np
+import pytest
 from scipy.spatial.transform import Rotation
 
 from gem3d.eval.registration_score import rotation_angles
@@ -82,3 +83,5 @@ def test_the_reference_follows_the_points_it_names_as_every_frame_the_rest_loose
     assert weights.shape == (len(MODEL.feature_names),) and named.sum() == 2
     assert (weights[named] == params.feature_weight).all()
     assert (weights[~named] == params.reference_feature_weight).all()
+    with pytest.raises(ValueError, match="no feature point nose"):
+        reference_weights(MODEL, RegistrationParams(reference_tight=("nose",)))
