@@ -18,7 +18,7 @@ registered once more each from its own first frame alone (no consensus), once wi
 subject's true neutral mesh given as a hand-fitted annotation
 (`gem3d.tools.register.annotations`), to show what the paper's manual first-frame fit would
 give, once with the feature points tracked perfectly (`perfect_tracker`), to show the
-tracker's share of the error, once with the mouth's skin tracked by Lucas-Kanade alone
+tracker's share of the error, once with the skin tracked by Lucas-Kanade alone
 (`RegistrationParams(flow=None)`), to show what the optical flow
 (`gem3d.tools.register.skin_flow`) adds, and once without the lips' edges and the mouth's
 corners seen in the texture (`RegistrationParams(opening_weight=0)`), to show what
@@ -448,8 +448,8 @@ def _format_preset(result: dict) -> str:
             result["perfect_tracking_rows"],
         ),
         _variant_line(
-            "with the mouth's skin tracked by Lucas-Kanade alone (no optical flow where it is"
-            " lost)",
+            "with the skin and feature points tracked by Lucas-Kanade alone (no optical flow"
+            " where it lost them)",
             result["no_flow"],
             result["no_flow_rows"],
         ),
