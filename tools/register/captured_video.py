@@ -146,9 +146,10 @@ def texture_skin_tracker(
     n = len(model.coarse_vertices)
     laplacian = mesh_laplacian(n, model.coarse_faces)
     is_feature = np.isin(np.arange(n), model.coarse_features)
-    regions = [model.coarse_regions[k] for k in fill if k != "features"]
-    filled = np.isin(np.arange(n), np.concatenate([[], *regions]).astype(int)) & ~is_feature
-    not_filled = ~(filled | (is_feature & ("features" in fill)))
+    in_regions = np.isin(
+        np.arange(n), [v for k in fill if k != "features" for v in model.coarse_regions[k]]
+    )
+    filled = np.where(is_feature, "features" in fill, in_regions)
     smooth = SkinTrackingParams(neighbour_px=np.inf)
 
     def skin(reference: np.ndarray, ref: int) -> np.ndarray:
@@ -161,7 +162,7 @@ def texture_skin_tracker(
             return tracked
         flowed = track_skin(
             lambda p: flow(ref, p), surfaces, intrinsics, reference, normals, ref, laplacian,
-            not_filled, smooth,
+            ~filled, smooth,
         )  # fmt: skip
         with np.errstate(invalid="ignore"):
             slid = np.linalg.norm(tracked - flowed, axis=2) > slip_mm

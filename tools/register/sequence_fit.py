@@ -16,6 +16,7 @@ from dataclasses import dataclass, replace
 from functools import partial
 
 import numpy as np
+import scipy.sparse as sp
 
 from gem3d.dataset.schema import current_schema
 from gem3d.tools.face.pose import robust_rigid_fit, weighted_kabsch
@@ -144,9 +145,8 @@ def head_frame(model: FaceModel, neutral: np.ndarray) -> tuple[np.ndarray, np.nd
     neutral = np.asarray(neutral, np.float64)
     generic = model.coarse_vertices.astype(np.float64)
     R, _ = weighted_kabsch(generic, neutral, np.ones(len(generic)))
-    corners = [model.feature_names.index(k) for k in ("right_eye_inner", "left_eye_inner")]
-    origin = neutral[np.asarray(model.coarse_features)[corners]].mean(axis=0)
-    return R, origin - R @ generic[np.asarray(model.coarse_features)[corners]].mean(axis=0)
+    corners = [model.feature(k) for k in ("right_eye_inner", "left_eye_inner")]
+    return R, neutral[corners].mean(axis=0) - R @ generic[corners].mean(axis=0)
 
 
 def head_pose(
@@ -241,7 +241,9 @@ def fit_reference(
     lay_on = params.reference if generic else params.frame
     weight = params.feature_weight if generic else reference_weights(model, params)
     laid = fit.coarse(placed, feature_targets, surface, None, lay_on, feature_weight=weight)
-    detail = generic_detail(model, head_frame(model, laid)[0]) if params.dense_detail else None
+    detail = None
+    if params.dense_detail:
+        detail = generic_detail(model, fit.upsample, head_frame(model, laid)[0])
     return fit(laid, feature_targets, surface, feature_weight=weight, detail=detail)
 
 
@@ -257,12 +259,13 @@ def reference_weights(model: FaceModel, params: RegistrationParams) -> np.ndarra
     return np.where(tight, params.feature_weight, params.reference_feature_weight)
 
 
-def generic_detail(model: FaceModel, rotation: np.ndarray) -> np.ndarray:
+def generic_detail(model: FaceModel, upsample: sp.csr_matrix, rotation: np.ndarray) -> np.ndarray:
     """The generic model's dense detail (Vd, 3): its dense vertices' offsets from its coarse
-    mesh upsampled, turned by `rotation` (head -> camera); where the range data show the
-    skin the reference frame's dense fit replaces it with the subject's own."""
+    mesh upsampled (by `upsample`, the model's), turned by `rotation` (head -> camera); where
+    the range data show the skin the reference frame's dense fit replaces it with the
+    subject's own."""
     coarse = model.coarse_vertices.astype(np.float64)
-    offsets = model.dense_vertices.astype(np.float64) - model.upsample_matrix() @ coarse
+    offsets = model.dense_vertices.astype(np.float64) - upsample @ coarse
     return offsets @ np.asarray(rotation).T
 
 
