@@ -131,6 +131,7 @@ def texture_skin_tracker(
     flow: Callable[[int, np.ndarray], np.ndarray] | None = None,
     slip_mm: float = np.inf,
     fill: tuple[str, ...] = FILL,
+    untracked: np.ndarray | None = None,
 ) -> SkinTracker:
     """The skin tracker of a video with texture images seen by `intrinsics`: `track(ref, p)`
     follows pixels (m, 2) of frame `ref` through the later images (T - ref, m, 2), NaN where
@@ -138,7 +139,7 @@ def texture_skin_tracker(
     feature vertices, whose lost points are then followed as skin), or its track lies more
     than `slip_mm` from the flow's (LK's window slid on stretching skin: 12 mm at a laugh's
     apex where the flow's was within 1), `flow(ref, p)` (the same, by dense optical flow)
-    takes its place.
+    takes its place. The `untracked` vertices get no skin tracks.
 
     The flow's tracks skip the check against their neighbours' motion: a flow field is smooth
     by construction, and where a laugh stretches the lips neighbours rightly differ by more
@@ -146,17 +147,18 @@ def texture_skin_tracker(
     n = len(model.coarse_vertices)
     laplacian = mesh_laplacian(n, model.coarse_faces)
     is_feature = np.isin(np.arange(n), model.coarse_features)
+    skipped = np.isin(np.arange(n), [] if untracked is None else untracked)
     in_regions = np.isin(
         np.arange(n), [v for k in fill if k != "features" for v in model.coarse_regions[k]]
     )
-    filled = np.where(is_feature, "features" in fill, in_regions)
+    filled = np.where(is_feature, "features" in fill, in_regions) & ~skipped
     smooth = SkinTrackingParams(neighbour_px=np.inf)
 
     def skin(reference: np.ndarray, ref: int) -> np.ndarray:
         normals = vertex_normals(reference, model.coarse_faces)
         tracked = track_skin(
             lambda p: track(ref, p), surfaces, intrinsics, reference, normals, ref, laplacian,
-            is_feature,
+            is_feature | skipped,
         )  # fmt: skip
         if flow is None:
             return tracked
@@ -286,9 +288,10 @@ def register_video(
     )
     reason = np.array([x.reason_code for x in frames], np.uint8)
     flow = None if params.flow is None else partial(_flowed, textures, params.flow)
+    rims = None if params.inner_lip_skin else np.ravel(model.coarse_lip_pairs)  # inner rims
     skin = texture_skin_tracker(
         model, surfaces, intrinsics, lambda ref, p: track_points(textures[ref:], p)[0], flow,
-        params.lk_slip_mm, params.flow.fill if params.flow else (),
+        params.lk_slip_mm, params.flow.fill if params.flow else (), rims,
     )  # fmt: skip
     again = texture_skin_reacquirer(model, surfaces, intrinsics, textures, params.reacquire)
     opening = texture_opening_finder(model, intrinsics, textures)

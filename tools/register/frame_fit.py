@@ -125,13 +125,17 @@ class LipPulls:
     (V, 3) and normals (V, 3) of the planes through the lips' edges in the texture, inner
     and outer (`mouth_opening`); `ends`: points (V, 3) and unit directions (V, 3) of the
     lines of sight through the opening's ends, for the mouth's corners; NaN rows where none.
-    `exits` adds to the surface's tangent planes those drawing mouth skin out of the hole."""
+    `exits` adds to the surface's tangent planes those drawing mouth skin out of the hole.
+    `skin_first` (V,) marks the vertices whose skin track wins over an opening's edge that
+    disagrees with it (the vermilion's borders: an edge looked for around a lip that moved
+    far finds another)."""
 
     along: np.ndarray
     rim: np.ndarray | None = None
     opening: tuple[np.ndarray, np.ndarray] | None = None
     ends: tuple[np.ndarray, np.ndarray] | None = None
     exits: Callable[[SurfaceTargets], SurfaceTargets] | None = None
+    skin_first: np.ndarray | None = None
 
 
 def pull_lips(
@@ -157,9 +161,13 @@ def pull_lips(
         return
     points, normals = lips.opening
     seen = np.isfinite(points).all(axis=1)
-    W = params.opening_weight * normals[seen, :, None] * normals[seen, None, :]
-    across = np.abs(((handles[seen] - points[seen]) * normals[seen]).sum(axis=1))
+    with np.errstate(invalid="ignore"):
+        across = np.abs(((handles - points) * normals).sum(axis=1))
     both = across <= params.opening_agreement_mm  # False where the vertex has no pull (NaN)
+    if lips.skin_first is not None:  # there a disagreeing opening is dropped instead
+        seen &= both | ~(lips.skin_first & np.isfinite(handles).all(axis=1))
+    both = both[seen]
+    W = params.opening_weight * normals[seen, :, None] * normals[seen, None, :]
     total = W + np.where(both[:, None, None], weights[seen], 0.0)
     pulled = W @ points[seen, :, None] + np.where(
         both[:, None, None], weights[seen] @ np.nan_to_num(handles[seen])[:, :, None], 0.0

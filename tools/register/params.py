@@ -67,9 +67,14 @@ class RegistrationParams:
     reference_feature_weight: float = 1.0  # the annotated first-frame points on a face's shape
     reference_tight: tuple[str, ...] = ()  # feature points it follows at feature_weight instead
     skin_weight: float = 4.0  # skin points tracked in the texture (or by flow, at the mouth)
+    inner_lip_skin: bool = False  # the lips' inner rims tracked as skin too: at a closed
+    # mouth's reference the hole opens under them, and their tracks stay on the teeth or go
+    # with the other lip (10-35 mm off in the development seeds' wide surprises and disgusts)
     rim_weight: float = 10.0  # lips pulled to the mouth hole's edges (0: off, no exits either)
     opening_weight: float = 10.0  # lips' edges and corners seen in the texture (0: off)
     opening_agreement_mm: float = 4.0  # other lip pulls farther across the opening: dropped
+    border_skin_first: bool = True  # ...but at the vermilion's borders a skin track wins:
+    # an edge looked for around a lip that moved 20 mm finds another (15 mm off, its track 0.3)
     lk_slip_mm: float = 8.0  # an LK mouth track this far from the flow's slid: the flow's kept
     frame: AsapParams = AsapParams(iterations=3)  # each frame, from the moved reference
     reference: AsapParams = AsapParams(iterations=15)  # laying the generic model on the first

@@ -369,6 +369,9 @@ def fit_sequence(
         edges = find_opening(ref, reference, up, right)
         if edges is not None:
             borders = LipBorders.at_reference(edges, reference, model)
+    skin_first = None
+    if borders is not None and params.border_skin_first:
+        skin_first = np.isin(np.arange(n_v), borders.vertices)
     motion = np.tile(np.eye(4), (n, 1, 1))  # rigid motion of each frame since the reference
     last = ref
     for t in np.flatnonzero(has_geometry):
@@ -400,6 +403,7 @@ def fit_sequence(
                         lips,
                         opening=(points, normals),
                         ends=on_corners(edges, model, guess, R @ right),
+                        skin_first=skin_first,
                     )
             targets = feature_targets[t] + offsets @ R.T  # each point's offset moved along
             moved_detail = None if detail is None else detail @ R.T

@@ -299,6 +299,28 @@ def test_lips_are_pulled_across_their_edges_and_free_along_the_lip_line():
     assert np.isnan(handles[4]).all() and np.allclose(weights[4], np.eye(3))  # untouched
 
 
+def test_at_the_vermilions_borders_a_skin_track_wins_over_a_disagreeing_opening():
+    """Vertices 0 and 1 are borders with skin tracks, 1 mm and 10 mm across the opening's
+    edge: the near one is summed with the edge, the far one kept alone; vertex 2, not a
+    border, with a track 10 mm across, is the edge's."""
+    params = RegistrationParams()
+    along = np.array([1.0, 0.0, 0.0])
+    points = np.tile([0.0, -2.0, 600.0], (3, 1))
+    normals = np.cross(points, along)
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    skin = points - normals * [[1.0], [10.0], [10.0]]
+    handles, weights = skin.copy(), np.tile(params.skin_weight * np.eye(3), (3, 1, 1))
+    skin_first = np.array([True, True, False])
+    pulls = LipPulls(along, opening=(points, normals), skin_first=skin_first)
+    pull_lips(handles, weights, pulls, params)
+    opening_w = params.opening_weight * normals[:, :, None] * normals[:, None, :]
+    np.testing.assert_allclose(weights[0], params.skin_weight * np.eye(3) + opening_w[0])
+    np.testing.assert_allclose(handles[1], skin[1])
+    np.testing.assert_allclose(weights[1], params.skin_weight * np.eye(3))
+    np.testing.assert_allclose(weights[2], opening_w[2])
+    np.testing.assert_allclose((handles[2] - points[2]) @ normals[2], 0.0, atol=1e-9)
+
+
 def edges_with(outer: np.ndarray, ends: np.ndarray) -> LipEdges:
     """Lip edges with the given outer points (P, 2, 3) and ends (2, 3); nothing else seen."""
     closed = np.full(outer.shape, np.nan)
@@ -489,3 +511,28 @@ def test_optical_flow_fills_the_regions_asked_for_and_lost_feature_points():
     filled = np.isfinite(skin[1]).all(axis=1)
     assert filled[brows & seen].all() and filled[features & seen].sum() >= 15
     assert not filled[~(brows | features)].any()
+
+
+def test_untracked_vertices_get_no_skin_tracks_from_lk_or_the_flow():
+    """The lips' inner rims left out (the hole opens under them at a closed reference):
+    neither tracker gives them a point; the rest of the mouth is filled."""
+    model = generic_model()
+    facing = model.coarse_vertices.astype(np.float64) * [-1, 1, -1] + [0, 0, 600]
+    surface = RaysAt600()
+    rims = np.ravel(model.coarse_lip_pairs)
+    mouth = np.setdiff1d(model.coarse_regions["mouth"], [*rims, *model.coarse_features])
+
+    def track(ref, pixels):
+        return np.repeat(pixels[None], 2, axis=0)
+
+    def lk(ref, pixels):  # loses every point after the first frame: the flow fills
+        out = track(ref, pixels)
+        out[1:] = np.nan
+        return out
+
+    for first in (track, lk):
+        skin = texture_skin_tracker(
+            model, [surface] * 2, surface.K, first, track, fill=("mouth",), untracked=rims
+        )(facing, 0)
+        assert np.isnan(skin[:, rims]).all()
+        assert np.isfinite(skin[1, mouth]).all(axis=1).sum() >= len(mouth) // 2
