@@ -144,8 +144,9 @@ def pull_lips(
     """Add the lips' pulls to the fit's `handles` (V, 3) and their weight matrices (V, 3, 3),
     in place. Where the opening is seen, a vertex's other pull (a hole's edge, a skin track)
     farther than `opening_agreement_mm` across it is dropped (skin above the lip turned from
-    the projector merges with the lip's hole, whose edge is then far above the lip's); where
-    both agree the two pulls are summed. A mouth corner is drawn onto the line of sight
+    the projector merges with the lip's hole, whose edge is then far above the lip's), but at
+    the `skin_first` vertices a skin track that disagrees keeps its pull and the opening's is
+    dropped; where both agree the two pulls are summed. A mouth corner is drawn onto the line of sight
     through its end of the opening (where its feature point is tracked, that point wins)."""
     u = lips.along / np.linalg.norm(lips.along)
     if lips.rim is not None:
