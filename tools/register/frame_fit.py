@@ -146,8 +146,9 @@ def pull_lips(
     farther than `opening_agreement_mm` across it is dropped (skin above the lip turned from
     the projector merges with the lip's hole, whose edge is then far above the lip's), but at
     the `skin_first` vertices a skin track that disagrees keeps its pull and the opening's is
-    dropped; where both agree the two pulls are summed. A mouth corner is drawn onto the line of sight
-    through its end of the opening (where its feature point is tracked, that point wins)."""
+    dropped; where both agree the two pulls are summed. A mouth corner is drawn onto the line
+    of sight through its end of the opening (where its feature point is tracked, that point
+    wins)."""
     u = lips.along / np.linalg.norm(lips.along)
     if lips.rim is not None:
         on_rim = np.isfinite(lips.rim).all(axis=1)
@@ -162,8 +163,7 @@ def pull_lips(
         return
     points, normals = lips.opening
     seen = np.isfinite(points).all(axis=1)
-    with np.errstate(invalid="ignore"):
-        across = np.abs(((handles - points) * normals).sum(axis=1))
+    across = np.abs(((handles - points) * normals).sum(axis=1))
     both = across <= params.opening_agreement_mm  # False where the vertex has no pull (NaN)
     if lips.skin_first is not None:  # there a disagreeing opening is dropped instead
         seen &= both | ~(lips.skin_first & np.isfinite(handles).all(axis=1))
