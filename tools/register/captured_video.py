@@ -54,6 +54,7 @@ from .shape_model import ShapeModel
 from .skin_flow import FILL, FlowParams, flow_tracks
 from .skin_reacquire import ReacquireParams, local_affines, reacquire
 from .skin_tracking import SkinTrackingParams, track_skin
+from .stabilized import StabilizedVideo, Stabilizer
 from .tracking import (
     TrackerParams,
     contrast_gain,
@@ -63,6 +64,10 @@ from .tracking import (
     track_points,
     tracking_image,
 )
+
+#: `track(images, pixels)`: pixels (m, 2) of the first image followed through the rest
+#: (len(images), m, 2), NaN where lost
+ImageTracker = Callable[[list[np.ndarray | None], np.ndarray], np.ndarray]
 
 REFERENCE_SEARCH = 10  # first frames `register_reference` looks for the reference in
 
@@ -127,19 +132,25 @@ def texture_skin_tracker(
     model: FaceModel,
     surfaces: list[Surface | None],
     intrinsics: PinholeIntrinsics,
-    track: Callable[[int, np.ndarray], np.ndarray],
-    flow: Callable[[int, np.ndarray], np.ndarray] | None = None,
+    textures: list[np.ndarray | None],
+    track: ImageTracker,
+    flow: ImageTracker | None = None,
     slip_mm: float = np.inf,
     fill: tuple[str, ...] = FILL,
     untracked: np.ndarray | None = None,
+    stabilized: tuple[str, ...] = ("lk",),
 ) -> SkinTracker:
-    """The skin tracker of a video with texture images seen by `intrinsics`: `track(ref, p)`
-    follows pixels (m, 2) of frame `ref` through the later images (T - ref, m, 2), NaN where
-    lost; where it lost the skin of the `fill` regions (`FlowParams.fill`; "features": the
-    feature vertices, whose lost points are then followed as skin), or its track lies more
-    than `slip_mm` from the flow's (LK's window slid on stretching skin: 12 mm at a laugh's
-    apex where the flow's was within 1), `flow(ref, p)` (the same, by dense optical flow)
-    takes its place. The `untracked` vertices get no skin tracks.
+    """The skin tracker of a video's texture images seen by `intrinsics`: `track(images, p)`
+    follows pixels (m, 2) of the first of `images` through the rest (len(images), m, 2), NaN
+    where lost; where it lost the skin of the `fill` regions (`FlowParams.fill`; "features":
+    the feature vertices, whose lost points are then followed as skin), or its track lies
+    more than `slip_mm` from the flow's (LK's window slid on stretching skin: 12 mm at a
+    laugh's apex where the flow's was within 1), `flow(images, p)` (the same, by dense optical
+    flow) takes its place. The `untracked` vertices get no skin tracks. The trackers named
+    in `stabilized` ("lk", "flow") run on the images seen from the reference's pose, the
+    head's rigid motion undone (`stabilized`); the flow's stayed on the images themselves
+    (stabilized, it left the lips further behind a jaw dropping 20-30 mm, on the development
+    seeds).
 
     The flow's tracks skip the check against their neighbours' motion: a flow field is smooth
     by construction, and where a laugh stretches the lips neighbours rightly differ by more
@@ -154,16 +165,24 @@ def texture_skin_tracker(
     filled = np.where(is_feature, "features" in fill, in_regions) & ~skipped
     smooth = SkinTrackingParams(neighbour_px=np.inf)
 
-    def skin(reference: np.ndarray, ref: int) -> np.ndarray:
+    def skin(reference: np.ndarray, ref: int, motion: np.ndarray) -> np.ndarray:
         normals = vertex_normals(reference, model.coarse_faces)
+        images = textures[ref:]
+        follow = partial(_on_images, images)
+        stabilizer = None
+        if "lk" in stabilized or "flow" in stabilized:
+            stabilizer = Stabilizer.at_reference(surfaces[ref], intrinsics, images[0].shape[:2])
+        if stabilizer is not None:
+            follow = StabilizedVideo.of(images, stabilizer, motion[ref:]).track
         tracked = track_skin(
-            lambda p: track(ref, p), surfaces, intrinsics, reference, normals, ref, laplacian,
+            partial(follow, track), surfaces, intrinsics, reference, normals, ref, laplacian,
             is_feature | skipped,
         )  # fmt: skip
         if flow is None:
             return tracked
+        flow_on = follow if "flow" in stabilized else partial(_on_images, images)
         flowed = track_skin(
-            lambda p: flow(ref, p), surfaces, intrinsics, reference, normals, ref, laplacian,
+            partial(flow_on, flow), surfaces, intrinsics, reference, normals, ref, laplacian,
             ~filled, smooth,
         )  # fmt: skip
         with np.errstate(invalid="ignore"):
@@ -175,17 +194,22 @@ def texture_skin_tracker(
     return skin
 
 
+def _on_images(
+    images: list[np.ndarray | None], track: ImageTracker, pixels: np.ndarray
+) -> np.ndarray:
+    """`track` run on the images themselves."""
+    return track(images, pixels)
+
+
 def frame_messages(reason: np.ndarray) -> list[str]:
     """One line per flagged frame, for the build's summary."""
     names = current_schema().enums["frame_reason"]
     return [f"frame {t}: {names[c]}" for t, c in enumerate(reason) if c]
 
 
-def _flowed(
-    textures: list[np.ndarray | None], params: FlowParams, ref: int, pixels: np.ndarray
-) -> np.ndarray:
-    """Pixels (m, 2) of frame `ref` carried by optical flow through frames ref.."""
-    return flow_tracks(textures[ref:], pixels, params)
+def _flowed(params: FlowParams, images: list[np.ndarray | None], pixels: np.ndarray) -> np.ndarray:
+    """Pixels (m, 2) of the first image carried by optical flow through the rest."""
+    return flow_tracks(images, pixels, params)
 
 
 def range_surface(frame: DecodedFrame, intrinsics: PinholeIntrinsics) -> Surface | None:
@@ -287,14 +311,16 @@ def register_video(
         ]
     )
     reason = np.array([x.reason_code for x in frames], np.uint8)
-    flow = None if params.flow is None else partial(_flowed, textures, params.flow)
+    flow = None if params.flow is None else partial(_flowed, params.flow)
     rims = None if params.inner_lip_skin else np.ravel(model.coarse_lip_pairs)  # inner rims
     skin = texture_skin_tracker(
-        model, surfaces, intrinsics, lambda ref, p: track_points(textures[ref:], p)[0], flow,
-        params.lk_slip_mm, params.flow.fill if params.flow else (), rims,
+        model, surfaces, intrinsics, textures, lambda images, p: track_points(images, p)[0],
+        flow, params.lk_slip_mm, params.flow.fill if params.flow else (), rims,
+        params.stabilized,
     )  # fmt: skip
     again = texture_skin_reacquirer(model, surfaces, intrinsics, textures, params.reacquire)
     opening = texture_opening_finder(model, intrinsics, textures)
+
     try:
         seq = fit_sequence(
             model, surfaces, lifted, reason, params, progress, skin, neutral, shape, again,

@@ -30,9 +30,10 @@ class SkinReacquirer(Protocol):
 
 class SkinTracker(Protocol):
     """Skin points of the reference frame's coarse fit (V, 3) at frame `ref`, tracked
-    through the video: (T, V, 3) camera-frame targets, NaN where none."""
+    through the video: (T, V, 3) camera-frame targets, NaN where none; `motion` (T, 4, 4) is
+    the head's rigid motion of each frame since the reference (identity where unknown)."""
 
-    def __call__(self, reference: np.ndarray, ref: int) -> np.ndarray: ...
+    def __call__(self, reference: np.ndarray, ref: int, motion: np.ndarray) -> np.ndarray: ...
 
 
 class OpeningFinder(Protocol):
@@ -75,6 +76,8 @@ class RegistrationParams:
     opening_agreement_mm: float = 4.0  # other lip pulls farther across the opening: dropped
     border_skin_first: bool = True  # ...but at the vermilion's borders a skin track wins:
     # an edge looked for around a lip that moved 20 mm finds another (15 mm off, its track 0.3)
+    stabilized: tuple[str, ...] = ("lk",)  # the skin trackers ("lk", "flow") run on images
+    # with the head's rigid motion undone
     lk_slip_mm: float = 8.0  # an LK mouth track this far from the flow's slid: the flow's kept
     frame: AsapParams = AsapParams(iterations=3)  # each frame, from the moved reference
     reference: AsapParams = AsapParams(iterations=15)  # laying the generic model on the first

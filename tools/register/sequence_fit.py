@@ -349,11 +349,15 @@ def fit_sequence(
     # tracked points mark those skin points, the vertices the model's landmarks, in every frame
     # (a point not found at the reference has no offset; dropping it later measured the same)
     offsets = np.nan_to_num(reference[features] - feature_targets[ref])
-    still = least_deforming(model)
-    still_points = dense[ref][still]
     detail = dense[ref] - fit.upsample @ coarse[ref] if params.dense_detail else None
-    still_normals = vertex_normals(dense[ref], model.dense_faces)[still]
-    tracked = skin(reference, ref) if skin is not None else np.full((n, *reference.shape), np.nan)
+    still = least_deforming(model)
+    still_skin = dense[ref][still], vertex_normals(dense[ref], model.dense_faces)[still]
+    motion = rigid_motions(
+        reference[features], feature_targets, surfaces, has_geometry, ref, still_skin
+    )
+    tracked = np.full((n, *reference.shape), np.nan)
+    if skin is not None:
+        tracked = skin(reference, ref, motion)
     axes = head_frame(model, reference)[0]
     right, up = axes[:, 0], axes[:, 1]  # the head's axes in the camera frame
     rim = None
@@ -372,13 +376,10 @@ def fit_sequence(
     skin_first = None
     if borders is not None and params.border_skin_first:
         skin_first = np.isin(np.arange(n_v), borders.vertices)
-    motion = np.tile(np.eye(4), (n, 1, 1))  # rigid motion of each frame since the reference
     last = ref
     for t in np.flatnonzero(has_geometry):
         if t != ref:  # the reference mesh moved rigidly with the head, then pulled along
-            R, tr = robust_rigid_fit(reference[features], feature_targets[t])
-            R, tr = surface_icp(still_points, still_normals, surfaces[t], R, tr)
-            motion[t, :3, :3], motion[t, :3, 3] = R, tr
+            R, tr = motion[t, :3, :3], motion[t, :3, 3]
             prior = reference @ R.T + tr
             moved = motion[t] @ np.linalg.inv(motion[last])  # since the last fitted frame
             guess = coarse[last] @ moved[:3, :3].T + moved[:3, 3]
@@ -423,6 +424,26 @@ def fit_sequence(
     coarse = smoothed_in_time(coarse, rotation, translation, has_geometry, w)
     dense = smoothed_in_time(dense, rotation, translation, has_geometry, w)
     return SequenceFit(coarse, dense, rotation, translation, reason, ref)
+
+
+def rigid_motions(
+    points: np.ndarray,
+    feature_targets: np.ndarray,
+    surfaces: list[Surface | None],
+    has_geometry: np.ndarray,
+    ref: int,
+    still: tuple[np.ndarray, np.ndarray],
+) -> np.ndarray:
+    """The head's rigid motion (T, 4, 4) of each frame since the reference `ref` (identity
+    where the frame has no geometry): the reference's feature vertices `points` (L, 3)
+    fitted robustly to the frame's (T, L, 3), then the `still` skin (dense points and
+    normals of the reference, `least_deforming`) matched to its surface."""
+    motion = np.tile(np.eye(4), (len(surfaces), 1, 1))
+    for t in np.flatnonzero(has_geometry):
+        if t != ref:
+            R, tr = robust_rigid_fit(points, feature_targets[t])
+            motion[t, :3, :3], motion[t, :3, 3] = surface_icp(*still, surfaces[t], R, tr)
+    return motion
 
 
 def smoothed_in_time(

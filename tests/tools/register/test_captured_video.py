@@ -3,6 +3,7 @@
 import shutil
 from dataclasses import replace
 
+import cv2
 import h5py
 import numpy as np
 import pytest
@@ -39,6 +40,7 @@ from gem3d.tools.register.sequence_fit import (
     on_corners,
     smoothed_in_time,
 )
+from gem3d.tools.register.tracking import track_points
 
 VIDEO = "S01_happiness"
 
@@ -199,6 +201,14 @@ def test_only_lost_lower_face_skin_that_moved_is_looked_for_again():
     assert len(lost_lower_face(model, tracked, guess, facing, RegistrationParams().reacquire)) == 0
 
 
+NO_IMAGES = [None] * 3  # the fake trackers below do not look at the images
+
+
+def still(n: int) -> np.ndarray:
+    """No head motion over n frames."""
+    return np.tile(np.eye(4), (n, 1, 1))
+
+
 class RaysAt600:
     """A surface at depth 600 mm seen by K: every pixel lifts onto it."""
 
@@ -218,26 +228,59 @@ def test_optical_flow_fills_in_only_the_mouth_skin_lk_lost():
     surface = RaysAt600()
     start = surface.K.project(facing)
 
-    def lk(ref, pixels):  # loses the mouth's skin but for `kept`
+    def lk(images, pixels):  # loses the mouth's skin but for `kept`
         vertex = np.argmin(np.linalg.norm(pixels[:, None] - start[None], axis=2), axis=1)
         out = np.repeat(pixels[None], 3, axis=0)
         out[1:, np.isin(vertex, mouth) & ~np.isin(vertex, kept)] = np.nan
         return out
 
-    def flow(ref, pixels):
+    def flow(images, pixels):
         return np.repeat(pixels[None], 3, axis=0) + [[[0.0, 0.0]], [[3.0, 0.0]], [[6.0, 0.0]]]
 
-    without = texture_skin_tracker(model, [surface] * 3, surface.K, lk)(facing, 0)
+    without = texture_skin_tracker(model, [surface] * 3, surface.K, NO_IMAGES, lk, stabilized=())(
+        facing, 0, still(3)
+    )
     chosen = np.flatnonzero(np.isfinite(without[0]).all(axis=1))  # seen squarely at frame 0
     mouth_only = ("mouth",)
-    skin = texture_skin_tracker(model, [surface] * 3, surface.K, lk, flow, fill=mouth_only)(
-        facing, 0
-    )
+    skin = texture_skin_tracker(
+        model, [surface] * 3, surface.K, NO_IMAGES, lk, flow, fill=mouth_only, stabilized=()
+    )(facing, 0, still(3))
     filled = np.isfinite(skin[2]).all(axis=1) & ~np.isfinite(without[2]).all(axis=1)
     assert set(np.flatnonzero(filled)) == set(chosen) & (set(mouth) - set(kept))
     np.testing.assert_allclose(skin[2][kept], without[2][kept])  # LK's own tracks are kept
     moved = skin[2][filled] - surface.point_at(start[filled])
     np.testing.assert_allclose(moved[:, 0], 6.0, atol=1e-6)  # 6 px at 600 mm, f = 600 px
+
+
+def test_lk_on_images_stabilized_by_the_heads_motion_follows_the_moved_skin():
+    """A textured plane at 600 mm shifted 6 mm right (its image 6 px, fx = 600): LK runs on
+    the images with that motion undone, where nothing moves, and its tracks carried back
+    into the frame lift onto skin 6 mm right of where it was."""
+    model = generic_model()
+    facing = model.coarse_vertices.astype(np.float64) * [-1, 1, -1] + [0, 0, 600]
+    surface = RaysAt600()
+    rng = np.random.default_rng(3)
+    grey = cv2.GaussianBlur(rng.uniform(0, 255, (240, 640)), (0, 0), 2.0)
+    first = np.repeat(np.clip(grey, 0, 255).astype(np.uint8)[..., None], 3, axis=2)
+    motion = still(2)
+    motion[1, 0, 3] = 6.0
+    seen = []
+
+    def lk(images, pixels):
+        seen.append(images[1])
+        return track_points(images, pixels)[0]
+
+    skin = texture_skin_tracker(
+        model, [surface] * 2, surface.K, [first, np.roll(first, 6, axis=1)], lk, None
+    )(facing, 0, motion)
+    tracked = np.isfinite(skin[1]).all(axis=1)
+    assert tracked.sum() > 50
+    np.testing.assert_allclose(
+        skin[1][tracked] - skin[0][tracked],
+        np.broadcast_to([6.0, 0.0, 0.0], (tracked.sum(), 3)),
+        atol=0.1,
+    )
+    np.testing.assert_array_equal(seen[0][:, 20:-20], first[:, 20:-20])  # nothing moves there
 
 
 @pytest.mark.parametrize("slid_px", [4.0, 30.0])  # px = mm at 600 mm
@@ -251,15 +294,15 @@ def test_an_lk_track_far_from_the_flows_has_slid_and_the_flows_replaces_it(slid_
     mouth &= ~np.isin(np.arange(len(facing)), model.coarse_features)
     surface = RaysAt600()
 
-    def lk(ref, pixels):
+    def lk(images, pixels):
         return np.stack([pixels, pixels + [slid_px, 0.0]])
 
-    def flow(ref, pixels):
+    def flow(images, pixels):
         return np.stack([pixels, pixels])
 
     skin = texture_skin_tracker(
-        model, [surface] * 2, surface.K, lk, flow, slip_mm=8.0, fill=("mouth",)
-    )(facing, 0)
+        model, [surface] * 2, surface.K, NO_IMAGES, lk, flow, 8.0, ("mouth",), stabilized=()
+    )(facing, 0, still(2))
     tracked = np.isfinite(skin[1]).all(axis=1)
     moved = skin[1] - skin[0]
     assert tracked[mouth].sum() > 10 and tracked[~mouth].sum() > 50
@@ -496,17 +539,18 @@ def test_optical_flow_fills_the_regions_asked_for_and_lost_feature_points():
     features = np.isin(np.arange(n), model.coarse_features)
     brows = np.isin(np.arange(n), model.coarse_regions["brows"]) & ~features
 
-    def lk(ref, pixels):  # loses every skin point after the first frame
+    def lk(images, pixels):  # loses every skin point after the first frame
         out = np.repeat(pixels[None], 2, axis=0)
         out[1:] = np.nan
         return out
 
-    def flow(ref, pixels):
+    def flow(images, pixels):
         return np.repeat(pixels[None], 2, axis=0)
 
     skin = texture_skin_tracker(
-        model, [surface] * 2, surface.K, lk, flow, fill=("brows", "features")
-    )(facing, 0)
+        model, [surface] * 2, surface.K, NO_IMAGES, lk, flow, fill=("brows", "features"),
+        stabilized=(),
+    )(facing, 0, still(2))  # fmt: skip
     seen = np.isfinite(skin[0]).all(axis=1) | features  # frame 0: LK's own, feature vertices not
     filled = np.isfinite(skin[1]).all(axis=1)
     assert filled[brows & seen].all() and filled[features & seen].sum() >= 15
@@ -522,17 +566,18 @@ def test_untracked_vertices_get_no_skin_tracks_from_lk_or_the_flow():
     rims = np.ravel(model.coarse_lip_pairs)
     mouth = np.setdiff1d(model.coarse_regions["mouth"], [*rims, *model.coarse_features])
 
-    def track(ref, pixels):
+    def track(images, pixels):
         return np.repeat(pixels[None], 2, axis=0)
 
-    def lk(ref, pixels):  # loses every point after the first frame: the flow fills
-        out = track(ref, pixels)
+    def lk(images, pixels):  # loses every point after the first frame: the flow fills
+        out = track(images, pixels)
         out[1:] = np.nan
         return out
 
     for first in (track, lk):
         skin = texture_skin_tracker(
-            model, [surface] * 2, surface.K, first, track, fill=("mouth",), untracked=rims
-        )(facing, 0)
+            model, [surface] * 2, surface.K, NO_IMAGES, first, track, fill=("mouth",),
+            untracked=rims, stabilized=(),
+        )(facing, 0, still(2))  # fmt: skip
         assert np.isnan(skin[:, rims]).all()
         assert np.isfinite(skin[1, mouth]).all(axis=1).sum() >= len(mouth) // 2

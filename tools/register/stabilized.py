@@ -1,0 +1,124 @@
+"""Texture images seen from the reference frame's pose: the head's rigid motion undone.
+
+A window tracked from image to image (Lucas-Kanade, optical flow) moves as one piece, but a
+turning head moves each skin point by its depth: the nose tip further than the cheeks beside
+it, a forehead's side less than its middle. The window's track lags the point, and frame
+after frame the lag adds up (a 13 degree turn: 2 px on the forehead, 4 on a brow, in
+development seed 1's S04_surprise, where the skin hardly moved). With every frame warped back
+by the head's rigid motion, measured before the skin is tracked, the images differ only by
+the skin's own motion, and a still point's track stays still.
+
+The warp lifts each pixel of the reference frame onto its range surface, moves that point
+with the head and projects it into the later frame; off the surface it takes the nearest
+lifted pixel's displacement.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from scipy import ndimage
+
+from gem3d.tools.capture.rig import PinholeIntrinsics
+
+from .params import Surface
+
+FIELD_ROW = 0.25  # texture row r sits at field-0 y = r + 0.25 (see `tracking`)
+STRIDE = 2  # every STRIDE-th pixel of the reference lifted onto its surface
+
+
+@dataclass(frozen=True)
+class Stabilizer:
+    """The reference frame's texture pixels lifted onto its range surface: `points` (H, W,
+    3), camera frame, each pixel's own or, off the surface, its nearest lifted pixel's, which
+    was lifted from the field-0 pixel `lifted_from` (H, W, 2) (the pixel itself on the
+    surface)."""
+
+    points: np.ndarray
+    lifted_from: np.ndarray
+    intrinsics: PinholeIntrinsics
+
+    @classmethod
+    def at_reference(
+        cls, surface: Surface, intrinsics: PinholeIntrinsics, shape: tuple[int, int]
+    ) -> Stabilizer | None:
+        """The stabilizer of a reference frame's `surface`, for texture images of `shape`
+        (H, W); None where no pixel lies on it. Every `STRIDE`-th pixel is lifted, the rest
+        interpolated (the surface is smooth, and lifting is most of the cost)."""
+        rows, cols = np.mgrid[0 : shape[0] : STRIDE, 0 : shape[1] : STRIDE].astype(np.float64)
+        pixels = np.stack([cols, rows + FIELD_ROW], axis=2)
+        points = surface.point_at(pixels.reshape(-1, 2)).reshape(*rows.shape, 3)
+        off = ~np.isfinite(points).all(axis=2)
+        if off.all():
+            return None
+        near = ndimage.distance_transform_edt(off, return_distances=False, return_indices=True)
+        lifted = np.concatenate([points, pixels], axis=2)[near[0], near[1]]
+        at = np.mgrid[0 : shape[0], 0 : shape[1]] / STRIDE
+        full = np.stack(
+            [
+                ndimage.map_coordinates(lifted[..., k], at, order=1, mode="nearest")
+                for k in range(5)
+            ],
+            axis=2,
+        )
+        return cls(full[..., :3], full[..., 3:], intrinsics)
+
+    def displacement(self, motion: np.ndarray) -> np.ndarray:
+        """Where each reference pixel's skin is seen after the head's rigid `motion` (4, 4)
+        since the reference, as field-0 pixel offsets (H, W, 2) from the pixel."""
+        moved = self.points @ motion[:3, :3].T + motion[:3, 3]
+        seen = self.intrinsics.project(moved.reshape(-1, 3)).reshape(self.lifted_from.shape)
+        return seen - self.lifted_from
+
+    def image(self, texture: np.ndarray, displacement: np.ndarray) -> np.ndarray:
+        """A later frame's `texture` (H, W, 3) as seen from the reference pose."""
+        rows, cols = np.mgrid[0 : texture.shape[0], 0 : texture.shape[1]].astype(np.float32)
+        map_x = cols + displacement[..., 0].astype(np.float32)
+        map_y = rows + displacement[..., 1].astype(np.float32)
+        return cv2.remap(texture, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+
+    @staticmethod
+    def to_frame(pixels: np.ndarray, displacement: np.ndarray) -> np.ndarray:
+        """Pixels (m, 2) of a stabilized image, NaN rows kept, in the frame's own image."""
+        out = np.full(pixels.shape, np.nan)
+        ok = np.isfinite(pixels).all(axis=1)
+        at = [pixels[ok, 1] - FIELD_ROW, pixels[ok, 0]]
+        for k in range(2):
+            shift = ndimage.map_coordinates(displacement[..., k], at, order=1, mode="nearest")
+            out[ok, k] = pixels[ok, k] + shift
+        return out
+
+
+@dataclass(frozen=True)
+class StabilizedVideo:
+    """A video's texture images seen from its first frame's pose (None where a frame has
+    none), and each frame's displacement (H, W, 2) that carries them back."""
+
+    images: list[np.ndarray | None]
+    shifts: list[np.ndarray]
+
+    @classmethod
+    def of(
+        cls, textures: list[np.ndarray | None], stabilizer: Stabilizer, motion: np.ndarray
+    ) -> StabilizedVideo:
+        """`textures` stabilized by each frame's rigid `motion` (T, 4, 4) since the first."""
+        shifts = [stabilizer.displacement(m).astype(np.float32) for m in motion]
+        images = [
+            None if x is None else stabilizer.image(x, d)
+            for x, d in zip(textures, shifts, strict=True)
+        ]
+        return cls(images, shifts)
+
+    def track(
+        self, track: Callable[[list[np.ndarray | None], np.ndarray], np.ndarray], pixels: np.ndarray
+    ) -> np.ndarray:
+        """`track(images, pixels)` (pixels (m, 2) of the first image followed through the
+        rest, (T, m, 2), NaN where lost) run on the stabilized images, its tracks carried
+        back into each frame's own image."""
+        tracks = track(self.images, pixels)
+        return np.stack(
+            [Stabilizer.to_frame(p, d) for p, d in zip(tracks, self.shifts, strict=True)]
+        )
