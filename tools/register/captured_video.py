@@ -148,9 +148,8 @@ def texture_skin_tracker(
     laugh's apex where the flow's was within 1), `flow(images, p)` (the same, by dense optical
     flow) takes its place. The `untracked` vertices get no skin tracks. The trackers named
     in `stabilized` ("lk", "flow") run on the images seen from the reference's pose, the
-    head's rigid motion undone (`stabilized`); the flow's stayed on the images themselves
-    (stabilized, it left the lips further behind a jaw dropping 20-30 mm, on the development
-    seeds).
+    head's rigid motion undone (`stabilized`; by default LK only: with the flow stabilized as
+    well, the development seeds' worst videos' mouths came out worse).
 
     The flow's tracks skip the check against their neighbours' motion: a flow field is smooth
     by construction, and where a laugh stretches the lips neighbours rightly differ by more
@@ -168,19 +167,19 @@ def texture_skin_tracker(
     def skin(reference: np.ndarray, ref: int, motion: np.ndarray) -> np.ndarray:
         normals = vertex_normals(reference, model.coarse_faces)
         images = textures[ref:]
-        follow = partial(_on_images, images)
+        plain = steady = partial(_on_images, images)
         stabilizer = None
-        if "lk" in stabilized or "flow" in stabilized:
+        if stabilized:
             stabilizer = Stabilizer.at_reference(surfaces[ref], intrinsics, images[0].shape[:2])
         if stabilizer is not None:
-            follow = StabilizedVideo.of(images, stabilizer, motion[ref:]).track
+            steady = StabilizedVideo.of(images, stabilizer, motion[ref:]).track
+        lk_on, flow_on = (steady if k in stabilized else plain for k in ("lk", "flow"))
         tracked = track_skin(
-            partial(follow, track), surfaces, intrinsics, reference, normals, ref, laplacian,
+            partial(lk_on, track), surfaces, intrinsics, reference, normals, ref, laplacian,
             is_feature | skipped,
         )  # fmt: skip
         if flow is None:
             return tracked
-        flow_on = follow if "flow" in stabilized else partial(_on_images, images)
         flowed = track_skin(
             partial(flow_on, flow), surfaces, intrinsics, reference, normals, ref, laplacian,
             ~filled, smooth,

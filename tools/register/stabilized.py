@@ -3,8 +3,8 @@
 A window tracked from image to image (Lucas-Kanade, optical flow) moves as one piece, but a
 turning head moves each skin point by its depth: the nose tip further than the cheeks beside
 it, a forehead's side less than its middle. The window's track lags the point, and frame
-after frame the lag adds up (a 13 degree turn: 2 px on the forehead, 4 on a brow, in
-development seed 1's S04_surprise, where the skin hardly moved). With every frame warped back
+after frame the lag adds up (a 13 degree turn: 2 px on the forehead, in development quick
+seed 1's S04_surprise, where the skin hardly moved). With every frame warped back
 by the head's rigid motion, measured before the skin is tracked, the images differ only by
 the skin's own motion, and a still point's track stays still.
 
@@ -27,18 +27,19 @@ from gem3d.tools.capture.rig import PinholeIntrinsics
 from .params import Surface
 
 FIELD_ROW = 0.25  # texture row r sits at field-0 y = r + 0.25 (see `tracking`)
-STRIDE = 2  # every STRIDE-th pixel of the reference lifted onto its surface
+STRIDE = 3  # every STRIDE-th pixel of the reference lifted onto its surface
 
 
 @dataclass(frozen=True)
 class Stabilizer:
-    """The reference frame's texture pixels lifted onto its range surface: `points` (H, W,
-    3), camera frame, each pixel's own or, off the surface, its nearest lifted pixel's, which
-    was lifted from the field-0 pixel `lifted_from` (H, W, 2) (the pixel itself on the
-    surface)."""
+    """Every `STRIDE`-th pixel of the reference frame's texture lifted onto its range
+    surface: `points` (h, w, 3), camera frame, each its own or, off the surface, its nearest
+    lifted pixel's, which was lifted from the field-0 pixel `lifted_from` (h, w, 2) (the pixel
+    itself on the surface); `shape` (H, W) is the texture's."""
 
     points: np.ndarray
     lifted_from: np.ndarray
+    shape: tuple[int, int]
     intrinsics: PinholeIntrinsics
 
     @classmethod
@@ -46,8 +47,9 @@ class Stabilizer:
         cls, surface: Surface, intrinsics: PinholeIntrinsics, shape: tuple[int, int]
     ) -> Stabilizer | None:
         """The stabilizer of a reference frame's `surface`, for texture images of `shape`
-        (H, W); None where no pixel lies on it. Every `STRIDE`-th pixel is lifted, the rest
-        interpolated (the surface is smooth, and lifting is most of the cost)."""
+        (H, W); None where no pixel lies on it. Only every `STRIDE`-th pixel is lifted, and
+        the displacements interpolated between: the surface is smooth, and lifting (and
+        projecting, every frame) is most of the cost."""
         rows, cols = np.mgrid[0 : shape[0] : STRIDE, 0 : shape[1] : STRIDE].astype(np.float64)
         pixels = np.stack([cols, rows + FIELD_ROW], axis=2)
         points = surface.point_at(pixels.reshape(-1, 2)).reshape(*rows.shape, 3)
@@ -55,23 +57,16 @@ class Stabilizer:
         if off.all():
             return None
         near = ndimage.distance_transform_edt(off, return_distances=False, return_indices=True)
-        lifted = np.concatenate([points, pixels], axis=2)[near[0], near[1]]
-        at = np.mgrid[0 : shape[0], 0 : shape[1]] / STRIDE
-        full = np.stack(
-            [
-                ndimage.map_coordinates(lifted[..., k], at, order=1, mode="nearest")
-                for k in range(5)
-            ],
-            axis=2,
-        )
-        return cls(full[..., :3], full[..., 3:], intrinsics)
+        return cls(points[near[0], near[1]], pixels[near[0], near[1]], shape, intrinsics)
 
     def displacement(self, motion: np.ndarray) -> np.ndarray:
         """Where each reference pixel's skin is seen after the head's rigid `motion` (4, 4)
         since the reference, as field-0 pixel offsets (H, W, 2) from the pixel."""
         moved = self.points @ motion[:3, :3].T + motion[:3, 3]
         seen = self.intrinsics.project(moved.reshape(-1, 3)).reshape(self.lifted_from.shape)
-        return seen - self.lifted_from
+        rows, cols = np.mgrid[0 : self.shape[0], 0 : self.shape[1]].astype(np.float32) / STRIDE
+        shift = (seen - self.lifted_from).astype(np.float32)
+        return cv2.remap(shift, cols, rows, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
 
     def image(self, texture: np.ndarray, displacement: np.ndarray) -> np.ndarray:
         """A later frame's `texture` (H, W, 3) as seen from the reference pose."""
@@ -105,7 +100,7 @@ class StabilizedVideo:
         cls, textures: list[np.ndarray | None], stabilizer: Stabilizer, motion: np.ndarray
     ) -> StabilizedVideo:
         """`textures` stabilized by each frame's rigid `motion` (T, 4, 4) since the first."""
-        shifts = [stabilizer.displacement(m).astype(np.float32) for m in motion]
+        shifts = [stabilizer.displacement(m) for m in motion]
         images = [
             None if x is None else stabilizer.image(x, d)
             for x, d in zip(textures, shifts, strict=True)

@@ -3,7 +3,7 @@
 import numpy as np
 
 from gem3d.tools.capture.rig import PinholeIntrinsics
-from gem3d.tools.register.stabilized import FIELD_ROW, StabilizedVideo, Stabilizer
+from gem3d.tools.register.stabilized import FIELD_ROW, STRIDE, StabilizedVideo, Stabilizer
 
 K = PinholeIntrinsics(600.0, 300.0, 319.5, 119.5, 640, 240)
 SHAPE = (240, 640)
@@ -37,14 +37,15 @@ def test_a_shift_of_the_plane_displaces_every_pixel_alike_even_off_the_surface()
 
 
 def test_the_displacement_is_where_the_moved_surface_point_projects():
+    """Exact at the lifted pixels (every STRIDE-th), interpolated between them."""
     stabilizer = Stabilizer.at_reference(PlaneAt600(), K, SHAPE)
     m = motion((2.0, -1.0, 10.0), turn_deg=5.0)
     shifts = stabilizer.displacement(m)
-    row, col = 100, 300  # on the plane
-    pixel = np.array([col, row + FIELD_ROW], np.float64)
-    point = PlaneAt600().point_at(pixel[None])[0]
-    expected = K.project((m[:3, :3] @ point + m[:3, 3])[None])[0] - pixel
-    np.testing.assert_allclose(shifts[row, col], expected, atol=1e-6)
+    for (row, col), tolerance in [((STRIDE * 33, STRIDE * 100), 1e-4), ((100, 301), 0.02)]:
+        pixel = np.array([col, row + FIELD_ROW], np.float64)
+        point = PlaneAt600().point_at(pixel[None])[0]
+        expected = K.project((m[:3, :3] @ point + m[:3, 3])[None])[0] - pixel
+        np.testing.assert_allclose(shifts[row, col], expected, atol=tolerance)
 
 
 def test_a_shifted_image_seen_from_the_reference_pose_is_the_reference_image():
