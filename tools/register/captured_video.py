@@ -54,7 +54,7 @@ from .shape_model import ShapeModel
 from .skin_flow import FILL, FlowParams, flow_tracks
 from .skin_reacquire import ReacquireParams, local_affines, reacquire
 from .skin_tracking import SkinTrackingParams, track_skin
-from .stabilized import StabilizedVideo, Stabilizer
+from .stabilized import ImageTracker, StabilizedVideo, Stabilizer
 from .tracking import (
     TrackerParams,
     contrast_gain,
@@ -64,10 +64,6 @@ from .tracking import (
     track_points,
     tracking_image,
 )
-
-#: `track(images, pixels)`: pixels (m, 2) of the first image followed through the rest
-#: (len(images), m, 2), NaN where lost
-ImageTracker = Callable[[list[np.ndarray | None], np.ndarray], np.ndarray]
 
 REFERENCE_SEARCH = 10  # first frames `register_reference` looks for the reference in
 
@@ -148,8 +144,8 @@ def texture_skin_tracker(
     laugh's apex where the flow's was within 1), `flow(images, p)` (the same, by dense optical
     flow) takes its place. The `untracked` vertices get no skin tracks. The trackers named
     in `stabilized` ("lk", "flow") run on the images seen from the reference's pose, the
-    head's rigid motion undone (`stabilized`; by default LK only: with the flow stabilized as
-    well, the development seeds' worst videos' mouths came out worse).
+    head's rigid motion undone (`gem3d.tools.register.stabilized`; by default LK only: with
+    the flow stabilized as well, the development seeds' worst videos' mouths came out worse).
 
     The flow's tracks skip the check against their neighbours' motion: a flow field is smooth
     by construction, and where a laugh stretches the lips neighbours rightly differ by more
@@ -163,13 +159,15 @@ def texture_skin_tracker(
     )
     filled = np.where(is_feature, "features" in fill, in_regions) & ~skipped
     smooth = SkinTrackingParams(neighbour_px=np.inf)
+    if unknown := set(stabilized) - {"lk", "flow"}:
+        raise ValueError(f"stabilized: unknown trackers {sorted(unknown)} (lk, flow)")
 
     def skin(reference: np.ndarray, ref: int, motion: np.ndarray) -> np.ndarray:
         normals = vertex_normals(reference, model.coarse_faces)
         images = textures[ref:]
         plain = steady = partial(_on_images, images)
         stabilizer = None
-        if stabilized:
+        if stabilized and images[0] is not None:  # (no first texture: `track` says so)
             stabilizer = Stabilizer.at_reference(surfaces[ref], intrinsics, images[0].shape[:2])
         if stabilizer is not None:
             steady = StabilizedVideo.of(images, stabilizer, motion[ref:]).track
@@ -319,7 +317,6 @@ def register_video(
     )  # fmt: skip
     again = texture_skin_reacquirer(model, surfaces, intrinsics, textures, params.reacquire)
     opening = texture_opening_finder(model, intrinsics, textures)
-
     try:
         seq = fit_sequence(
             model, surfaces, lifted, reason, params, progress, skin, neutral, shape, again,

@@ -31,7 +31,7 @@ class SkinReacquirer(Protocol):
 class SkinTracker(Protocol):
     """Skin points of the reference frame's coarse fit (V, 3) at frame `ref`, tracked
     through the video: (T, V, 3) camera-frame targets, NaN where none; `motion` (T, 4, 4) is
-    the head's rigid motion of each frame since the reference (identity where unknown)."""
+    the head's rigid motion of each frame since the reference (NaN where unknown)."""
 
     def __call__(self, reference: np.ndarray, ref: int, motion: np.ndarray) -> np.ndarray: ...
 

@@ -434,11 +434,12 @@ def rigid_motions(
     ref: int,
     still: tuple[np.ndarray, np.ndarray],
 ) -> np.ndarray:
-    """The head's rigid motion (T, 4, 4) of each frame since the reference `ref` (identity
-    where the frame has no geometry): the reference's feature vertices `points` (L, 3)
-    fitted robustly to the frame's (T, L, 3), then the `still` skin (dense points and
-    normals of the reference, `least_deforming`) matched to its surface."""
-    motion = np.tile(np.eye(4), (len(surfaces), 1, 1))
+    """The head's rigid motion (T, 4, 4) of each frame since the reference `ref` (NaN where
+    the frame has no geometry, which the fit skips): the reference's feature vertices
+    `points` (L, 3) fitted robustly to the frame's (T, L, 3), then the `still` skin (dense
+    points and normals of the reference, `least_deforming`) matched to its surface."""
+    motion = np.full((len(surfaces), 4, 4), np.nan)
+    motion[has_geometry | (np.arange(len(surfaces)) == ref)] = np.eye(4)
     for t in np.flatnonzero(has_geometry):
         if t != ref:
             R, tr = robust_rigid_fit(points, feature_targets[t])

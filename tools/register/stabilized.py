@@ -8,9 +8,9 @@ seed 1's S04_surprise, where the skin hardly moved). With every frame warped bac
 by the head's rigid motion, measured before the skin is tracked, the images differ only by
 the skin's own motion, and a still point's track stays still.
 
-The warp lifts each pixel of the reference frame onto its range surface, moves that point
-with the head and projects it into the later frame; off the surface it takes the nearest
-lifted pixel's displacement.
+The warp lifts every third pixel of the reference frame onto its range surface, moves that
+point with the head and projects it into the later frame, and interpolates between; off the
+surface it takes the nearest lifted pixel's displacement.
 """
 
 from __future__ import annotations
@@ -60,59 +60,73 @@ class Stabilizer:
         return cls(points[near[0], near[1]], pixels[near[0], near[1]], shape, intrinsics)
 
     def displacement(self, motion: np.ndarray) -> np.ndarray:
-        """Where each reference pixel's skin is seen after the head's rigid `motion` (4, 4)
-        since the reference, as field-0 pixel offsets (H, W, 2) from the pixel."""
+        """Where each lifted pixel's skin is seen after the head's rigid `motion` (4, 4) since
+        the reference, as field-0 pixel offsets (h, w, 2) from the pixel."""
         moved = self.points @ motion[:3, :3].T + motion[:3, 3]
         seen = self.intrinsics.project(moved.reshape(-1, 3)).reshape(self.lifted_from.shape)
-        rows, cols = np.mgrid[0 : self.shape[0], 0 : self.shape[1]].astype(np.float32) / STRIDE
-        shift = (seen - self.lifted_from).astype(np.float32)
-        return cv2.remap(shift, cols, rows, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        return (seen - self.lifted_from).astype(np.float32)
 
-    def image(self, texture: np.ndarray, displacement: np.ndarray) -> np.ndarray:
-        """A later frame's `texture` (H, W, 3) as seen from the reference pose."""
-        rows, cols = np.mgrid[0 : texture.shape[0], 0 : texture.shape[1]].astype(np.float32)
-        map_x = cols + displacement[..., 0].astype(np.float32)
-        map_y = rows + displacement[..., 1].astype(np.float32)
+    def image(self, texture: np.ndarray, shift: np.ndarray) -> np.ndarray:
+        """A later frame's `texture` (H, W, 3) as seen from the reference pose, `shift` its
+        `displacement`."""
+        rows, cols = np.mgrid[0 : self.shape[0], 0 : self.shape[1]].astype(np.float32)
+        full = cv2.remap(
+            shift, cols / STRIDE, rows / STRIDE, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+        )
+        map_x, map_y = cols + full[..., 0], rows + full[..., 1]
         return cv2.remap(texture, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
 
     @staticmethod
-    def to_frame(pixels: np.ndarray, displacement: np.ndarray) -> np.ndarray:
-        """Pixels (m, 2) of a stabilized image, NaN rows kept, in the frame's own image."""
+    def to_frame(pixels: np.ndarray, shift: np.ndarray | None) -> np.ndarray:
+        """Pixels (m, 2) of a stabilized image, NaN rows kept, in the frame's own image, `shift`
+        its `displacement` (None: the frame's motion is unknown, every row NaN)."""
         out = np.full(pixels.shape, np.nan)
         ok = np.isfinite(pixels).all(axis=1)
-        at = [pixels[ok, 1] - FIELD_ROW, pixels[ok, 0]]
+        if shift is None or not ok.any():
+            return out
+        at = [(pixels[ok, 1] - FIELD_ROW) / STRIDE, pixels[ok, 0] / STRIDE]
         for k in range(2):
-            shift = ndimage.map_coordinates(displacement[..., k], at, order=1, mode="nearest")
-            out[ok, k] = pixels[ok, k] + shift
+            moved = ndimage.map_coordinates(shift[..., k], at, order=1, mode="nearest")
+            out[ok, k] = pixels[ok, k] + moved
         return out
+
+
+#: `track(images, pixels)`: pixels (m, 2) of the first image followed through the rest
+#: (len(images), m, 2), NaN where lost
+ImageTracker = Callable[[list[np.ndarray | None], np.ndarray], np.ndarray]
 
 
 @dataclass(frozen=True)
 class StabilizedVideo:
-    """A video's texture images seen from its first frame's pose (None where a frame has
-    none), and each frame's displacement (H, W, 2) that carries them back."""
+    """A video's texture images seen from its first frame's pose, and each frame's
+    `Stabilizer.displacement` that carries tracks back (None for both where the frame has no
+    texture or its motion is unknown)."""
 
     images: list[np.ndarray | None]
-    shifts: list[np.ndarray]
+    shifts: list[np.ndarray | None]
 
     @classmethod
     def of(
         cls, textures: list[np.ndarray | None], stabilizer: Stabilizer, motion: np.ndarray
     ) -> StabilizedVideo:
-        """`textures` stabilized by each frame's rigid `motion` (T, 4, 4) since the first."""
-        shifts = [stabilizer.displacement(m) for m in motion]
+        """`textures` stabilized by each frame's rigid `motion` (T, 4, 4) since the first
+        (NaN where unknown: a frame the fit skips, whose image left unwarped would jump by
+        the head's whole motion in the tracker's chain)."""
+        usable = [
+            x is not None and np.isfinite(m).all() for x, m in zip(textures, motion, strict=True)
+        ]
+        shifts = [
+            stabilizer.displacement(m) if u else None for m, u in zip(motion, usable, strict=True)
+        ]
         images = [
-            None if x is None else stabilizer.image(x, d)
-            for x, d in zip(textures, shifts, strict=True)
+            stabilizer.image(x, d) if u else None
+            for x, d, u in zip(textures, shifts, usable, strict=True)
         ]
         return cls(images, shifts)
 
-    def track(
-        self, track: Callable[[list[np.ndarray | None], np.ndarray], np.ndarray], pixels: np.ndarray
-    ) -> np.ndarray:
-        """`track(images, pixels)` (pixels (m, 2) of the first image followed through the
-        rest, (T, m, 2), NaN where lost) run on the stabilized images, its tracks carried
-        back into each frame's own image."""
+    def track(self, track: ImageTracker, pixels: np.ndarray) -> np.ndarray:
+        """`track` run on the stabilized images, its tracks carried back into each frame's
+        own image."""
         tracks = track(self.images, pixels)
         return np.stack(
             [Stabilizer.to_frame(p, d) for p, d in zip(tracks, self.shifts, strict=True)]

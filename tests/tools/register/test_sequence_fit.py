@@ -9,7 +9,12 @@ from gem3d.eval.registration_score import rotation_angles
 from gem3d.tools.face.pose import robust_rigid_fit
 from gem3d.tools.face.topology import generic_model
 from gem3d.tools.register.params import RegistrationParams
-from gem3d.tools.register.sequence_fit import head_frame, head_pose, reference_weights
+from gem3d.tools.register.sequence_fit import (
+    head_frame,
+    head_pose,
+    reference_weights,
+    rigid_motions,
+)
 from gem3d.tools.synth import population
 
 MODEL = generic_model()
@@ -85,3 +90,28 @@ def test_the_reference_follows_the_points_it_names_as_every_frame_the_rest_loose
     assert (weights[~named] == params.reference_feature_weight).all()
     with pytest.raises(ValueError, match="no feature point nose"):
         reference_weights(MODEL, RegistrationParams(reference_tight=("nose",)))
+
+
+class Unmatched:
+    """A surface nothing is matched on: the ICP keeps the feature points' motion."""
+
+    along_rays = True
+
+    def project_onto(self, points: np.ndarray) -> np.ndarray:
+        return np.full(points.shape, np.nan)
+
+
+def test_rigid_motions_are_the_feature_points_motion_and_nan_where_the_fit_skips_the_frame():
+    rng = np.random.default_rng(5)
+    points = rng.uniform(-60, 60, (22, 3)) + [0, 0, 700]
+    R = Rotation.from_rotvec(np.radians(4.0) * np.array([0.2, 0.9, -0.1])).as_matrix()
+    t = np.array([3.0, -2.0, 5.0])
+    targets = np.stack([points, np.full_like(points, np.nan), points @ R.T + t])
+    has_geometry = np.array([True, False, True])
+    still = rng.uniform(-30, 30, (10, 3)), np.tile([0.0, 0.0, -1.0], (10, 1))
+    motion = rigid_motions(points, targets, [Unmatched()] * 3, has_geometry, 0, still)
+    expected = np.eye(4)
+    expected[:3, :3], expected[:3, 3] = R, t
+    np.testing.assert_allclose(motion[0], np.eye(4))
+    assert np.isnan(motion[1]).all()
+    np.testing.assert_allclose(motion[2], expected, atol=1e-9)  # bottom row (0, 0, 0, 1) too

@@ -19,7 +19,9 @@ class PlaneAt600:
         return points
 
 
-def motion(shift_mm: tuple[float, float, float] = (0.0, 0.0, 0.0), turn_deg: float = 0.0):
+def motion(
+    shift_mm: tuple[float, float, float] = (0.0, 0.0, 0.0), turn_deg: float = 0.0
+) -> np.ndarray:
     """A rigid motion (4, 4): turned about the camera's optical axis, then shifted."""
     a = np.radians(turn_deg)
     m = np.eye(4)
@@ -36,16 +38,18 @@ def test_a_shift_of_the_plane_displaces_every_pixel_alike_even_off_the_surface()
     np.testing.assert_allclose(shifts[..., 1], 1.5, atol=1e-6)
 
 
-def test_the_displacement_is_where_the_moved_surface_point_projects():
+def test_a_track_is_carried_to_where_the_moved_surface_point_projects():
     """Exact at the lifted pixels (every STRIDE-th), interpolated between them."""
     stabilizer = Stabilizer.at_reference(PlaneAt600(), K, SHAPE)
     m = motion((2.0, -1.0, 10.0), turn_deg=5.0)
-    shifts = stabilizer.displacement(m)
+    shift = stabilizer.displacement(m)
     for (row, col), tolerance in [((STRIDE * 33, STRIDE * 100), 1e-4), ((100, 301), 0.02)]:
         pixel = np.array([col, row + FIELD_ROW], np.float64)
         point = PlaneAt600().point_at(pixel[None])[0]
-        expected = K.project((m[:3, :3] @ point + m[:3, 3])[None])[0] - pixel
-        np.testing.assert_allclose(shifts[row, col], expected, atol=tolerance)
+        expected = K.project((m[:3, :3] @ point + m[:3, 3])[None])[0]
+        np.testing.assert_allclose(
+            Stabilizer.to_frame(pixel[None], shift)[0], expected, atol=tolerance
+        )
 
 
 def test_a_shifted_image_seen_from_the_reference_pose_is_the_reference_image():
@@ -79,6 +83,20 @@ def test_tracks_on_the_stabilized_images_are_carried_back_into_each_frame():
     np.testing.assert_allclose(tracks[0], pixels, atol=1e-6)
     np.testing.assert_allclose(tracks[1, :2], pixels[:2] + [-12.0, 3.0], atol=1e-5)
     assert np.isnan(tracks[1, 2]).all()
+
+
+def test_a_frame_whose_motion_is_unknown_gets_no_image_and_no_tracks():
+    """The fit skips it; left unwarped it would jump by the head's whole motion."""
+    video = StabilizedVideo.of(
+        [np.zeros((*SHAPE, 3), np.uint8)] * 3, Stabilizer.at_reference(PlaneAt600(), K, SHAPE),
+        np.stack([motion(), np.full((4, 4), np.nan), motion((3.0, 0.0, 0.0))]),
+    )  # fmt: skip
+    assert video.images[1] is None and video.images[2] is not None
+    tracks = video.track(
+        lambda images, p: np.repeat(p[None], 3, axis=0), np.array([[300.0, 99.25]])
+    )
+    assert np.isnan(tracks[1]).all()
+    np.testing.assert_allclose(tracks[2], [[303.0, 99.25]], atol=1e-5)
 
 
 def test_no_stabilizer_where_no_pixel_lies_on_the_surface():
