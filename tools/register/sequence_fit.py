@@ -439,7 +439,7 @@ def rigid_motions(
     `points` (L, 3) fitted robustly to the frame's (T, L, 3), then the `still` skin (dense
     points and normals of the reference, `least_deforming`) matched to its surface."""
     motion = np.full((len(surfaces), 4, 4), np.nan)
-    motion[has_geometry | (np.arange(len(surfaces)) == ref)] = np.eye(4)
+    motion[has_geometry] = np.eye(4)  # the reference is the first frame with geometry
     for t in np.flatnonzero(has_geometry):
         if t != ref:
             R, tr = robust_rigid_fit(points, feature_targets[t])
