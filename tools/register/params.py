@@ -76,6 +76,8 @@ class RegistrationParams:
     opening_agreement_mm: float = 4.0  # other lip pulls farther across the opening: dropped
     border_skin_first: bool = True  # ...but at the vermilion's borders a skin track wins:
     # an edge looked for around a lip that moved 20 mm finds another (15 mm off, its track 0.3)
+    lip_order_mm: float | None = None  # a lip pull this far on the wrong side of its lip's
+    # inner rim seen in the texture (an upper-lip one below it, ...) is dropped (`lip_order`)
     stabilized: tuple[str, ...] = ("lk",)  # the skin trackers ("lk", "flow") run on images
     # with the head's rigid motion undone
     lk_slip_mm: float = 8.0  # an LK mouth track this far from the flow's slid: the flow's kept
@@ -90,6 +92,10 @@ class RegistrationParams:
     dense_steps: int = 1  # draws of the dense mesh onto the surface, each from the last
     dense_pinned: bool = False  # the dense mesh's coarse vertices kept at the coarse fit
     refit_mm: tuple[float, float] | None = (2.0, 6.0)  # fitted again where it moved this far
+    min_tracked: int = 10  # feature points a frame after the reference needs to be fitted
+    # (fewer: bridged from its neighbours); the head's motion is matched on the still skin too
+    jaw_hinge: bool = True  # each frame's prior has the lower face turned open about the jaw's
+    # hinge by the angle its tracked chin and jaw skin show (`jaw_hinge`)
     temporal_weight: float = 0.25  # each neighbour frame's share in a frame's local shape
     reacquire: ReacquireParams = ReacquireParams()  # lost lower-face skin looked for again
     flow: FlowParams | None = FlowParams()  # mouth skin LK lost, followed by optical flow

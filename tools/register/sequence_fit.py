@@ -31,6 +31,8 @@ from .frame_fit import (
     tangent_planes,
     vertex_normals,
 )
+from .jaw_hinge import JawHinge
+from .lip_order import LipColumns, out_of_order
 from .lip_rim import HoleExits, LipRim
 from .mouth_opening import LipEdges
 from .params import OpeningFinder, RegistrationParams, SkinReacquirer, SkinTracker, Surface
@@ -40,7 +42,7 @@ from .skin_tracking import SkinTrackingParams, facing_camera
 from .surface_icp import surface_icp
 
 REASON = {name: code for code, name in enumerate(current_schema().enums["frame_reason"])}
-MIN_TRACKED = 10  # feature points a frame needs to be fitted; with fewer it is bridged
+MIN_TRACKED = 10  # feature points a video's reference frame needs (later ones: min_tracked)
 
 
 @dataclass(frozen=True)
@@ -321,20 +323,22 @@ def fit_sequence(
     find_opening : where the input has texture, finds the lips' edges and the mouth's
         corners (see `mouth_opening`), looked for around that same carried deformation
 
-    Frames with too few feature points get `tracking_lost`, frames with no surface
-    `fit_failed`; both are bridged. Raises ValueError (unusable) if no frame has geometry.
+    The reference is the first frame with a surface and `MIN_TRACKED` feature points; a
+    later frame with fewer than `params.min_tracked` gets `tracking_lost`, a frame with no
+    surface `fit_failed`; both are bridged. Raises ValueError (unusable) if no frame has geometry.
     """
     params = params or RegistrationParams()
     reason = np.asarray(reason, np.uint8).copy()
     n = len(surfaces)
     n_found = np.isfinite(feature_targets).all(axis=2).sum(axis=1)
-    has_geometry = np.array([s is not None for s in surfaces]) & (n_found >= MIN_TRACKED)
-    reason[(reason == 0) & (n_found < MIN_TRACKED)] = REASON["tracking_lost"]
-    reason[(reason == 0) & ~has_geometry] = REASON["fit_failed"]
-    if not has_geometry.any():
+    surfaced = np.array([s is not None for s in surfaces])
+    if not (surfaced & (n_found >= MIN_TRACKED)).any():
         raise ValueError("unusable video: no valid first frame (no frame with geometry)")
-
-    ref = int(np.flatnonzero(has_geometry)[0])
+    ref = int(np.flatnonzero(surfaced & (n_found >= MIN_TRACKED))[0])
+    enough = n_found >= np.where(np.arange(n) > ref, params.min_tracked, MIN_TRACKED)
+    has_geometry = surfaced & enough
+    reason[(reason == 0) & ~enough] = REASON["tracking_lost"]
+    reason[(reason == 0) & ~has_geometry] = REASON["fit_failed"]
     features = np.asarray(model.coarse_features)
     fit = frame_fit(model, params)
     coarse = np.zeros((n, len(model.coarse_vertices), 3))
@@ -373,9 +377,15 @@ def fit_sequence(
         edges = find_opening(ref, reference, up, right)
         if edges is not None:
             borders = LipBorders.at_reference(edges, reference, model)
+    columns = LipColumns.of(model)
     skin_first = None
     if borders is not None and params.border_skin_first:
         skin_first = np.isin(np.arange(n_v), borders.vertices)
+    if params.jaw_hinge:
+        moved_offsets = np.einsum("tij,lj->tli", np.nan_to_num(motion[:, :3, :3]), offsets)
+        hinge, opening = jaw_openings(
+            model, reference, tracked, feature_targets + moved_offsets, motion
+        )
     last = ref
     for t in np.flatnonzero(has_geometry):
         if t != ref:  # the reference mesh moved rigidly with the head, then pulled along
@@ -387,6 +397,9 @@ def fit_sequence(
                 lower = lost_lower_face(model, tracked[t], guess, prior, params.reacquire)
                 found = reacquire_skin(t, reference, ref, guess, lower)
                 tracked[t][lower] = found[lower]
+            targets = feature_targets[t] + offsets @ R.T  # each point's offset moved along
+            if params.jaw_hinge:
+                prior = hinge.opened(reference, opening[t]) @ R.T + tr
             lips = LipPulls(R @ right)
             if rim is not None:
                 lips = replace(
@@ -400,13 +413,17 @@ def fit_sequence(
                     points, normals = on_vertices(edges, model.coarse_lip_pairs, n_v)
                     if borders is not None:
                         borders.place(edges, R, points, normals)
+                    if params.lip_order_mm is not None:  # slipped lip pulls dropped
+                        order = partial(out_of_order, columns, edges, R @ up)
+                        tracked[t][order(tracked[t], params.lip_order_mm)] = np.nan
+                        slipped = order(points, params.lip_order_mm)
+                        points[slipped], normals[slipped] = np.nan, np.nan
                     lips = replace(
                         lips,
                         opening=(points, normals),
                         ends=on_corners(edges, model, guess, R @ right),
                         skin_first=skin_first,
                     )
-            targets = feature_targets[t] + offsets @ R.T  # each point's offset moved along
             moved_detail = None if detail is None else detail @ R.T
             coarse[t], dense[t] = fit(
                 prior, targets, surfaces[t], tracked[t], lips, detail=moved_detail
@@ -424,6 +441,37 @@ def fit_sequence(
     coarse = smoothed_in_time(coarse, rotation, translation, has_geometry, w)
     dense = smoothed_in_time(dense, rotation, translation, has_geometry, w)
     return SequenceFit(coarse, dense, rotation, translation, reason, ref)
+
+
+def jaw_openings(
+    model: FaceModel,
+    reference: np.ndarray,
+    tracked: np.ndarray,
+    targets: np.ndarray,
+    motion: np.ndarray,
+) -> tuple[JawHinge, np.ndarray]:
+    """The subject's jaw hinge and the jaw's opening (T,) radians in every frame: turns about
+    the hinge that take the reference's jaw vertices (V, 3) best onto their skin tracks
+    `tracked` (T, V, 3) and the feature vertices' `targets` (T, L, 3) (a feature point wins,
+    as in the fit), moved back by the head's `motion` (T, 4, 4) since the reference; the
+    hinge placed where they agree best (`JawHinge.fitted`). A frame with too few tracked
+    keeps the last one's opening (0 before any)."""
+    hinge = JawHinge.at_reference(model, *head_frame(model, reference))
+    after = tracked.copy()
+    features = np.asarray(model.coarse_features)
+    found = np.isfinite(targets).all(axis=2)
+    for t in range(len(after)):
+        after[t, features[found[t]]] = targets[t, found[t]]
+    R, tr = motion[:, :3, :3], motion[:, :3, 3]
+    back = np.einsum("tvi,tij->tvj", after[:, hinge.bone] - tr[:, None], R)  # NaN: no motion
+    before = reference[hinge.bone]
+    hinge = hinge.fitted(before, back)
+    opening = np.zeros(len(after))
+    last = 0.0
+    for t in range(len(after)):
+        theta = hinge.angle(before, back[t])
+        opening[t] = last = last if theta is None else theta
+    return hinge, opening
 
 
 def rigid_motions(

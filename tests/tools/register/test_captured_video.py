@@ -185,6 +185,24 @@ def test_a_frame_is_fitted_from_ten_feature_points_and_bridged_with_fewer():
     assert np.sqrt(((seq.coarse[1] - truth) ** 2).sum(axis=1).mean()) < 1.0
 
 
+def test_later_frames_are_fitted_from_min_tracked_points_the_reference_needs_ten():
+    model = generic_model()
+    quads, shift = model.dense_faces, np.array([0.0, 0.0, 600.0])
+    triangles = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
+    surface = ClosestPointSurface(model.dense_vertices.astype(np.float64) + shift, triangles)
+    features = model.coarse_vertices[model.coarse_features].astype(np.float64) + shift
+    targets = np.repeat(features[None], 4, axis=0)
+    targets[0, MIN_TRACKED - 1 :] = np.nan  # 9 points: no reference yet
+    targets[2, 6:] = np.nan  # 6 points after the reference: fitted
+    targets[3, 5:] = np.nan  # 5: bridged
+    params = RegistrationParams(shape_modes=0, rim_weight=0.0, min_tracked=6)
+    seq = fit_sequence(model, [surface] * 4, targets, np.zeros(4, np.uint8), params)
+    assert seq.reference == 1
+    assert list(seq.reason) == [REASON["tracking_lost"], 0, 0, REASON["tracking_lost"]]
+    truth = model.coarse_vertices.astype(np.float64) + shift
+    assert np.sqrt(((seq.coarse[2] - truth) ** 2).sum(axis=1).mean()) < 1.0
+
+
 def test_only_lost_lower_face_skin_that_moved_is_looked_for_again():
     model = generic_model()
     facing = model.coarse_vertices.astype(np.float64) * [-1, 1, -1] + [0, 0, 600]

@@ -1,0 +1,113 @@
+"""The jaw's opening about its hinge: closed-form turns of the generic model's lower face."""
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from gem3d.tools.face.topology import generic_model
+from gem3d.tools.register import jaw_hinge
+from gem3d.tools.register.jaw_hinge import HINGE_MM, JawHinge, carried_share
+from gem3d.tools.register.sequence_fit import jaw_openings
+
+MODEL = generic_model()
+
+
+def head() -> tuple[np.ndarray, np.ndarray]:
+    """A head frame turned 20 degrees about a slanted axis and 600 mm from the camera."""
+    axis = np.array([0.3, 0.9, 0.3]) / np.linalg.norm([0.3, 0.9, 0.3])
+    return Rotation.from_rotvec(np.radians(20.0) * axis).as_matrix(), np.array([10, -20, 600.0])
+
+
+def reference_and_hinge() -> tuple[np.ndarray, JawHinge]:
+    R, t = head()
+    return MODEL.coarse_vertices.astype(np.float64) @ R.T + t, JawHinge.at_reference(MODEL, R, t)
+
+
+def turned(points: np.ndarray, hinge_point: np.ndarray, axis: np.ndarray, deg: float):
+    return Rotation.from_rotvec(np.radians(deg) * axis).apply(points - hinge_point) + hinge_point
+
+
+def test_the_lips_split_at_the_lip_line_and_the_chin_goes_whole():
+    share = carried_share(MODEL)
+    upper, lower = np.asarray(MODEL.coarse_lip_pairs).T
+    assert np.all(share[upper] == 0.0) and np.all(share[lower] == 1.0)
+    assert np.all(share[MODEL.coarse_regions["forehead"]] == 0.0)
+    assert np.all(share[MODEL.coarse_regions["chin"]] == 1.0)
+    corners = [MODEL.feature(k) for k in ("right_mouth_corner", "left_mouth_corner")]
+    assert np.all((share[corners] > 0.2) & (share[corners] < 0.8))  # the corners stretch
+    assert np.all((share >= 0.0) & (share <= 1.0))
+
+
+def test_the_hinge_sits_in_the_head_frame():
+    reference, hinge = reference_and_hinge()
+    R, t = head()
+    np.testing.assert_allclose(hinge.point, R @ np.asarray(HINGE_MM) + t)
+    np.testing.assert_allclose(hinge.axis, R[:, 0])
+    assert len(hinge.bone) > 10 and np.all(hinge.share[hinge.bone] == 1.0)
+
+
+@pytest.mark.parametrize("deg", [-3.0, 0.0, 8.0, 16.0])
+def test_the_angle_of_a_turn_about_the_hinge_is_recovered(deg):
+    reference, hinge = reference_and_hinge()
+    before = reference[hinge.bone]
+    after = turned(before, hinge.point, hinge.axis, deg)
+    after[0] = np.nan  # a lost track is skipped
+    after[1] += 25.0 * hinge.axis[[1, 2, 0]]  # a slipped one is dropped
+    assert np.degrees(hinge.angle(before, after)) == pytest.approx(deg, abs=1e-6)
+
+
+def test_too_few_tracked_points_give_no_angle():
+    reference, hinge = reference_and_hinge()
+    before = reference[hinge.bone[:2]]
+    assert hinge.angle(before, before.copy()) is None
+
+
+def test_opened_turns_the_jaw_whole_and_leaves_the_forehead():
+    reference, hinge = reference_and_hinge()
+    opened = hinge.opened(reference, np.radians(12.0))
+    np.testing.assert_allclose(
+        opened[hinge.bone], turned(reference[hinge.bone], hinge.point, hinge.axis, 12.0)
+    )
+    forehead = MODEL.coarse_regions["forehead"]
+    np.testing.assert_allclose(opened[forehead], reference[forehead])
+
+
+def test_the_hinge_is_found_where_the_frames_turn_about(monkeypatch):
+    reference, hinge = reference_and_hinge()
+    R, _ = head()
+    true_point = hinge.point + R @ np.array([0.0, -6.0, -12.0])  # lower and farther back
+    before = reference[hinge.bone]
+    after = np.stack([turned(before, true_point, hinge.axis, d) for d in (0.0, 6.0, 12.0, 18.0)])
+    # the anatomical prior holds it back a little; without it, it is found exactly
+    found = hinge.fitted(before, after)
+    assert np.linalg.norm(found.point - true_point) < 0.25 * np.linalg.norm(
+        hinge.point - true_point
+    )
+    monkeypatch.setattr(jaw_hinge, "HINGE_PRIOR", 1e-9)
+    np.testing.assert_allclose(hinge.fitted(before, after).point, true_point, atol=1e-3)
+    # a face that does not open leaves it where it was
+    assert hinge.fitted(before, np.stack([before, before])).point == pytest.approx(hinge.point)
+
+
+def test_a_videos_openings_come_from_skin_tracks_and_the_chin_moved_with_the_head():
+    reference, hinge = reference_and_hinge()
+    degrees = np.array([0.0, 5.0, 10.0, 4.0])
+    n = len(degrees)
+    motion = np.tile(np.eye(4), (n, 1, 1))
+    motion[:, :3, :3] = Rotation.from_rotvec(
+        np.radians(degrees)[:, None] * [0.0, 0.5, 0.0]
+    ).as_matrix()
+    motion[:, :3, 3] = degrees[:, None] * [1.0, 0.0, -2.0]
+    tracked = np.full((n, *reference.shape), np.nan)
+    features = np.asarray(MODEL.coarse_features)
+    targets = np.full((n, len(features), 3), np.nan)
+    chin = MODEL.feature_names.index("chin")
+    for t, d in enumerate(degrees):
+        opened = turned(reference, hinge.point, hinge.axis, d) @ motion[t, :3, :3].T
+        opened += motion[t, :3, 3]
+        tracked[t, hinge.bone[::2]] = opened[hinge.bone[::2]]
+        targets[t, chin] = opened[features[chin]]
+    tracked[3] = np.nan  # the last frame lost its skin tracks: it keeps the one before
+    targets[3] = np.nan
+    found, opening = jaw_openings(MODEL, reference, tracked, targets, motion)
+    np.testing.assert_allclose(np.degrees(opening), [0.0, 5.0, 10.0, 10.0], atol=1e-6)
