@@ -41,6 +41,38 @@ def mesh_laplacian(n: int, faces: np.ndarray) -> sp.csr_matrix:
     return (sp.diags(degree) - A).tocsr()
 
 
+def dense_interpolation(model: FaceModel, biharmonic: tuple[str, ...] = ()) -> sp.csr_matrix:
+    """Each dense vertex's weights (Vd, V) on the coarse vertices, to carry the coarse mesh
+    onto the dense one: the model's bilinear patches, but in the `biharmonic` dense regions
+    the biharmonic interpolation between the vertices around them (min |L x|^2 over the
+    dense mesh, the coarse vertices and the other regions fixed). The patches crease at the
+    coarse quads' edges, where the lips bend smoothly: from the simulator's true coarse
+    displacement its dense mouth follows with a 95th percentile of 2.07 mm off by the
+    patches, 1.70 by the biharmonic interpolation."""
+    upsample = model.upsample_matrix().tocsr()
+    if not biharmonic:
+        return upsample
+    known = _INTERPOLATIONS.get((id(model), biharmonic))
+    if known is not None and known[0] is model:  # every video's fit asks again: solved once
+        return known[1]
+    n = len(model.dense_vertices)
+    region = np.concatenate([model.dense_regions[k] for k in biharmonic])
+    free = np.setdiff1d(region, model.coarse_to_dense)
+    rest = np.setdiff1d(np.arange(n), free)
+    L = mesh_laplacian(n, model.dense_faces)
+    A = (L.T @ L).tocsr()
+    pull = (A[free][:, rest] @ upsample[rest]).toarray()  # (free, V)
+    used = np.flatnonzero(np.abs(pull).sum(axis=0))
+    weights = upsample.toarray()
+    weights[free] = 0.0
+    weights[np.ix_(free, used)] = -splu(A[free][:, free].tocsc()).solve(pull[:, used])
+    _INTERPOLATIONS[id(model), biharmonic] = model, sp.csr_matrix(weights)
+    return _INTERPOLATIONS[id(model), biharmonic][1]
+
+
+_INTERPOLATIONS: dict[tuple[int, tuple[str, ...]], tuple[FaceModel, sp.csr_matrix]] = {}
+
+
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Unit vertex normals (n, 3) of a quad mesh: the sum of its quads' diagonal crosses."""
     q = vertices[faces]

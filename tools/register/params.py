@@ -76,7 +76,7 @@ class RegistrationParams:
     opening_agreement_mm: float = 4.0  # other lip pulls farther across the opening: dropped
     border_skin_first: bool = True  # ...but at the vermilion's borders a skin track wins:
     # an edge looked for around a lip that moved 20 mm finds another (15 mm off, its track 0.3)
-    lip_order_mm: float | None = None  # a lip pull this far on the wrong side of its lip's
+    lip_order_mm: float | None = 1.0  # a lip pull this far on the wrong side of its lip's
     # inner rim seen in the texture (an upper-lip one below it, ...) is dropped (`lip_order`)
     stabilized: tuple[str, ...] = ("lk",)  # the skin trackers ("lk", "flow") run on images
     # with the head's rigid motion undone
@@ -88,6 +88,8 @@ class RegistrationParams:
     min_facing: float = 0.3  # cosine between a vertex normal and its ray, to be drawn along it
     dense_smoothness: float = 2.0  # weight of the Laplacian of the dense refinement
     dense_prior: float = 0.2  # pull of the dense refinement toward the upsampled coarse fit
+    dense_biharmonic: tuple[str, ...] = ()  # dense regions that follow the coarse mesh by
+    # biharmonic interpolation instead of its bilinear patches (`frame_fit.dense_interpolation`)
     dense_detail: bool = True  # the dense shape's detail carried from the reference frame on
     dense_steps: int = 1  # draws of the dense mesh onto the surface, each from the last
     dense_pinned: bool = False  # the dense mesh's coarse vertices kept at the coarse fit

@@ -26,6 +26,7 @@ from .asap import AsapFit
 from .frame_fit import (
     FrameFit,
     LipPulls,
+    dense_interpolation,
     mesh_laplacian,
     place_model,
     tangent_planes,
@@ -208,11 +209,12 @@ FeatureTracker = Callable[[list[np.ndarray | None], np.ndarray], np.ndarray]
 
 def frame_fit(model: FaceModel, params: RegistrationParams | None = None) -> FrameFit:
     """One frame's fit of the generic model's coarse and dense meshes, with `params`."""
+    params = params or RegistrationParams()
     return FrameFit(
         AsapFit(model.coarse_faces, len(model.coarse_vertices)),
         mesh_laplacian(len(model.dense_vertices), model.dense_faces),
-        model.upsample_matrix(),
-        params or RegistrationParams(),
+        dense_interpolation(model, params.dense_biharmonic),
+        params,
         np.asarray(model.coarse_features),
         model.coarse_faces,
         model.dense_faces,

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from gem3d.tools.face.topology import generic_model, triangulate
-from gem3d.tools.register.frame_fit import vertex_normals
+from gem3d.tools.register.frame_fit import dense_interpolation, vertex_normals
 from gem3d.tools.register.params import RegistrationParams
 from gem3d.tools.register.scan_residuals import ScanSurface
 from gem3d.tools.register.scanned_video import ClosestPointSurface
@@ -69,3 +69,28 @@ def test_a_weight_per_feature_point():
     heavier[0] = 20.0
     miss = [np.linalg.norm(x[features[0]] - targets[0]) for x in (once, fitted(heavier))]
     assert miss[1] < 0.5 * miss[0], miss
+
+
+def test_the_mouths_dense_vertices_follow_a_narrow_bump_closer_biharmonically():
+    model = generic_model()
+    bilinear = model.upsample_matrix()
+    smooth = dense_interpolation(model, ("mouth",))
+    assert dense_interpolation(model, ("mouth",)) is smooth  # solved once per model
+    coarse, dense = model.coarse_vertices.astype(float), model.dense_vertices.astype(float)
+
+    def bump(x: np.ndarray) -> np.ndarray:  # the lower lip pulled down 10 mm, 10 mm wide
+        return np.exp(-((x - [0.0, -70.0, 5.0]) ** 2).sum(axis=1) / 200.0)[:, None] * [0, -10, 0]
+
+    mouth = model.dense_regions["mouth"]
+    off = {
+        k: np.linalg.norm(w @ bump(coarse) - bump(dense), axis=1)
+        for k, w in (("bilinear", bilinear), ("smooth", smooth))
+    }
+    assert off["smooth"][mouth].max() < 0.6 * off["bilinear"][mouth].max()
+    # constants are kept, the coarse vertices are themselves, outside the mouth: the patches
+    np.testing.assert_allclose(smooth.sum(axis=1), 1.0)
+    on = np.asarray(model.coarse_to_dense)
+    np.testing.assert_allclose(smooth[on].toarray(), bilinear[on].toarray())
+    outside = np.setdiff1d(np.arange(len(dense)), mouth)
+    np.testing.assert_allclose(smooth[outside].toarray(), bilinear[outside].toarray())
+    assert (dense_interpolation(model) != bilinear).nnz == 0  # no regions: the patches alone
