@@ -88,7 +88,7 @@ class RegistrationParams:
     min_facing: float = 0.3  # cosine between a vertex normal and its ray, to be drawn along it
     dense_smoothness: float = 2.0  # weight of the Laplacian of the dense refinement
     dense_prior: float = 0.2  # pull of the dense refinement toward the upsampled coarse fit
-    dense_biharmonic: tuple[str, ...] = ()  # dense regions that follow the coarse mesh by
+    dense_biharmonic: tuple[str, ...] = ("mouth",)  # dense regions that follow the coarse mesh by
     # biharmonic interpolation instead of its bilinear patches (`frame_fit.dense_interpolation`)
     dense_detail: bool = True  # the dense shape's detail carried from the reference frame on
     dense_steps: int = 1  # draws of the dense mesh onto the surface, each from the last
