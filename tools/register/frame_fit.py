@@ -47,8 +47,8 @@ def dense_interpolation(model: FaceModel, biharmonic: tuple[str, ...] = ()) -> s
     the biharmonic interpolation between the vertices around them (min |L x|^2 over the
     dense mesh, the coarse vertices and the other regions fixed). The patches crease at the
     coarse quads' edges, where the lips bend smoothly: from the simulator's true coarse
-    displacement its dense mouth follows with a 95th percentile of 2.07 mm off by the
-    patches, 1.70 by the biharmonic interpolation."""
+    displacement its dense mouth follows with a 95th percentile of 2.08-2.28 mm off by the
+    patches, 1.60-1.87 by the biharmonic interpolation (three development seeds)."""
     upsample = model.upsample_matrix().tocsr()
     if not biharmonic:
         return upsample

@@ -94,7 +94,7 @@ class RegistrationParams:
     dense_steps: int = 1  # draws of the dense mesh onto the surface, each from the last
     dense_pinned: bool = False  # the dense mesh's coarse vertices kept at the coarse fit
     refit_mm: tuple[float, float] | None = (2.0, 6.0)  # fitted again where it moved this far
-    min_tracked: int = 10  # feature points a frame after the reference needs to be fitted
+    min_tracked: int = 6  # feature points a frame after the reference needs to be fitted
     # (fewer: bridged from its neighbours); the head's motion is matched on the still skin too
     jaw_hinge: bool = True  # each frame's prior has the lower face turned open about the jaw's
     # hinge by the angle its tracked chin and jaw skin show (`jaw_hinge`)

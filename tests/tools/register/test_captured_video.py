@@ -165,20 +165,21 @@ def test_a_given_feature_tracker_replaces_the_images_one(captures, registered):
     assert not np.allclose(r.coarse, registered.coarse)  # not the images' tracks
 
 
-def test_a_frame_is_fitted_from_ten_feature_points_and_bridged_with_fewer():
-    """Fitting from 10 points beats bridging (measured on the quick preset); below that the
-    frame is flagged and its meshes come from its neighbours."""
+def test_a_later_frame_is_fitted_from_six_feature_points_and_bridged_with_fewer():
+    """Fitting a frame after the reference from 6 points is as good as bridging it or better
+    (measured over every frame of the quick development seeds); below that the frame is
+    flagged and its meshes come from its neighbours."""
     model = generic_model()
     quads, shift = model.dense_faces, np.array([0.0, 0.0, 600.0])
     triangles = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
     surface = ClosestPointSurface(model.dense_vertices.astype(np.float64) + shift, triangles)
     features = model.coarse_vertices[model.coarse_features].astype(np.float64) + shift
     targets = np.repeat(features[None], 3, axis=0)
-    targets[1, MIN_TRACKED:] = np.nan
-    targets[2, MIN_TRACKED - 1 :] = np.nan
+    targets[1, 6:] = np.nan
+    targets[2, 5:] = np.nan
     params = RegistrationParams(shape_modes=0, rim_weight=0.0)
     seq = fit_sequence(model, [surface] * 3, targets, np.zeros(3, np.uint8), params)
-    assert MIN_TRACKED == 10 and seq.reason[0] == seq.reason[1] == 0
+    assert params.min_tracked == 6 and seq.reason[0] == seq.reason[1] == 0
     assert seq.reason[2] == REASON["tracking_lost"]
     np.testing.assert_allclose(seq.coarse[2], seq.coarse[1])
     truth = model.coarse_vertices.astype(np.float64) + shift
@@ -195,7 +196,7 @@ def test_later_frames_are_fitted_from_min_tracked_points_the_reference_needs_ten
     targets[0, MIN_TRACKED - 1 :] = np.nan  # 9 points: no reference yet
     targets[2, 6:] = np.nan  # 6 points after the reference: fitted
     targets[3, 5:] = np.nan  # 5: bridged
-    params = RegistrationParams(shape_modes=0, rim_weight=0.0, min_tracked=6)
+    params = RegistrationParams(shape_modes=0, rim_weight=0.0)
     seq = fit_sequence(model, [surface] * 4, targets, np.zeros(4, np.uint8), params)
     assert seq.reference == 1
     assert list(seq.reason) == [REASON["tracking_lost"], 0, 0, REASON["tracking_lost"]]
