@@ -165,15 +165,23 @@ def test_a_given_feature_tracker_replaces_the_images_one(captures, registered):
     assert not np.allclose(r.coarse, registered.coarse)  # not the images' tracks
 
 
+def generic_face_at_600(model) -> tuple[ClosestPointSurface, np.ndarray, np.ndarray]:
+    """The generic dense face 600 mm in front of the camera as a surface, its feature
+    points (L, 3) and its coarse mesh (V, 3)."""
+    shift = np.array([0.0, 0.0, 600.0])
+    quads = model.dense_faces
+    triangles = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
+    surface = ClosestPointSurface(model.dense_vertices.astype(np.float64) + shift, triangles)
+    coarse = model.coarse_vertices.astype(np.float64) + shift
+    return surface, coarse[model.coarse_features], coarse
+
+
 def test_a_later_frame_is_fitted_from_six_feature_points_and_bridged_with_fewer():
     """Fitting a frame after the reference from 6 points is as good as bridging it or better
     (measured over every frame of the quick development seeds); below that the frame is
     flagged and its meshes come from its neighbours."""
     model = generic_model()
-    quads, shift = model.dense_faces, np.array([0.0, 0.0, 600.0])
-    triangles = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
-    surface = ClosestPointSurface(model.dense_vertices.astype(np.float64) + shift, triangles)
-    features = model.coarse_vertices[model.coarse_features].astype(np.float64) + shift
+    surface, features, truth = generic_face_at_600(model)
     targets = np.repeat(features[None], 3, axis=0)
     targets[1, 6:] = np.nan
     targets[2, 5:] = np.nan
@@ -182,16 +190,12 @@ def test_a_later_frame_is_fitted_from_six_feature_points_and_bridged_with_fewer(
     assert params.min_tracked == 6 and seq.reason[0] == seq.reason[1] == 0
     assert seq.reason[2] == REASON["tracking_lost"]
     np.testing.assert_allclose(seq.coarse[2], seq.coarse[1])
-    truth = model.coarse_vertices.astype(np.float64) + shift
     assert np.sqrt(((seq.coarse[1] - truth) ** 2).sum(axis=1).mean()) < 1.0
 
 
 def test_later_frames_are_fitted_from_min_tracked_points_the_reference_needs_ten():
     model = generic_model()
-    quads, shift = model.dense_faces, np.array([0.0, 0.0, 600.0])
-    triangles = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
-    surface = ClosestPointSurface(model.dense_vertices.astype(np.float64) + shift, triangles)
-    features = model.coarse_vertices[model.coarse_features].astype(np.float64) + shift
+    surface, features, truth = generic_face_at_600(model)
     targets = np.repeat(features[None], 4, axis=0)
     targets[0, MIN_TRACKED - 1 :] = np.nan  # 9 points: no reference yet
     targets[2, 6:] = np.nan  # 6 points after the reference: fitted
@@ -200,7 +204,6 @@ def test_later_frames_are_fitted_from_min_tracked_points_the_reference_needs_ten
     seq = fit_sequence(model, [surface] * 4, targets, np.zeros(4, np.uint8), params)
     assert seq.reference == 1
     assert list(seq.reason) == [REASON["tracking_lost"], 0, 0, REASON["tracking_lost"]]
-    truth = model.coarse_vertices.astype(np.float64) + shift
     assert np.sqrt(((seq.coarse[2] - truth) ** 2).sum(axis=1).mean()) < 1.0
 
 
