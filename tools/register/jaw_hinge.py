@@ -21,6 +21,7 @@ from scipy.spatial.transform import Rotation
 from gem3d.tools.face.topology import FaceModel
 
 from .frame_fit import mesh_laplacian
+from .lip_order import LipColumns
 
 #: the hinge's point in the generic model's head frame (mm; x right, y up, z out of the face,
 #: origin midway between the inner eye corners): the condyles sit in front of the ears about
@@ -37,21 +38,20 @@ def carried_share(model: FaceModel) -> np.ndarray:
     """Each coarse vertex's share (V,) of the jaw's turn, 0..1: the upper lip and the face
     above `CARRIED_MM` keep still, the lower lip and the face below go with the jaw, and the
     skin between (beside the mouth and its corners) stretches harmonically over the mesh."""
-    x, y = model.coarse_vertices[:, 0], model.coarse_vertices[:, 1]
-    corner = model.coarse_vertices[model.feature("right_mouth_corner")]
-    mouth = np.asarray(model.coarse_regions["mouth"])
-    lips = mouth[np.abs(x[mouth]) < abs(corner[0])]  # between the corners
+    y = model.coarse_vertices[:, 1]
+    columns = LipColumns.of(model)
     upper, lower = np.asarray(model.coarse_lip_pairs).T  # the lip line's, coincident at rest
     fixed = np.full(len(y), np.nan)
     fixed[y >= CARRIED_MM[0]], fixed[y <= CARRIED_MM[1]] = 0.0, 1.0
-    fixed[lips] = (y[lips] < corner[1]).astype(float)
+    fixed[np.concatenate(columns.upper)], fixed[np.concatenate(columns.lower)] = 0.0, 1.0
     fixed[upper], fixed[lower] = 0.0, 1.0
     L = mesh_laplacian(len(y), model.coarse_faces).tocsr()
     known = np.isfinite(fixed)
     share = np.where(known, fixed, 0.0)
     free = ~known
-    A = L[free][:, free].tocsc()
-    share[free] = spsolve(A, -L[free][:, known] @ share[known])
+    share[free] = spsolve(L[free][:, free].tocsc(), -L[free][:, known] @ share[known])
+    if not np.isfinite(share).all():
+        raise ValueError("jaw shares: some of the mesh's vertices reach no fixed share")
     return np.clip(share, 0.0, 1.0)
 
 

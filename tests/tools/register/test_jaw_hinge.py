@@ -7,7 +7,9 @@ from scipy.spatial.transform import Rotation
 from gem3d.tools.face.topology import generic_model
 from gem3d.tools.register import jaw_hinge
 from gem3d.tools.register.jaw_hinge import HINGE_MM, JawHinge, carried_share
-from gem3d.tools.register.sequence_fit import jaw_openings
+from gem3d.tools.register.params import RegistrationParams
+from gem3d.tools.register.scanned_video import ClosestPointSurface
+from gem3d.tools.register.sequence_fit import fit_sequence, jaw_openings
 
 MODEL = generic_model()
 
@@ -111,3 +113,47 @@ def test_a_videos_openings_come_from_skin_tracks_and_the_chin_moved_with_the_hea
     targets[3] = np.nan
     found, opening = jaw_openings(MODEL, reference, tracked, targets, motion)
     np.testing.assert_allclose(np.degrees(opening), [0.0, 5.0, 10.0, 10.0], atol=1e-6)
+
+
+def test_a_frame_without_motion_keeps_the_last_opening():
+    reference, hinge = reference_and_hinge()
+    motion = np.tile(np.eye(4), (3, 1, 1))
+    motion[1] = np.nan  # no geometry: the fit skips it
+    tracked = np.full((3, *reference.shape), np.nan)
+    for t, d in enumerate((6.0, 6.0, 9.0)):
+        tracked[t, hinge.bone] = turned(reference[hinge.bone], hinge.point, hinge.axis, d)
+    targets = np.full((3, len(MODEL.coarse_features), 3), np.nan)
+    with np.errstate(all="raise"):
+        _, opening = jaw_openings(MODEL, reference, tracked, targets, motion)
+    np.testing.assert_allclose(np.degrees(opening), [6.0, 6.0, 9.0], atol=1e-6)
+
+
+def test_the_fit_follows_an_opening_jaw_closer_with_the_hinge():
+    """The generic face opened 12 degrees about the hinge, a third of its jaw's skin and its
+    lower lip tracked: from the turned prior the fit is the opened face itself; from the
+    closed one the jaw lags 4 mm."""
+    R, t = head()
+    hinge = JawHinge.at_reference(MODEL, R, t)
+    coarse = MODEL.coarse_vertices.astype(np.float64) @ R.T + t
+    dense = MODEL.dense_vertices.astype(np.float64) @ R.T + t
+    opened = hinge.opened(coarse, np.radians(12.0))
+    upsample = MODEL.upsample_matrix()
+    quads = MODEL.dense_faces
+    triangles = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
+    surfaces = [
+        ClosestPointSurface(d, triangles) for d in (dense, dense + upsample @ (opened - coarse))
+    ]
+    truth = np.stack([coarse, opened])
+    targets = truth[:, MODEL.coarse_features].copy()
+    tracked = np.full(truth.shape, np.nan)
+    seen = np.concatenate([hinge.bone[::3], np.asarray(MODEL.coarse_lip_pairs)[:, 1]])
+    tracked[:, seen] = truth[:, seen]
+    jaw = np.asarray(MODEL.coarse_regions["jaw"])
+    off = {}
+    for on in (False, True):
+        params = RegistrationParams(shape_modes=0, rim_weight=0.0, jaw_hinge=on, temporal_weight=0)
+        seq = fit_sequence(
+            MODEL, surfaces, targets, np.zeros(2, np.uint8), params, skin=lambda *a: tracked
+        )
+        off[on] = np.sqrt(((seq.coarse[1, jaw] - opened[jaw]) ** 2).sum(axis=1).mean())
+    assert off[True] < 0.01 and off[False] > 2.0
