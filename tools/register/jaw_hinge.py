@@ -100,7 +100,7 @@ class JawHinge:
         (robust least squares over the point, the angles solved in closed form within). A
         face that barely opens leaves it where it was."""
         across = np.linalg.svd(self.axis[None])[2][1:]  # (2, 3): the plane across the axis
-        frames = [f for f in after if self._with(self.point).angle(before, f) is not None]
+        frames = [f for f in after if np.isfinite(f).all(axis=1).sum() >= MIN_POINTS]
 
         def residuals(uv: np.ndarray) -> np.ndarray:
             hinge = self._with(self.point + uv @ across)

@@ -383,11 +383,10 @@ def fit_sequence(
     skin_first = None
     if borders is not None and params.border_skin_first:
         skin_first = np.isin(np.arange(n_v), borders.vertices)
+    # each point's offset moved along with the head (none where its motion is unknown)
+    targets = feature_targets + offsets @ np.nan_to_num(motion[:, :3, :3]).transpose(0, 2, 1)
     if params.jaw_hinge:
-        moved_offsets = np.einsum("tij,lj->tli", np.nan_to_num(motion[:, :3, :3]), offsets)
-        hinge, opening = jaw_openings(
-            model, reference, tracked, feature_targets + moved_offsets, motion
-        )
+        hinge, opening = jaw_openings(model, reference, tracked, targets, motion)
     last = ref
     for t in np.flatnonzero(has_geometry):
         if t != ref:  # the reference mesh moved rigidly with the head, then pulled along
@@ -399,7 +398,6 @@ def fit_sequence(
                 lower = lost_lower_face(model, tracked[t], guess, prior, params.reacquire)
                 found = reacquire_skin(t, reference, ref, guess, lower)
                 tracked[t][lower] = found[lower]
-            targets = feature_targets[t] + offsets @ R.T  # each point's offset moved along
             if params.jaw_hinge:
                 prior = hinge.opened(reference, opening[t]) @ R.T + tr
             lips = LipPulls(R @ right)
@@ -428,7 +426,7 @@ def fit_sequence(
                     )
             moved_detail = None if detail is None else detail @ R.T
             coarse[t], dense[t] = fit(
-                prior, targets, surfaces[t], tracked[t], lips, detail=moved_detail
+                prior, targets[t], surfaces[t], tracked[t], lips, detail=moved_detail
             )
             last = t
             step(1)
