@@ -106,6 +106,18 @@ def turned_away(vertices: np.ndarray, normals: np.ndarray, min_facing: float) ->
     return (normals * sight).sum(axis=1) > -min_facing
 
 
+def sight_pull(points: np.ndarray, depth_share: float) -> np.ndarray:
+    """Pulls (n, 3, 3) toward image points lifted onto the range data (n, 3, camera frame):
+    whole across each one's line of sight, `depth_share` of it along. A point's image
+    position is tracked; its depth is the range surface's at that pixel, which the vertex's
+    own tangent plane already draws it onto where it faces the camera, and which is another
+    surface's where it does not (the nose's underside, seen edge-on, takes the upper lip's
+    depth behind it)."""
+    sight = points / np.linalg.norm(points, axis=1, keepdims=True)
+    along = sight[:, :, None] * sight[:, None, :]
+    return np.eye(3) - (1.0 - depth_share) * along
+
+
 def tangent_planes(surface: Surface, faces: np.ndarray, min_facing: float) -> SurfaceTargets:
     """The surface's tangent planes a mesh's vertices are drawn onto: through each vertex's
     matched surface point, normal to the mesh there (to first order the same plane as at the
@@ -129,20 +141,35 @@ def place_model(
     shape: ShapeModel | None = None,
     planes: SurfaceTargets | None = None,
     noise_mm: float = 1.0,
+    depth_share: float = 1.0,
+    robust_mm: float | None = None,
+    pose_from_planes: bool = True,
 ) -> np.ndarray:
     """The subject's coarse mesh (V, 3) placed on one frame's 3D feature points (L, 3), NaN
     rows where unknown (the paper fits the first frame by hand): its hand-fitted neutral
-    (V, 3) rigidly when annotated, else the most probable face of the `shape` model on the
-    points and the surface's tangent `planes`, else the generic model by a similarity."""
+    (V, 3) rigidly when annotated (with `pose_from_planes`, the points' pose then moved to
+    hold the planes too), else the most probable face of the `shape` model on the
+    points and the surface's tangent `planes` (the points' depths counting `depth_share`,
+    planes beyond `robust_mm` down-weighted, the pose held by the planes too with
+    `pose_from_planes`: `ShapeModel.fit`), else the generic model by a similarity."""
     ok = np.isfinite(targets).all(axis=1)
     if ok.sum() < 6:
         raise ValueError("no valid first frame: too few feature points on the range data")
     features = np.asarray(model.coarse_features)
     if neutral is not None:
         R, t = robust_rigid_fit(neutral[features], targets)
-        return neutral @ R.T + t
+        if planes is None or not pose_from_planes:
+            return neutral @ R.T + t
+        held = ShapeModel(neutral, np.zeros((0, *neutral.shape)), np.zeros(0))  # no modes
+        return held.fit(
+            features, targets, planes, noise_mm, iterations=0, depth_share=depth_share,
+            robust_mm=robust_mm, start=(R, t),
+        )  # fmt: skip
     if shape is not None:
-        return shape.fit(features, targets, planes, noise_mm)
+        return shape.fit(
+            features, targets, planes, noise_mm, depth_share=depth_share, robust_mm=robust_mm,
+            pose_from_planes=pose_from_planes,
+        )  # fmt: skip
     generic = model.coarse_vertices.astype(np.float64)
     s, R, t = umeyama(generic[features][ok], targets[ok])
     return s * generic @ R.T + t
@@ -234,14 +261,16 @@ class FrameFit:
         lips: LipPulls | None = None,
         feature_weight: float | np.ndarray | None = None,
         detail: np.ndarray | None = None,
+        depth_share: float = 1.0,
     ) -> tuple[np.ndarray, np.ndarray]:
         """The coarse and dense fit of one frame; `skin_targets` (n, 3), NaN rows where
         none, are vertices' skin points tracked in the texture, `lips` the pulls on the lip
         vertices; `feature_weight` None: `params.feature_weight` (one weight, or one per
-        feature point (L,)); `detail` as in `dense`."""
+        feature point (L,)); `detail` as in `dense`; `depth_share` as in `coarse`."""
         coarse = self.coarse(
-            prior, feature_targets, surface, skin_targets, self.params.frame, lips, feature_weight
-        )
+            prior, feature_targets, surface, skin_targets, self.params.frame, lips,
+            feature_weight, depth_share,
+        )  # fmt: skip
         return coarse, self.dense(coarse, surface, detail)
 
     def dense(
@@ -284,9 +313,12 @@ class FrameFit:
         asap: AsapParams,
         lips: LipPulls | None = None,
         feature_weight: float | np.ndarray | None = None,
+        depth_share: float = 1.0,
     ) -> np.ndarray:
         """The coarse mesh (V, 3) fitted from `prior`, as similar to it as possible; where
-        that fit moved far from `prior` (`params.refit_mm`), fitted again from it."""
+        that fit moved far from `prior` (`params.refit_mm`), fitted again from it. A feature
+        point pulls its vertex across its line of sight, and `depth_share` of that along it
+        where the surface is matched along camera rays (`sight_pull`)."""
         p = self.params
         handles = np.full(prior.shape, np.nan) if skin_targets is None else skin_targets.copy()
         weights = np.tile(p.skin_weight * np.eye(3), (len(prior), 1, 1))
@@ -296,7 +328,10 @@ class FrameFit:
         handles[self.features[found]] = feature_targets[found]
         w = p.feature_weight if feature_weight is None else feature_weight
         w = np.broadcast_to(w, found.shape)  # one per feature point
-        weights[self.features[found]] = w[found, None, None] * np.eye(3)
+        depth = depth_share if surface.along_rays else 1.0
+        weights[self.features[found]] = w[found, None, None] * sight_pull(
+            feature_targets[found], depth
+        )
         planes = tangent_planes(surface, self.coarse_faces, p.min_facing)
         if lips is not None and lips.exits is not None:
             planes = lips.exits(planes)

@@ -239,16 +239,24 @@ def fit_reference(
     if shape is None and params.shape_modes > 0:
         shape = population_shape_model(params.shape_modes)
     planes = tangent_planes(surface, model.coarse_faces, params.min_facing)
-    placed = place_model(model, feature_targets, neutral, shape, planes, params.shape_noise_mm)
+    # along camera rays the planes hold the pose too; a scan's closest-point surface leaves
+    # it the points' (on the real test scan the planes' pose folded the nose's sides)
+    placed = place_model(
+        model, feature_targets, neutral, shape, planes, params.shape_noise_mm,
+        params.reference_depth_share, params.shape_robust_mm, surface.along_rays,
+    )  # fmt: skip
     generic = neutral is None and shape is None
     # a face's own shape: laid as a frame, its points followed loosely (a hand annotation)
     lay_on = params.reference if generic else params.frame
     weight = params.feature_weight if generic else reference_weights(model, params)
-    laid = fit.coarse(placed, feature_targets, surface, None, lay_on, feature_weight=weight)
+    depth = params.reference_depth_share
+    laid = fit.coarse(placed, feature_targets, surface, None, lay_on, None, weight, depth)
     detail = None
     if params.dense_detail:
         detail = generic_detail(model, fit.upsample, head_frame(model, laid)[0])
-    return fit(laid, feature_targets, surface, feature_weight=weight, detail=detail)
+    return fit(
+        laid, feature_targets, surface, feature_weight=weight, detail=detail, depth_share=depth
+    )
 
 
 def reference_weights(model: FaceModel, params: RegistrationParams) -> np.ndarray:

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 from threadpoolctl import threadpool_limits
 
 from gem3d.tools.face.pose import weighted_kabsch
@@ -54,33 +55,85 @@ class ShapeModel:
         noise_mm: float = 1.0,
         iterations: int = 10,
         surface_iterations: int = 5,
+        depth_share: float = 1.0,
+        robust_mm: float | None = None,
+        pose_from_planes: bool = True,
+        start: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> np.ndarray:
         """The most probable face (V, 3) in the targets' frame: its feature vertices
         `features` (L,) on the points `targets` (L, 3, NaN rows unknown) and, after
         `iterations` on the points alone, its vertices on the surface's tangent
-        `planes`, each within `noise_mm`, its coefficients within the population's spread.
+        `planes`, each within `noise_mm`, its coefficients within the population's spread;
+        with `planes`, a point's offset along its line of sight from the camera (at the
+        origin) counts `depth_share` of the rest (`frame_fit.sight_pull`), and a plane
+        farther than `robust_mm` from the face as it stands weighs less (Huber's weights:
+        the range data's nose and mouth are off where the stripes miss them).
 
-        Alternates the rigid pose (Kabsch on the points) and the coefficients (linear
-        least squares with the prior as a ridge term)."""
+        On the points alone, alternates the rigid pose (Kabsch) and the coefficients (linear
+        least squares with the prior as a ridge term); with the planes and
+        `pose_from_planes`, solves for the coefficients and a small turn and shift of the
+        pose together (linearised), so that the planes hold the pose's depth and tilt too
+        (else the pose stays the points', Kabsch in every step and at the end). `start`: the
+        pose (rotation, translation) the planes' steps start from, instead of the points'."""
         ok = np.isfinite(targets).all(axis=1)
         if ok.sum() < 3:
             raise ValueError("too few feature points to place the shape model")
         on, y = np.asarray(features)[ok], targets[ok]
+        k = len(self.sd)
         prior = np.diag((noise_mm / self.sd) ** 2)
         shape = self.mean
-        for step in range(iterations + (surface_iterations if planes is not None else 0)):
+        for _ in range(iterations):
             R, t = weighted_kabsch(shape[on], y, np.ones(len(y)))
             modes = np.einsum("kvd,ed->kve", self.modes, R)  # in the targets' frame
-            base = self.mean @ R.T + t
-            A, b = [modes[:, on].reshape(len(self.sd), -1).T], [(y - base[on]).ravel()]
-            if step >= iterations:  # n . (x - p) = 0 on every tangent plane
-                points, normals = planes(shape @ R.T + t)
-                d = np.isfinite(points).all(axis=1)
-                A.append(np.einsum("kvd,vd->vk", modes[:, d], normals[d]))
-                b.append(((points[d] - base[d]) * normals[d]).sum(axis=1))
-            A, b = np.vstack(A), np.concatenate(b)
+            A = modes[:, on].reshape(k, -1).T
+            b = (y - (self.mean @ R.T + t)[on]).ravel()
             shape = self.shape(np.linalg.solve(A.T @ A + prior, A.T @ b))
-        R, t = weighted_kabsch(shape[on], y, np.ones(len(y)))
+        R, t = weighted_kabsch(shape[on], y, np.ones(len(y))) if start is None else start
+        if planes is None:
+            return shape @ R.T + t
+        sight = y / np.linalg.norm(y, axis=1, keepdims=True)
+        depth = np.sqrt(depth_share) * sight[:, :, None] * sight[:, None, :]
+        across = (
+            np.eye(3) - sight[:, :, None] * sight[:, None, :] + depth
+        )  # P: P^T P is `sight_pull`
+        unknowns = k + 6 if pose_from_planes else k
+        prior = np.zeros((unknowns, unknowns))
+        prior[:k, :k] = np.diag((noise_mm / self.sd) ** 2)
+        prior[k:, k:] = 1e-9 * np.eye(unknowns - k)  # the pose's increments: free, but solvable
+        for _ in range(surface_iterations):
+            placed = shape @ R.T + t
+            centre = placed.mean(axis=0)
+            modes = np.einsum("kvd,ed->kve", self.modes, R)
+            # x_v = base_v + modes_v c + w x (placed_v - centre) + s: unknowns (c, w, s)
+            lever = placed - centre
+            turn = np.zeros((len(placed), 3, 3))  # w x q = -[q]x w
+            turn[:, 0, 1], turn[:, 0, 2], turn[:, 1, 2] = lever[:, 2], -lever[:, 1], lever[:, 0]
+            turn -= np.transpose(turn, (0, 2, 1))
+            J = np.concatenate(
+                [np.transpose(modes, (1, 2, 0)), turn, np.broadcast_to(np.eye(3), turn.shape)],
+                axis=2,
+            )[:, :, :unknowns]  # (V, 3, k + 6): without the pose's columns if it is the points'
+            base = self.mean @ R.T + t
+            A = [np.einsum("lcd,ldu->lcu", across, J[on]).reshape(-1, unknowns)]
+            b = [np.einsum("lcd,ld->lc", across, y - base[on]).ravel()]
+            points, normals = planes(placed)  # n . (x - p) = 0 on every tangent plane
+            d = np.isfinite(points).all(axis=1)
+            rows = np.einsum("vd,vdu->vu", normals[d], J[d])
+            off = ((points[d] - base[d]) * normals[d]).sum(axis=1)
+            if robust_mm is not None:  # Huber's weights on each plane's distance now
+                now = np.abs(((placed[d] - points[d]) * normals[d]).sum(axis=1))
+                w = np.sqrt(np.minimum(1.0, robust_mm / np.maximum(now, 1e-12)))
+                rows, off = rows * w[:, None], off * w
+            A.append(rows)
+            b.append(off)
+            A, b = np.vstack(A), np.concatenate(b)
+            solution = np.linalg.solve(A.T @ A + prior, A.T @ b)
+            shape = self.shape(solution[:k])
+            if pose_from_planes:
+                spin = Rotation.from_rotvec(solution[k : k + 3]).as_matrix()
+                R, t = spin @ R, spin @ (t - centre) + centre + solution[k + 3 :]
+            else:
+                R, t = weighted_kabsch(shape[on], y, np.ones(len(y)))
         return shape @ R.T + t
 
 

@@ -7,7 +7,13 @@ import numpy as np
 import pytest
 
 from gem3d.tools.face.topology import generic_model, triangulate
-from gem3d.tools.register.frame_fit import dense_interpolation, vertex_normals
+from gem3d.tools.register.frame_fit import (
+    dense_interpolation,
+    place_model,
+    sight_pull,
+    tangent_planes,
+    vertex_normals,
+)
 from gem3d.tools.register.params import RegistrationParams
 from gem3d.tools.register.scan_residuals import ScanSurface
 from gem3d.tools.register.scanned_video import ClosestPointSurface
@@ -94,3 +100,65 @@ def test_the_mouths_dense_vertices_follow_a_narrow_bump_closer_biharmonically():
     outside = np.setdiff1d(np.arange(len(dense)), mouth)
     np.testing.assert_allclose(smooth[outside].toarray(), bilinear[outside].toarray())
     assert (dense_interpolation(model) != bilinear).nnz == 0  # no regions: the patches alone
+
+
+def test_a_sight_pull_holds_across_the_line_of_sight_and_a_share_along_it():
+    points = np.array([[10.0, -20.0, 700.0], [0.0, 0.0, 650.0]])
+    sight = points / np.linalg.norm(points, axis=1, keepdims=True)
+    across = np.cross(sight, [0.0, 1.0, 0.0])
+    np.testing.assert_allclose(sight_pull(points, 1.0), np.broadcast_to(np.eye(3), (2, 3, 3)))
+    for share in (0.0, 0.3):
+        W = sight_pull(points, share)
+        np.testing.assert_allclose(np.einsum("nab,nb->na", W, sight), share * sight, atol=1e-12)
+        np.testing.assert_allclose(np.einsum("nab,nb->na", W, across), across, atol=1e-12)
+
+
+class _TruthAlongRays:
+    """A surface matched along camera rays that shows each vertex of a mesh the true one's
+    depth on its own ray (a range surface without error)."""
+
+    along_rays = True
+
+    def __init__(self, truth: np.ndarray):
+        self.truth = truth
+
+    def project_onto(self, points: np.ndarray) -> np.ndarray:
+        return points * (self.truth[:, 2] / points[:, 2])[:, None]
+
+
+def test_a_feature_points_depth_off_its_surface_is_followed_only_by_its_share():
+    """The nose tip's point lifted 6 mm deep (onto the skin behind it): pulled with its whole
+    depth the vertex follows it there, with none it stays on its own surface."""
+    fit = frame_fit(MODEL, replace(RegistrationParams(), refit_mm=None))
+    truth = COARSE * (-1.0, 1.0, -1.0) + (0.0, 0.0, 700.0)  # facing the camera at the origin
+    features = np.asarray(MODEL.coarse_features)
+    targets = truth[features].copy()
+    k = MODEL.feature_names.index("nose_tip")
+    targets[k] *= 1.0 + 6.0 / np.linalg.norm(targets[k])
+    surface = _TruthAlongRays(truth)
+
+    def miss(share):
+        x = fit.coarse(truth, targets, surface, None, fit.params.frame, depth_share=share)
+        return np.linalg.norm(x[features[k]] - truth[features[k]])
+
+    assert miss(1.0) > 2.0 and miss(0.0) < 0.1, (miss(1.0), miss(0.0))
+
+
+def test_a_neutral_is_placed_where_the_planes_hold_it_not_where_a_points_depth_is():
+    """A hand-fitted neutral placed on points 0.7 mm off across their lines of sight and lifted
+    too deep where the range data miss the skin (as measured: the nose's 3 mm, the lids' 1):
+    from the points alone it sits 0.6 mm back; held by the surface's planes as well, with no
+    share of the depths, it is on the surface and nearer the truth."""
+    truth = COARSE * (-1.0, 1.0, -1.0) + (0.0, 0.0, 700.0)
+    targets = truth[np.asarray(MODEL.coarse_features)]
+    sight = targets / np.linalg.norm(targets, axis=1, keepdims=True)
+    noise = np.random.default_rng(0).normal(0.0, 0.7, targets.shape)
+    noise -= (noise * sight).sum(axis=1, keepdims=True) * sight
+    deep = [3.0 if "nose" in n else 1.0 if "lid" in n else 0.0 for n in MODEL.feature_names]
+    targets = targets + noise + np.array(deep)[:, None] * sight
+    planes = tangent_planes(_TruthAlongRays(truth), MODEL.coarse_faces, 0.3)
+    alone = place_model(MODEL, targets, COARSE, planes=planes, pose_from_planes=False)
+    held = place_model(MODEL, targets, COARSE, planes=planes, depth_share=0.0)
+    miss = [np.sqrt(np.mean(np.sum((x - truth) ** 2, axis=1))) for x in (alone, held)]
+    assert miss[0] > 0.5 and miss[1] < 0.25, miss
+    assert np.abs(held - truth)[:, 2].mean() < 0.02

@@ -121,3 +121,35 @@ def test_the_population_model_is_the_same_whatever_blas_threads_the_process_has(
     with threadpool_limits(2):
         kept = population_shape_model(5)
     assert np.array_equal(kept.modes, pinned.modes) and np.array_equal(kept.sd, pinned.sd)
+
+
+def test_with_planes_a_points_depth_counts_its_share_and_the_planes_hold_the_pose():
+    """A point lifted 6 mm deep along its line of sight: with no share of its depth the fit
+    recovers the face exactly from the planes; with all of it the face is off."""
+    rng = np.random.default_rng(4)
+    mean, modes, X = population(rng)
+    shape = learn_shape_model(X, 3)
+    truth = moved(mean + np.einsum("k,kvd->vd", [3.0, -2.0, 4.0], modes))
+    targets = truth[FEATURES].copy()
+    targets[2] *= 1.0 + 6.0 / np.linalg.norm(targets[2])
+    fits = [
+        shape.fit(FEATURES, targets, z_planes(truth), noise_mm=1e-3, depth_share=share)
+        for share in (1.0, 0.0)
+    ]
+    assert rms(fits[0], truth) > 0.2
+    np.testing.assert_allclose(fits[1], truth, atol=1e-5)
+
+
+def test_planes_far_from_the_fit_weigh_less_when_robust():
+    """Planes of a fifth of the vertices 8 mm off: the robust fit keeps the face nearer."""
+    rng = np.random.default_rng(5)
+    mean, modes, X = population(rng)
+    shape = learn_shape_model(X, 3)
+    truth = moved(mean + np.einsum("k,kvd->vd", [3.0, -2.0, 4.0], modes))
+    wrong = truth.copy()
+    wrong[8:16, 2] += 8.0
+    planes = z_planes(wrong)
+    plain, robust = (
+        shape.fit(FEATURES, truth[FEATURES], planes, noise_mm=1.0, robust_mm=r) for r in (None, 0.5)
+    )
+    assert rms(robust, truth) < 0.5 * rms(plain, truth), (rms(robust, truth), rms(plain, truth))
