@@ -41,6 +41,7 @@ from .frame_fit import mesh_laplacian, vertex_normals
 from .intensity import video_labels
 from .mouth_opening import LipEdges, opening_edges
 from .params import OpeningFinder, RegistrationParams, SkinReacquirer, SkinTracker, Surface
+from .patch_match import patch_correlation
 from .range_surface import fit_range_surface
 from .registered import RegisteredVideo
 from .rigid_prediction import rigid_predictor
@@ -135,6 +136,7 @@ def texture_skin_tracker(
     fill: tuple[str, ...] = FILL,
     untracked: np.ndarray | None = None,
     stabilized: tuple[str, ...] = ("lk",),
+    by_appearance: bool = False,
 ) -> SkinTracker:
     """The skin tracker of a video's texture images seen by `intrinsics`: `track(images, p)`
     follows pixels (m, 2) of the first of `images` through the rest (len(images), m, 2), NaN
@@ -184,9 +186,32 @@ def texture_skin_tracker(
         )  # fmt: skip
         with np.errstate(invalid="ignore"):
             slid = np.linalg.norm(tracked - flowed, axis=2) > slip_mm
+        if by_appearance:
+            slid &= ~looks_kept(reference, ref, tracked, flowed, slid)
         lost = ~np.isfinite(tracked).all(axis=2) | slid
         tracked[lost] = flowed[lost]
         return tracked
+
+    def looks_kept(reference, ref, tracked, flowed, parted) -> np.ndarray:
+        """Where the two tracks parted (T, V) bool, those whose LK track looks more like
+        the reference's skin than the flow's (`patch_match`)."""
+        keep = np.zeros(parted.shape, bool)
+        if not parted.any() or textures[ref] is None:
+            return keep
+        tracker = TrackerParams()
+        gain = contrast_gain(textures[ref])
+        first = tracking_image(textures[ref], gain, tracker)
+        at = to_tracking(intrinsics.project(reference), tracker)
+        for t in np.flatnonzero(parted.any(axis=1)):
+            if textures[t] is None:
+                continue
+            image = tracking_image(textures[t], gain, tracker)
+            v = np.flatnonzero(parted[t])
+            lk, fl = (to_tracking(intrinsics.project(x[t, v]), tracker) for x in (tracked, flowed))
+            keep[t, v] = patch_correlation(first, at[v], image, lk) >= patch_correlation(
+                first, at[v], image, fl
+            )
+        return keep
 
     return skin
 
@@ -313,7 +338,7 @@ def register_video(
     skin = texture_skin_tracker(
         model, surfaces, intrinsics, textures, lambda images, p: track_points(images, p)[0],
         flow, params.lk_slip_mm, params.flow.fill if params.flow else (), rims,
-        params.stabilized,
+        params.stabilized, params.slip_by_appearance,
     )  # fmt: skip
     again = texture_skin_reacquirer(model, surfaces, intrinsics, textures, params.reacquire)
     opening = texture_opening_finder(model, intrinsics, textures)
