@@ -65,7 +65,7 @@ class RegistrationParams:
     the surface weigh 1)."""
 
     feature_weight: float = 20.0  # tracked feature points
-    reference_depth_share: float = 1.0  # of a feature point's pull along its line of sight
+    reference_depth_share: float = 0.0  # of a feature point's pull along its line of sight
     # placing and laying the reference (its depth is the range surface's at its pixel, which
     # at the nose's base is the upper lip's behind it: `frame_fit.sight_pull`); later frames
     # hold the reference's offsets from the points, so a steady depth bias cancels there
@@ -85,12 +85,12 @@ class RegistrationParams:
     stabilized: tuple[str, ...] = ("lk",)  # the skin trackers ("lk", "flow") run on images
     # with the head's rigid motion undone
     lk_slip_mm: float = 8.0  # an LK mouth track this far from the flow's slid: the flow's kept
-    slip_by_appearance: bool = False  # ...unless LK's looks more like its skin (`patch_match`)
+    slip_by_appearance: bool = True  # ...unless LK's looks more like its skin (`patch_match`)
     frame: AsapParams = AsapParams(iterations=3)  # each frame, from the moved reference
     reference: AsapParams = AsapParams(iterations=15)  # laying the generic model on the first
     shape_modes: int = 30  # modes of the neutral shape model placed first (0: generic model)
     shape_noise_mm: float = 1.0  # its fit's tolerance at a point or a tangent plane
-    shape_robust_mm: float | None = None  # planes farther from its fit weigh less (Huber)
+    shape_robust_mm: float | None = 0.5  # planes farther from its fit weigh less (Huber)
     min_facing: float = 0.3  # cosine between a vertex normal and its ray, to be drawn along it
     dense_smoothness: float = 2.0  # weight of the Laplacian of the dense refinement
     dense_prior: float = 0.2  # pull of the dense refinement toward the upsampled coarse fit
