@@ -66,9 +66,9 @@ class RegistrationParams:
 
     feature_weight: float = 20.0  # tracked feature points
     reference_depth_share: float = 0.0  # of a feature point's pull along its line of sight
-    # placing and laying the reference (its depth is the range surface's at its pixel, which
-    # at the nose's base is the upper lip's behind it: `frame_fit.sight_pull`); later frames
-    # hold the reference's offsets from the points, so a steady depth bias cancels there
+    # placing and laying a capture's reference (its depth is the range surface's at its pixel,
+    # at the nose's base the upper lip's behind it: `frame_fit.sight_pull`); later frames hold
+    # the reference's offsets from the points, so a steady depth bias cancels there
     reference_feature_weight: float = 1.0  # the annotated first-frame points on a face's shape
     reference_tight: tuple[str, ...] = ()  # feature points it follows at feature_weight instead
     skin_weight: float = 4.0  # skin points tracked in the texture (or by flow, at the mouth)
@@ -90,7 +90,8 @@ class RegistrationParams:
     reference: AsapParams = AsapParams(iterations=15)  # laying the generic model on the first
     shape_modes: int = 30  # modes of the neutral shape model placed first (0: generic model)
     shape_noise_mm: float = 1.0  # its fit's tolerance at a point or a tangent plane
-    shape_robust_mm: float | None = 0.5  # planes farther from its fit weigh less (Huber)
+    shape_robust_mm: float | None = 0.5  # planes farther from its fit weigh less (Huber;
+    # along camera rays: a capture's range surface, wrong where the stripes miss the skin)
     min_facing: float = 0.3  # cosine between a vertex normal and its ray, to be drawn along it
     dense_smoothness: float = 2.0  # weight of the Laplacian of the dense refinement
     dense_prior: float = 0.2  # pull of the dense refinement toward the upsampled coarse fit

@@ -239,17 +239,19 @@ def fit_reference(
     if shape is None and params.shape_modes > 0:
         shape = population_shape_model(params.shape_modes)
     planes = tangent_planes(surface, model.coarse_faces, params.min_facing)
-    # along camera rays the planes hold the pose too; a scan's closest-point surface leaves
-    # it the points' (on the real test scan the planes' pose folded the nose's sides)
+    # along camera rays a point's depth is the surface's at its pixel, the planes hold the
+    # pose too, and those the stripes got wrong weigh less; a scan's closest-point surface
+    # is fitted as before (on the real test scan the planes' pose folded the nose's sides)
+    rays = surface.along_rays
+    depth = params.reference_depth_share if rays else 1.0
     placed = place_model(
-        model, feature_targets, neutral, shape, planes, params.shape_noise_mm,
-        params.reference_depth_share, params.shape_robust_mm, surface.along_rays,
+        model, feature_targets, neutral, shape, planes, params.shape_noise_mm, depth,
+        params.shape_robust_mm if rays else None, rays,
     )  # fmt: skip
     generic = neutral is None and shape is None
     # a face's own shape: laid as a frame, its points followed loosely (a hand annotation)
     lay_on = params.reference if generic else params.frame
     weight = params.feature_weight if generic else reference_weights(model, params)
-    depth = params.reference_depth_share
     laid = fit.coarse(placed, feature_targets, surface, None, lay_on, None, weight, depth)
     detail = None
     if params.dense_detail:
