@@ -334,6 +334,39 @@ def test_an_lk_track_far_from_the_flows_has_slid_and_the_flows_replaces_it(slid_
     )
 
 
+@pytest.mark.parametrize("skin_px", [0.0, 12.0])
+def test_parted_tracks_keep_the_one_that_looks_like_its_skin(skin_px):
+    """A textured plane at 600 mm whose image moves `skin_px` right; LK says 12 px, the flow
+    0: 12 mm apart, so one slid. By appearance the one on the moved skin is kept (LK's where
+    the skin moved, the flow's where it did not); without, always the flow's."""
+    model = generic_model()
+    facing = model.coarse_vertices.astype(np.float64) * [-1, 1, -1] + [0, 0, 600]
+    mouth = np.isin(np.arange(len(facing)), model.coarse_regions["mouth"])
+    mouth &= ~np.isin(np.arange(len(facing)), model.coarse_features)
+    surface = RaysAt600()
+    grey = cv2.GaussianBlur(np.random.default_rng(4).uniform(0, 255, (240, 640)), (0, 0), 2.0)
+    first = np.repeat(np.clip(grey, 0, 255).astype(np.uint8)[..., None], 3, axis=2)
+    images = [first, np.roll(first, int(skin_px), axis=1)]
+
+    def lk(images, pixels):
+        return np.stack([pixels, pixels + [12.0, 0.0]])
+
+    def flow(images, pixels):
+        return np.stack([pixels, pixels])
+
+    def moved(by_appearance):
+        skin = texture_skin_tracker(
+            model, [surface] * 2, surface.K, images, lk, flow, 8.0, ("mouth",), stabilized=(),
+            by_appearance=by_appearance,
+        )(facing, 0, still(2))  # fmt: skip
+        tracked = np.isfinite(skin[1]).all(axis=1) & mouth
+        assert tracked.sum() > 10
+        return (skin[1] - skin[0])[tracked, 0]
+
+    np.testing.assert_allclose(moved(True), skin_px, atol=1e-9)
+    np.testing.assert_allclose(moved(False), 0.0, atol=1e-9)
+
+
 def test_lips_are_pulled_across_their_edges_and_free_along_the_lip_line():
     """Vertex 0 has a hole's edge agreeing with the opening's, 1 one 10 mm across it (merged
     with a hole above the lip), 2 the opening alone, 3 the hole's edge alone."""
