@@ -104,15 +104,7 @@ class ShapeModel:
             placed = shape @ R.T + t
             centre = placed.mean(axis=0)
             modes = np.einsum("kvd,ed->kve", self.modes, R)
-            # x_v = base_v + modes_v c + w x (placed_v - centre) + s: unknowns (c, w, s)
-            lever = placed - centre
-            turn = np.zeros((len(placed), 3, 3))  # w x q = -[q]x w
-            turn[:, 0, 1], turn[:, 0, 2], turn[:, 1, 2] = lever[:, 2], -lever[:, 1], lever[:, 0]
-            turn -= np.transpose(turn, (0, 2, 1))
-            J = np.concatenate(
-                [np.transpose(modes, (1, 2, 0)), turn, np.broadcast_to(np.eye(3), turn.shape)],
-                axis=2,
-            )[:, :, :unknowns]  # (V, 3, k + 6): without the pose's columns if it is the points'
+            J = _placement_jacobian(modes, placed - centre)[:, :, :unknowns]
             base = self.mean @ R.T + t
             A = [np.einsum("lcd,ldu->lcu", across, J[on]).reshape(-1, unknowns)]
             b = [np.einsum("lcd,ld->lc", across, y - base[on]).ravel()]
@@ -135,6 +127,17 @@ class ShapeModel:
             else:
                 R, t = weighted_kabsch(shape[on], y, np.ones(len(y)))
         return shape @ R.T + t
+
+
+def _placement_jacobian(modes: np.ndarray, lever: np.ndarray) -> np.ndarray:
+    """How each vertex (V, 3, K + 6) moves with the coefficients and a small turn w and shift
+    s of the pose: x_v = base_v + modes_v c + w x lever_v + s, `modes` (K, V, 3) in the
+    targets' frame, `lever` (V, 3) each vertex from the turn's centre."""
+    turn = np.zeros((len(lever), 3, 3))  # w x q = -[q]x w
+    turn[:, 0, 1], turn[:, 0, 2], turn[:, 1, 2] = lever[:, 2], -lever[:, 1], lever[:, 0]
+    turn -= np.transpose(turn, (0, 2, 1))
+    shift = np.broadcast_to(np.eye(3), turn.shape)
+    return np.concatenate([np.transpose(modes, (1, 2, 0)), turn, shift], axis=2)
 
 
 def learn_shape_model(neutrals: np.ndarray, n_modes: int, align: bool = False) -> ShapeModel:
