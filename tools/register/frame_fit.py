@@ -27,6 +27,7 @@ from gem3d.tools.face.pose import robust_rigid_fit, umeyama
 from gem3d.tools.face.topology import FaceModel
 
 from .asap import AsapFit, AsapParams, SurfaceTargets
+from .lines_of_sight import sight_pull
 from .params import RegistrationParams, Surface
 from .shape_model import ShapeModel
 
@@ -104,18 +105,6 @@ def turned_away(vertices: np.ndarray, normals: np.ndarray, min_facing: float) ->
     `min_facing`: a surface matched along camera rays meets them elsewhere, if at all."""
     sight = vertices / np.linalg.norm(vertices, axis=1, keepdims=True)
     return (normals * sight).sum(axis=1) > -min_facing
-
-
-def sight_pull(points: np.ndarray, depth_share: float) -> np.ndarray:
-    """Pulls (n, 3, 3) toward image points lifted onto the range data (n, 3, camera frame):
-    whole across each one's line of sight, `depth_share` of it along. A point's image
-    position is tracked; its depth is the range surface's at that pixel, which the vertex's
-    own tangent plane already draws it onto where it faces the camera, and which is another
-    surface's where it does not (the nose's underside, seen edge-on, takes the upper lip's
-    depth behind it)."""
-    sight = points / np.linalg.norm(points, axis=1, keepdims=True)
-    along = sight[:, :, None] * sight[:, None, :]
-    return np.eye(3) - (1.0 - depth_share) * along
 
 
 def tangent_planes(surface: Surface, faces: np.ndarray, min_facing: float) -> SurfaceTargets:

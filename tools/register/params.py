@@ -67,8 +67,8 @@ class RegistrationParams:
     feature_weight: float = 20.0  # tracked feature points
     reference_depth_share: float = 0.0  # of a feature point's pull along its line of sight
     # placing and laying a capture's reference (its depth is the range surface's at its pixel,
-    # at the nose's base the upper lip's behind it: `frame_fit.sight_pull`); later frames hold
-    # the reference's offsets from the points, so a steady depth bias cancels there
+    # at the nose's base the upper lip's behind it: `lines_of_sight`); later frames hold the
+    # reference's offsets from the points, so a steady depth bias cancels there
     reference_feature_weight: float = 1.0  # the annotated first-frame points on a face's shape
     reference_tight: tuple[str, ...] = ()  # feature points it follows at feature_weight instead
     skin_weight: float = 4.0  # skin points tracked in the texture (or by flow, at the mouth)

@@ -29,6 +29,7 @@ from gem3d.tools.face.topology import generic_model
 from gem3d.tools.synth.identity import neutral_face, sample_identity
 
 from .asap import SurfaceTargets
+from .lines_of_sight import sight_pull
 
 POPULATION_SEED = 20_070_101  # the default population's own stream, apart from any preset's
 POPULATION_SIZE = 300
@@ -65,7 +66,7 @@ class ShapeModel:
         `iterations` on the points alone, its vertices on the surface's tangent
         `planes`, each within `noise_mm`, its coefficients within the population's spread;
         with `planes`, a point's offset along its line of sight from the camera (at the
-        origin) counts `depth_share` of the rest (`frame_fit.sight_pull`), and a plane
+        origin) counts `depth_share` of the rest (`lines_of_sight.sight_pull`), and a plane
         farther than `robust_mm` from the face as it stands weighs less (Huber's weights:
         the range data's nose and mouth are off where the stripes miss them).
 
@@ -91,11 +92,7 @@ class ShapeModel:
         R, t = weighted_kabsch(shape[on], y, np.ones(len(y))) if start is None else start
         if planes is None:
             return shape @ R.T + t
-        sight = y / np.linalg.norm(y, axis=1, keepdims=True)
-        depth = np.sqrt(depth_share) * sight[:, :, None] * sight[:, None, :]
-        across = (
-            np.eye(3) - sight[:, :, None] * sight[:, None, :] + depth
-        )  # P: P^T P is `sight_pull`
+        across = sight_pull(y, np.sqrt(depth_share))  # P, with P^T P the pull of `depth_share`
         unknowns = k + 6 if pose_from_planes else k
         prior = np.zeros((unknowns, unknowns))
         prior[:k, :k] = np.diag((noise_mm / self.sd) ** 2)

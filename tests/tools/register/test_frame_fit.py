@@ -10,7 +10,6 @@ from gem3d.tools.face.topology import generic_model, triangulate
 from gem3d.tools.register.frame_fit import (
     dense_interpolation,
     place_model,
-    sight_pull,
     tangent_planes,
     vertex_normals,
 )
@@ -100,17 +99,6 @@ def test_the_mouths_dense_vertices_follow_a_narrow_bump_closer_biharmonically():
     outside = np.setdiff1d(np.arange(len(dense)), mouth)
     np.testing.assert_allclose(smooth[outside].toarray(), bilinear[outside].toarray())
     assert (dense_interpolation(model) != bilinear).nnz == 0  # no regions: the patches alone
-
-
-def test_a_sight_pull_holds_across_the_line_of_sight_and_a_share_along_it():
-    points = np.array([[10.0, -20.0, 700.0], [0.0, 0.0, 650.0]])
-    sight = points / np.linalg.norm(points, axis=1, keepdims=True)
-    across = np.cross(sight, [0.0, 1.0, 0.0])
-    np.testing.assert_allclose(sight_pull(points, 1.0), np.broadcast_to(np.eye(3), (2, 3, 3)))
-    for share in (0.0, 0.3):
-        W = sight_pull(points, share)
-        np.testing.assert_allclose(np.einsum("nab,nb->na", W, sight), share * sight, atol=1e-12)
-        np.testing.assert_allclose(np.einsum("nab,nb->na", W, across), across, atol=1e-12)
 
 
 class _TruthAlongRays:

@@ -1,0 +1,20 @@
+"""A feature point's pull when its depth is the range surface's at its pixel.
+
+A point's image position is tracked; its depth is the range surface's at that pixel, which
+the vertex's own tangent plane already draws it onto where it faces the camera, and which is
+another surface's where it does not (the nose's underside, seen edge-on, takes the upper
+lip's depth behind it). So the pull is whole across the point's line of sight and only a
+share of it along.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def sight_pull(points: np.ndarray, depth_share: float) -> np.ndarray:
+    """Pulls (n, 3, 3) toward points (n, 3, camera frame, the camera at the origin): whole
+    across each one's line of sight, `depth_share` of it along (1: the identity)."""
+    sight = points / np.linalg.norm(points, axis=1, keepdims=True)
+    along = sight[:, :, None] * sight[:, None, :]
+    return np.eye(3) - (1.0 - depth_share) * along
