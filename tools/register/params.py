@@ -92,6 +92,8 @@ class RegistrationParams:
     shape_noise_mm: float = 1.0  # its fit's tolerance at a point or a tangent plane
     shape_robust_mm: float | None = 0.5  # planes farther from its fit weigh less (Huber;
     # along camera rays: a capture's range surface, wrong where the stripes miss the skin)
+    stripe_bias: bool = True  # a capture's reference fitted to its range surface with the
+    # surface's bias between the stripes, predicted on the face first placed, taken out
     min_facing: float = 0.3  # cosine between a vertex normal and its ray, to be drawn along it
     dense_smoothness: float = 2.0  # weight of the Laplacian of the dense refinement
     dense_prior: float = 0.2  # pull of the dense refinement toward the upsampled coarse fit

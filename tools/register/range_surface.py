@@ -118,6 +118,10 @@ class RangeSurface:
         (:func:`along_stripe_residuals`), mm; NaN where it could not be checked.
     nodes : ndarray of shape (k, 2), float64
         RBF centres, ray coordinates ``q`` (mm at ``z_ref``).
+    node_counts : ndarray of shape (k,), float64
+        Each node's number of points.
+    params : RangeSurfaceParams
+        The settings it was fitted with.
     max_gap_mm, max_extrapolation_mm : float
         :class:`RangeSurfaceParams`' ``max_gap`` and ``max_extrapolation`` in mm at
         ``z_ref``.
@@ -129,6 +133,8 @@ class RangeSurface:
     inliers: np.ndarray
     residuals: np.ndarray
     nodes: np.ndarray
+    node_counts: np.ndarray
+    params: RangeSurfaceParams
     max_gap_mm: float
     max_extrapolation_mm: float
     _rbf: RBFInterpolator
@@ -347,7 +353,7 @@ def fit_range_surface(
     if params.reject_outliers:
         inliers = _robust_inliers(residuals, inliers, params)
     keys = _node_keys(q[:, 1], stripe, inliers, params)
-    rbf, nodes = _fit_nodes(q, z, keys, inliers, params)
+    rbf, nodes, count = _fit_nodes(q, z, keys, inliers, params)
     return RangeSurface(
         intrinsics=intrinsics,
         z_ref=z_ref,
@@ -355,6 +361,8 @@ def fit_range_surface(
         inliers=inliers,
         residuals=residuals,
         nodes=nodes,
+        node_counts=count,
+        params=params,
         max_gap_mm=params.max_gap * spacing,
         max_extrapolation_mm=params.max_extrapolation * spacing,
         _rbf=rbf,
@@ -469,13 +477,20 @@ def along_stripe_residuals(
 
 def _fit_nodes(
     q: np.ndarray, z: np.ndarray, keys: np.ndarray, inliers: np.ndarray, params: RangeSurfaceParams
-) -> tuple[RBFInterpolator, np.ndarray]:
-    """Bin the inliers into nodes and fit the RBF through them."""
+) -> tuple[RBFInterpolator, np.ndarray, np.ndarray]:
+    """Bin the inliers into nodes and fit the RBF through them (and the nodes' point counts)."""
     nodes, depth, count = _nodes(q[inliers], z[inliers], keys[inliers])
     if len(nodes) < 3:
         raise ValueError(f"too few range points left to fit a surface ({len(nodes)} nodes)")
+    return node_rbf(nodes, depth, count, params), nodes, count
+
+
+def node_rbf(
+    nodes: np.ndarray, depth: np.ndarray, count: np.ndarray, params: RangeSurfaceParams
+) -> RBFInterpolator:
+    """The smoothing RBF through nodes (k, 2) at depths (k,), each made of `count` points."""
     neighbors = params.neighbors if params.neighbors and params.neighbors < len(nodes) else None
-    rbf = RBFInterpolator(
+    return RBFInterpolator(
         nodes,
         depth,
         neighbors=neighbors,
@@ -483,7 +498,6 @@ def _fit_nodes(
         kernel=params.kernel,
         degree=1,
     )
-    return rbf, nodes
 
 
 def _nodes(q: np.ndarray, z: np.ndarray, keys: np.ndarray):

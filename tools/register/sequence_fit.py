@@ -37,9 +37,11 @@ from .lip_order import LipColumns, out_of_order
 from .lip_rim import HoleExits, LipRim
 from .mouth_opening import LipEdges
 from .params import OpeningFinder, RegistrationParams, SkinReacquirer, SkinTracker, Surface
+from .range_surface import RangeSurface
 from .shape_model import ShapeModel, population_shape_model
 from .skin_reacquire import ReacquireParams
 from .skin_tracking import SkinTrackingParams, facing_camera
+from .stripe_bias import DebiasedSurface
 from .surface_icp import surface_icp
 
 REASON = {name: code for code, name in enumerate(current_schema().enums["frame_reason"])}
@@ -244,10 +246,19 @@ def fit_reference(
     # is fitted as before (on the real test scan the planes' pose folded the nose's sides)
     rays = surface.along_rays
     depth = params.reference_depth_share if rays else 1.0
-    placed = place_model(
-        model, feature_targets, neutral, shape, planes, params.shape_noise_mm, depth,
-        params.shape_robust_mm if rays else None, rays,
+    place = partial(
+        place_model, model, feature_targets, neutral, shape, noise_mm=params.shape_noise_mm,
+        depth_share=depth, robust_mm=params.shape_robust_mm if rays else None,
+        pose_from_planes=rays,
     )  # fmt: skip
+    placed = place(planes=planes)
+    if rays and params.stripe_bias and isinstance(surface, RangeSurface):
+        # the surface's bias between its stripes, as it would be on the face just placed
+        face = fit.upsample @ placed + generic_detail(
+            model, fit.upsample, head_frame(model, placed)[0]
+        )
+        surface = DebiasedSurface.of(surface, face, model.dense_faces)
+        placed = place(planes=tangent_planes(surface, model.coarse_faces, params.min_facing))
     generic = neutral is None and shape is None
     # a face's own shape: laid as a frame, its points followed loosely (a hand annotation)
     lay_on = params.reference if generic else params.frame
