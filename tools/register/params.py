@@ -92,8 +92,9 @@ class RegistrationParams:
     shape_noise_mm: float = 1.0  # its fit's tolerance at a point or a tangent plane
     shape_robust_mm: float | None = 0.5  # planes farther from its fit weigh less (Huber;
     # along camera rays: a capture's range surface, wrong where the stripes miss the skin)
-    stripe_bias: bool = True  # a capture's reference fitted to its range surface with the
-    # surface's bias between the stripes, predicted on the face first placed, taken out
+    stripe_bias_rounds: int = 2  # a capture's reference placed again on its range surface
+    # with the surface's bias between the stripes, predicted on the face last placed, taken out
+    # (`stripe_bias`; 0: not), then laid and fitted on that surface
     min_facing: float = 0.3  # cosine between a vertex normal and its ray, to be drawn along it
     dense_smoothness: float = 2.0  # weight of the Laplacian of the dense refinement
     dense_prior: float = 0.2  # pull of the dense refinement toward the upsampled coarse fit

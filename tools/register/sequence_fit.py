@@ -235,8 +235,10 @@ def fit_reference(
     """The coarse and dense fit of a video's reference frame (its first with geometry): the
     subject's neutral (else the shape model's most probable face, else the generic model)
     placed on the frame's 3D feature points (L, 3), laid onto its surface (each vertex's
-    neighbourhood kept similar), then fitted as every frame. `shape` None: the synthetic
-    population's (`params.shape_modes` modes, none if 0)."""
+    neighbourhood kept similar), then fitted as every frame; a capture's range surface with
+    its bias between the stripes taken out, as it is on the face placed (`stripe_bias`),
+    the face placed again on it first. `shape` None: the synthetic population's
+    (`params.shape_modes` modes, none if 0)."""
     params = fit.params
     if shape is None and params.shape_modes > 0:
         shape = population_shape_model(params.shape_modes)
@@ -252,13 +254,16 @@ def fit_reference(
         pose_from_planes=rays,
     )  # fmt: skip
     placed = place(planes=planes)
-    if rays and params.stripe_bias and isinstance(surface, RangeSurface):
-        # the surface's bias between its stripes, as it would be on the face just placed
-        face = fit.upsample @ placed + generic_detail(
-            model, fit.upsample, head_frame(model, placed)[0]
-        )
-        surface = DebiasedSurface.of(surface, face, model.dense_faces)
-        placed = place(planes=tangent_planes(surface, model.coarse_faces, params.min_facing))
+    if rays and isinstance(surface, RangeSurface):
+        captured = surface
+        for _ in range(params.stripe_bias_rounds):
+            # the surface's bias between its stripes, as it would be on the face just placed
+            face = fit.upsample @ placed + generic_detail(
+                model, fit.upsample, head_frame(model, placed)[0]
+            )
+            surface = DebiasedSurface.of(captured, face, model.dense_faces)
+            planes = tangent_planes(surface, model.coarse_faces, params.min_facing)
+            placed = place(planes=planes)
     generic = neutral is None and shape is None
     # a face's own shape: laid as a frame, its points followed loosely (a hand annotation)
     lay_on = params.reference if generic else params.frame

@@ -2,11 +2,20 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
+import pytest
+from scipy.interpolate import LinearNDInterpolator
 
 from gem3d.tools.capture.rig import default_rig
+from gem3d.tools.face.topology import generic_model
+from gem3d.tools.register.frame_fit import vertex_normals
+from gem3d.tools.register.params import RegistrationParams
 from gem3d.tools.register.range_surface import fit_range_surface
+from gem3d.tools.register.sequence_fit import fit_reference, frame_fit
 from gem3d.tools.register.stripe_bias import DebiasedSurface, stripe_bias
+from gem3d.tools.synth import population
 
 INTR = default_rig().camera_field(0)
 COLUMNS = np.arange(150.0, 491.0, 11.0)  # stripes ~5 mm apart at 700 mm
@@ -92,3 +101,39 @@ def test_project_onto_meets_the_rays_on_the_debiased_depth() -> None:
     uv = points[:, :2] / points[:, 2:]
     np.testing.assert_allclose(on[:, :2] / on[:, 2:], uv, atol=1e-12)
     np.testing.assert_allclose(on[:, 2], debiased.depth_on_rays(uv))
+
+
+def _stripe_capture_of(face: np.ndarray, faces: np.ndarray):
+    """Exact range points of a posed face mesh on vertical stripes 5 mm apart at its depth
+    (each ray's depth interpolated on the mesh's seen side), and their range surface."""
+    seen = (vertex_normals(face, faces) * face).sum(axis=1) < 0
+    depth = LinearNDInterpolator(face[seen, :2] / face[seen, 2:], face[seen, 2])
+    lo, hi = INTR.project(face[seen]).min(axis=0), INTR.project(face[seen]).max(axis=0)
+    step = 5.0 / np.median(face[:, 2]) * INTR.matrix[0, 0]
+    x, y = np.meshgrid(np.arange(lo[0], hi[0], step), np.arange(lo[1], hi[1], 0.5))
+    pixels = np.column_stack([x.ravel(), y.ravel()])
+    boundary = np.broadcast_to(np.arange(x.shape[1]), x.shape).ravel()
+    uv = INTR.undistort_points(pixels)
+    z = depth(uv)
+    hit = np.isfinite(z)
+    points = np.column_stack([uv, np.ones(len(uv))])[hit] * z[hit, None]
+    return fit_range_surface(points, pixels[hit], INTR, boundary=boundary[hit])
+
+
+@pytest.mark.parametrize("subject", ["S01", "S02"])
+def test_a_reference_placed_again_without_the_bias_is_nearer_the_face(subject: str) -> None:
+    """Synthetic neutrals facing the camera at 650 mm, their true feature points given: the
+    reference fitted on the stripes' surface as it is, and with its bias taken out."""
+    model = generic_model()
+    plan = population.Plan(population.PRESETS["quick"], 7)
+    neutral = population.subject(plan, subject, model).neutral.astype(np.float64)
+    face = neutral @ np.diag([1.0, -1.0, -1.0]) + (0.0, 0.0, 650.0)
+    surface = _stripe_capture_of(face, model.dense_faces)
+    coarse = face[model.coarse_to_dense]
+    points = coarse[model.coarse_features]
+    error = {}
+    for rounds in (0, 2):
+        fit = frame_fit(model, replace(RegistrationParams(), stripe_bias_rounds=rounds))
+        fitted, _ = fit_reference(model, fit, surface, points)
+        error[rounds] = np.sqrt(np.mean(np.sum((fitted - coarse) ** 2, axis=1)))
+    assert error[2] < 0.8 * error[0]
