@@ -32,7 +32,7 @@ def stripe_bias(
 ) -> Callable[[np.ndarray], np.ndarray]:
     """The surface's depth bias (mm, + deeper than the skin) as a function of ray coordinates
     q (m, 2) (mm at `surface.z_ref`), for a face like the mesh `face` (n, 3, camera frame;
-    quad or triangle `faces`): the face's depth at the surface's nodes, smoothed as the
+    quad `faces`): the face's depth at the surface's nodes, smoothed as the
     capture's nodes were, minus the face's own depth. Zero off the face's seen side; at a
     node beyond it the capture's own depth stands in, so the edge is smoothed alike."""
     normals = vertex_normals(face, faces)
@@ -47,12 +47,12 @@ def stripe_bias(
         surface.nodes[keep], at_nodes[keep], surface.node_counts[keep], surface.params
     )
 
-    def bias(rays: np.ndarray) -> np.ndarray:
-        own = depth(rays)
-        out = np.zeros(len(rays))
+    def bias(at: np.ndarray) -> np.ndarray:
+        own = depth(at)
+        out = np.zeros(len(at))
         on = np.isfinite(own)
         if np.any(on):
-            out[on] = smoothed(rays[on]) - own[on]
+            out[on] = smoothed(at[on]) - own[on]
         return out
 
     return bias
