@@ -5,7 +5,8 @@ KeyboardInterrupt) wherever the program is, so that every writer on the way out 
 temporary file; later ones are ignored while it unwinds and reports. Where Python cannot
 raise it (a weakref or garbage-collector callback, a __del__: it prints "Exception ignored" and
 goes on), it is swallowed silently and raised again a moment later, back in the program's own
-code. A signal the parent shell ignores (SIGINT for a background job) stays ignored. This
+code; what a destructor raises after it (an object it cut short) is not printed. A signal
+the parent shell ignores (SIGINT for a background job) stays ignored. This
 module imports nothing heavy, so that the handlers are in place before numpy and h5py load.
 """
 
@@ -71,7 +72,9 @@ def _swallowed(exc: BaseException | None) -> bool:
 
 
 def _on_unraisable(info: Any) -> None:
-    if not _swallowed(info.exc_value):
+    # after an interrupt, a __del__ of an object whose construction it cut short fails too
+    # (llvmlite's, while numba compiles): the command is already stopping with its one line
+    if not _swallowed(info.exc_value) and _received is None:
         _unraisable(info)
 
 

@@ -118,3 +118,21 @@ def test_ctrl_c_stops_a_build_and_its_workers(mini, tmp_path):
     assert_interrupted(probe, signal.SIGINT, NOTHING)
     assert group_gone(probe.pid)
     assert digest(captures) == before
+
+
+def test_a_destructor_failing_after_an_interrupt_is_not_printed(monkeypatch):
+    """An interrupt cut an object's construction short; its __del__ then fails (llvmlite's
+    while numba compiles): the command is stopping with its one line, that is not printed.
+    Before any interrupt the same failure is reported as Python would."""
+    import types
+
+    from gem3d.tools.cli import signals
+
+    shown = []
+    monkeypatch.setattr(signals, "_unraisable", shown.append)
+    info = types.SimpleNamespace(exc_value=AttributeError("_as_parameter_"))
+    signals._on_unraisable(info)
+    assert shown == [info]
+    monkeypatch.setattr(signals, "_received", 15)
+    signals._on_unraisable(info)
+    assert shown == [info]
