@@ -38,6 +38,7 @@ Queries return NaN where the surface is not valid.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -186,10 +187,7 @@ class RangeSurface:
             The surface point seen through the same pixel, mm; NaN rows where the surface
             is not valid or ``Z <= 0``.
         """
-        p = _as_2d(points, 3)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            uv = p[:, :2] / np.where(p[:, 2:] > 0, p[:, 2:], np.nan)
-        return _on_rays(uv, self.depth_on_rays(uv))
+        return met_on_rays(points, self.depth_on_rays)
 
     def depth_on_rays(self, uv: np.ndarray) -> np.ndarray:
         """Depth of the surface on rays given by their undistorted direction.
@@ -528,6 +526,18 @@ def _robust_inliers(
     threshold = max(params.outlier_k * scale, params.min_outlier_mm)
     with np.errstate(invalid="ignore"):
         return inliers & np.isfinite(r) & (r <= threshold)
+
+
+def met_on_rays(
+    points: np.ndarray, depth_on_rays: Callable[[np.ndarray], np.ndarray]
+) -> np.ndarray:
+    """The point (m, 3) on each point's camera ray (points (m, 3), camera frame) at the depth
+    `depth_on_rays` gives that ray ((X / Z, Y / Z) (m, 2) -> Z (m,)); NaN rows where it gives
+    none or ``Z <= 0``."""
+    p = _as_2d(points, 3)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        uv = p[:, :2] / np.where(p[:, 2:] > 0, p[:, 2:], np.nan)
+    return _on_rays(uv, depth_on_rays(uv))
 
 
 def _on_rays(uv: np.ndarray, z: np.ndarray) -> np.ndarray:

@@ -24,7 +24,7 @@ import numpy as np
 from scipy.interpolate import LinearNDInterpolator
 
 from .frame_fit import vertex_normals
-from .range_surface import RangeSurface, node_rbf
+from .range_surface import RangeSurface, met_on_rays, node_rbf
 
 
 def stripe_bias(
@@ -82,10 +82,4 @@ class DebiasedSurface:
 
     def project_onto(self, points: np.ndarray) -> np.ndarray:
         """The surface point on each point's camera ray (m, 3); NaN rows where none."""
-        p = np.atleast_2d(np.asarray(points, np.float64))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            uv = p[:, :2] / np.where(p[:, 2:] > 0, p[:, 2:], np.nan)
-        z = np.full(len(p), np.nan)
-        fine = np.isfinite(uv).all(axis=1)
-        z[fine] = self.depth_on_rays(uv[fine])
-        return np.column_stack([uv, np.ones(len(uv))]) * z[:, None]
+        return met_on_rays(points, self.depth_on_rays)
