@@ -54,7 +54,7 @@ from .sequence_fit import (
 from .shape_model import ShapeModel
 from .skin_flow import FILL, FlowParams, flow_tracks
 from .skin_reacquire import ReacquireParams, local_affines, reacquire
-from .skin_tracking import SkinTrackingParams, track_skin
+from .skin_tracking import SkinTrackingParams, SkinTracks, track_skin
 from .stabilized import ImageTracker, StabilizedVideo, Stabilizer
 from .tracking import (
     TrackerParams,
@@ -137,6 +137,7 @@ def texture_skin_tracker(
     untracked: np.ndarray | None = None,
     stabilized: tuple[str, ...] = ("lk",),
     by_appearance: bool = False,
+    sighted: tuple[str, ...] = (),
 ) -> SkinTracker:
     """The skin tracker of a video's texture images seen by `intrinsics`: `track(images, p)`
     follows pixels (m, 2) of the first of `images` through the rest (len(images), m, 2), NaN
@@ -148,6 +149,7 @@ def texture_skin_tracker(
     in `stabilized` ("lk", "flow") run on the images seen from the reference's pose, the
     head's rigid motion undone (`gem3d.tools.register.stabilized`; by default LK only: with
     the flow stabilized as well, the development seeds' worst videos' mouths came out worse).
+    Only the `sighted` regions' skin keeps its lines of sight (`SkinTracks.sights`).
 
     The flow's tracks skip the check against their neighbours' motion: a flow field is smooth
     by construction, and where a laugh stretches the lips neighbours rightly differ by more
@@ -160,11 +162,12 @@ def texture_skin_tracker(
         np.arange(n), [v for k in fill if k != "features" for v in model.coarse_regions[k]]
     )
     filled = np.where(is_feature, "features" in fill, in_regions) & ~skipped
+    unsighted = ~np.isin(np.arange(n), [v for k in sighted for v in model.coarse_regions[k]])
     smooth = SkinTrackingParams(neighbour_px=np.inf)
     if unknown := set(stabilized) - {"lk", "flow"}:
         raise ValueError(f"stabilized: unknown trackers {sorted(unknown)} (lk, flow)")
 
-    def skin(reference: np.ndarray, ref: int, motion: np.ndarray) -> np.ndarray:
+    def skin(reference: np.ndarray, ref: int, motion: np.ndarray) -> SkinTracks:
         normals = vertex_normals(reference, model.coarse_faces)
         images = textures[ref:]
         plain = steady = partial(_on_images, images)
@@ -174,13 +177,15 @@ def texture_skin_tracker(
         if stabilizer is not None:
             steady = StabilizedVideo.of(images, stabilizer, motion[ref:]).track
         lk_on, flow_on = (steady if k in stabilized else plain for k in ("lk", "flow"))
-        tracked = track_skin(
+        lk = track_skin(
             partial(lk_on, track), surfaces, intrinsics, reference, normals, ref, laplacian,
             is_feature | skipped,
         )  # fmt: skip
+        tracked, sights = lk
+        sights[:, unsighted] = np.nan
         if flow is None:
-            return tracked
-        flowed = track_skin(
+            return lk
+        flowed, flowed_sights = track_skin(
             partial(flow_on, flow), surfaces, intrinsics, reference, normals, ref, laplacian,
             ~filled, smooth,
         )  # fmt: skip
@@ -188,9 +193,10 @@ def texture_skin_tracker(
             slid = np.linalg.norm(tracked - flowed, axis=2) > slip_mm
         if by_appearance:
             slid &= ~looks_kept(reference, ref, tracked, flowed, slid)
-        lost = ~np.isfinite(tracked).all(axis=2) | slid
-        tracked[lost] = flowed[lost]
-        return tracked
+        lost = ~(np.isfinite(tracked).all(axis=2) | np.isfinite(sights).all(axis=2)) | slid
+        flowed_sights[:, unsighted] = np.nan
+        tracked[lost], sights[lost] = flowed[lost], flowed_sights[lost]
+        return SkinTracks(tracked, sights)
 
     def looks_kept(reference, ref, tracked, flowed, parted) -> np.ndarray:
         """Where the two tracks parted (T, V) bool, those whose LK track looks more like
@@ -338,7 +344,7 @@ def register_video(
     skin = texture_skin_tracker(
         model, surfaces, intrinsics, textures, lambda images, p: track_points(images, p)[0],
         flow, params.lk_slip_mm, params.flow.fill if params.flow else (), rims,
-        params.stabilized, params.slip_by_appearance,
+        params.stabilized, params.slip_by_appearance, params.sight_regions,
     )  # fmt: skip
     again = texture_skin_reacquirer(model, surfaces, intrinsics, textures, params.reacquire)
     opening = texture_opening_finder(model, intrinsics, textures)

@@ -251,14 +251,16 @@ class FrameFit:
         feature_weight: float | np.ndarray | None = None,
         detail: np.ndarray | None = None,
         depth_share: float = 1.0,
+        skin_sights: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """The coarse and dense fit of one frame; `skin_targets` (n, 3), NaN rows where
         none, are vertices' skin points tracked in the texture, `lips` the pulls on the lip
         vertices; `feature_weight` None: `params.feature_weight` (one weight, or one per
-        feature point (L,)); `detail` as in `dense`; `depth_share` as in `coarse`."""
+        feature point (L,)); `detail` as in `dense`; `depth_share` and `skin_sights` as in
+        `coarse`."""
         coarse = self.coarse(
             prior, feature_targets, surface, skin_targets, self.params.frame, lips,
-            feature_weight, depth_share,
+            feature_weight, depth_share, skin_sights,
         )  # fmt: skip
         return coarse, self.dense(coarse, surface, detail)
 
@@ -303,14 +305,23 @@ class FrameFit:
         lips: LipPulls | None = None,
         feature_weight: float | np.ndarray | None = None,
         depth_share: float = 1.0,
+        skin_sights: np.ndarray | None = None,
     ) -> np.ndarray:
         """The coarse mesh (V, 3) fitted from `prior`, as similar to it as possible; where
         that fit moved far from `prior` (`params.refit_mm`), fitted again from it. A feature
         point pulls its vertex across its line of sight, and `depth_share` of that along it
-        where the surface is matched along camera rays (`sight_pull`)."""
+        where the surface is matched along camera rays (`sight_pull`). `skin_sights` (V, 3),
+        NaN rows where none, are the lines of sight (unit, through the camera at the origin)
+        of skin tracked in the texture where the surface has no point to lift it onto: such a
+        vertex is pulled across its line only."""
         p = self.params
         handles = np.full(prior.shape, np.nan) if skin_targets is None else skin_targets.copy()
         weights = np.tile(p.skin_weight * np.eye(3), (len(prior), 1, 1))
+        if skin_sights is not None:
+            seen = np.isfinite(skin_sights).all(axis=1) & ~np.isfinite(handles).all(axis=1)
+            d = skin_sights[seen]
+            handles[seen] = d * (d * prior[seen]).sum(axis=1, keepdims=True)
+            weights[seen] = sight_pull(d, 0.0) * p.skin_weight
         if lips is not None:
             pull_lips(handles, weights, lips, p)
         found = np.isfinite(feature_targets).all(axis=1)  # a lost one keeps the lips' pull

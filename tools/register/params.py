@@ -16,6 +16,7 @@ from .asap import AsapParams
 from .mouth_opening import LipEdges
 from .skin_flow import FlowParams
 from .skin_reacquire import ReacquireParams
+from .skin_tracking import SkinTracks
 
 
 class SkinReacquirer(Protocol):
@@ -30,10 +31,11 @@ class SkinReacquirer(Protocol):
 
 class SkinTracker(Protocol):
     """Skin points of the reference frame's coarse fit (V, 3) at frame `ref`, tracked
-    through the video: (T, V, 3) camera-frame targets, NaN where none; `motion` (T, 4, 4) is
-    the head's rigid motion of each frame since the reference (NaN where unknown)."""
+    through the video: camera-frame targets and, where the surface has none, lines of sight
+    (`SkinTracks`); `motion` (T, 4, 4) is the head's rigid motion of each frame since the
+    reference (NaN where unknown)."""
 
-    def __call__(self, reference: np.ndarray, ref: int, motion: np.ndarray) -> np.ndarray: ...
+    def __call__(self, reference: np.ndarray, ref: int, motion: np.ndarray) -> SkinTracks: ...
 
 
 class OpeningFinder(Protocol):
@@ -86,6 +88,9 @@ class RegistrationParams:
     # with the head's rigid motion undone
     lk_slip_mm: float = 8.0  # an LK mouth track this far from the flow's slid: the flow's kept
     slip_by_appearance: bool = True  # ...unless LK's looks more like its skin (`patch_match`)
+    # skin the stripes never reached pulled across its line of sight (`SkinTracks.sights`), in
+    # these regions: on the chin, jaw, cheeks and forehead, weakly textured, it made them worse
+    sight_regions: tuple[str, ...] = ("mouth", "brows", "eyes")
     frame: AsapParams = AsapParams(iterations=3)  # each frame, from the moved reference
     reference: AsapParams = AsapParams(iterations=15)  # laying the generic model on the first
     shape_modes: int = 30  # modes of the neutral shape model placed first (0: generic model)

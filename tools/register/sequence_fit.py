@@ -40,7 +40,7 @@ from .params import OpeningFinder, RegistrationParams, SkinReacquirer, SkinTrack
 from .range_surface import RangeSurface
 from .shape_model import ShapeModel, population_shape_model
 from .skin_reacquire import ReacquireParams
-from .skin_tracking import SkinTrackingParams, facing_camera
+from .skin_tracking import SkinTrackingParams, SkinTracks, facing_camera
 from .stripe_bias import DebiasedSurface
 from .surface_icp import surface_icp
 
@@ -340,7 +340,8 @@ def fit_sequence(
     params : the fit's weights
     progress : called with the number of frames just done
     skin : where the input has texture, the skin points of the reference frame's fit
-        tracked through the video (see `skin_tracking`)
+        tracked through the video, and their lines of sight where a frame's surface has no
+        point (see `skin_tracking`)
     neutral : the subject's neutral coarse mesh (V, 3) fitted by hand, any rigid frame: the
         reference frame starts from it instead of from the generic model
     shape : the neutral shape model placed on the reference frame when no `neutral` is
@@ -387,9 +388,8 @@ def fit_sequence(
     motion = rigid_motions(
         reference[features], feature_targets, surfaces, has_geometry, ref, still_skin
     )
-    tracked = np.full((n, *reference.shape), np.nan)
-    if skin is not None:
-        tracked = skin(reference, ref, motion)
+    no_skin = SkinTracks.none((n, *reference.shape))
+    tracked, sights = no_skin if skin is None else skin(reference, ref, motion)
     axes = head_frame(model, reference)[0]
     right, up = axes[:, 0], axes[:, 1]  # the head's axes in the camera frame
     rim = None
@@ -424,6 +424,7 @@ def fit_sequence(
                 lower = lost_lower_face(model, tracked[t], guess, prior, params.reacquire)
                 found = reacquire_skin(t, reference, ref, guess, lower)
                 tracked[t][lower] = found[lower]
+                sights[t][np.isfinite(tracked[t]).all(axis=1)] = np.nan
             if params.jaw_hinge:
                 prior = hinge.opened(reference, opening[t]) @ R.T + tr
             lips = LipPulls(R @ right)
@@ -452,8 +453,9 @@ def fit_sequence(
                     )
             moved_detail = None if detail is None else detail @ R.T
             coarse[t], dense[t] = fit(
-                prior, targets[t], surfaces[t], tracked[t], lips, detail=moved_detail
-            )
+                prior, targets[t], surfaces[t], tracked[t], lips, detail=moved_detail,
+                skin_sights=sights[t],
+            )  # fmt: skip
             last = t
             step(1)
     coarse, dense = bridge(coarse, has_geometry), bridge(dense, has_geometry)

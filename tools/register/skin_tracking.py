@@ -6,7 +6,9 @@ skin tangentially. Every coarse vertex the camera sees squarely on the reference
 followed through the texture by the feature tracker (pyramidal Lucas-Kanade, forward-backward
 checked), rejected where its image motion disagrees with its mesh neighbours' (a track caught
 on a neighbouring edge or drifting on weak texture), and lifted onto each frame's range
-surface: a soft target for the fit, weaker than a feature point.
+surface: a soft target for the fit, weaker than a feature point. Skin the stripes never reach
+(a mouth corner's shadow) keeps its track's line of sight instead: with no range data and no
+track it had nothing to follow a laugh's corners by.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from __future__ import annotations
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import scipy.sparse as sp
@@ -28,6 +31,21 @@ class SkinTrackingParams:
     min_facing: float = 0.3  # cosine between a vertex's normal and its line of sight
     neighbour_px: float = 3.0  # largest disagreement with the neighbours' median motion
     min_neighbours: int = 3  # tracked neighbours needed to judge a track
+
+
+class SkinTracks(NamedTuple):
+    """Skin of a mesh tracked through a video's texture, camera frame, (T, V, 3) each, NaN
+    rows where none: `points` lifted onto each frame's range surface, and for skin the
+    stripes did not reach (a mouth corner's shadow) the unit `sights` through its tracked
+    pixel, which still say where across that line the skin is."""
+
+    points: np.ndarray
+    sights: np.ndarray
+
+    @classmethod
+    def none(cls, shape: tuple[int, ...]) -> SkinTracks:
+        """No skin tracked: every row NaN, of `shape` (T, V, 3)."""
+        return cls(np.full(shape, np.nan), np.full(shape, np.nan))
 
 
 def facing_camera(vertices: np.ndarray, normals: np.ndarray, min_facing: float) -> np.ndarray:
@@ -73,24 +91,25 @@ def track_skin(
     adjacency: sp.csr_matrix,
     skip: np.ndarray,
     params: SkinTrackingParams = SkinTrackingParams(),
-) -> np.ndarray:
-    """3D targets (T, n, 3) for the reference frame's mesh (n, 3), camera frame: each vertex
-    seen squarely at frame `ref` followed through the texture and lifted onto each frame's
-    surface (objects with `point_at(pixels)`, or None); NaN where untracked, rejected, off the
-    surface or `skip` (the feature points, tracked on their own). `track` follows pixels
-    (m, 2) of frame `ref` through frames ref.. (T - ref, m, 2), NaN where lost."""
-    n_frames = len(surfaces)
-    targets = np.full((n_frames, len(reference), 3), np.nan)
+) -> SkinTracks:
+    """The skin of the reference frame's mesh (n, 3), camera frame: each vertex seen squarely
+    at frame `ref` followed through the texture and lifted onto each frame's surface (objects
+    with `point_at(pixels)`, or None); where the surface has no point there and had none at
+    frame `ref` either, its line of sight (skin seen at `ref` that leaves the surface has moved
+    into a hole, the lips over an open mouth, where its tracks misled: a disgust's rising upper
+    lip 13 mm behind); NaN where untracked, rejected or `skip` (the feature points, tracked on
+    their own).
+    `track` follows pixels (m, 2) of frame `ref` through frames ref.. (T - ref, m, 2), NaN
+    where lost."""
+    targets, sights = SkinTracks.none((len(surfaces), *reference.shape))
     start = intrinsics.project(reference)
-    on_surface = np.isfinite(surfaces[ref].point_at(start)).all(axis=1)
-    chosen = np.flatnonzero(
-        facing_camera(reference, normals, params.min_facing) & on_surface & ~skip
-    )
+    seen = np.isfinite(surfaces[ref].point_at(start)).all(axis=1)  # by the scanner, at `ref`
+    chosen = np.flatnonzero(facing_camera(reference, normals, params.min_facing) & ~skip)
     if len(chosen) == 0:
-        return targets
+        return SkinTracks(targets, sights)
     tracked = track(start[chosen])
     neighbours = ring2(adjacency)
-    for k, t in enumerate(range(ref, n_frames)):
+    for k, t in enumerate(range(ref, len(surfaces))):
         if surfaces[t] is None:
             continue
         motion = np.full((len(reference), 2), np.nan)
@@ -100,5 +119,9 @@ def track_skin(
         )
         motion[outliers] = np.nan
         keep = chosen[np.isfinite(motion[chosen]).all(axis=1)]
-        targets[t, keep] = surfaces[t].point_at(start[keep] + motion[keep])
-    return targets
+        pixels = start[keep] + motion[keep]
+        targets[t, keep] = surfaces[t].point_at(pixels)
+        unlifted = ~np.isfinite(targets[t, keep]).all(axis=1) & ~seen[keep]
+        rays = intrinsics.pixel_rays(pixels[unlifted])
+        sights[t, keep[unlifted]] = rays / np.linalg.norm(rays, axis=1, keepdims=True)
+    return SkinTracks(targets, sights)

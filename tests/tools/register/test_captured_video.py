@@ -261,17 +261,53 @@ def test_optical_flow_fills_in_only_the_mouth_skin_lk_lost():
 
     without = texture_skin_tracker(model, [surface] * 3, surface.K, NO_IMAGES, lk, stabilized=())(
         facing, 0, still(3)
-    )
+    ).points
     chosen = np.flatnonzero(np.isfinite(without[0]).all(axis=1))  # seen squarely at frame 0
     mouth_only = ("mouth",)
     skin = texture_skin_tracker(
         model, [surface] * 3, surface.K, NO_IMAGES, lk, flow, fill=mouth_only, stabilized=()
-    )(facing, 0, still(3))
+    )(facing, 0, still(3)).points
     filled = np.isfinite(skin[2]).all(axis=1) & ~np.isfinite(without[2]).all(axis=1)
     assert set(np.flatnonzero(filled)) == set(chosen) & (set(mouth) - set(kept))
     np.testing.assert_allclose(skin[2][kept], without[2][kept])  # LK's own tracks are kept
     moved = skin[2][filled] - surface.point_at(start[filled])
     np.testing.assert_allclose(moved[:, 0], 6.0, atol=1e-6)  # 6 px at 600 mm, f = 600 px
+
+
+class LeftHalfUnseen(RaysAt600):
+    """The surface at 600 mm with no point left of the image's centre (stripes lost)."""
+
+    def point_at(self, pixels: np.ndarray) -> np.ndarray:
+        points = super().point_at(pixels)
+        points[np.asarray(pixels)[:, 0] < self.K.cx] = np.nan
+        return points
+
+
+def test_only_the_sighted_regions_skin_keeps_its_lines_of_sight():
+    """Half the face has no range data: its skin is tracked, and only in the `sighted`
+    regions (here the mouth) keeps the lines of sight through its pixels; off them, and
+    where the surface has a point, none."""
+    model = generic_model()
+    facing = model.coarse_vertices.astype(np.float64) * [-1, 1, -1] + [0, 0, 600]
+    surface = LeftHalfUnseen()
+    mouth = np.isin(np.arange(len(facing)), model.coarse_regions["mouth"])
+
+    def lk(images, pixels):
+        return np.stack([pixels, pixels + [2.0, 0.0]])
+
+    for sighted in ((), ("mouth",)):
+        points, sights = texture_skin_tracker(
+            model, [surface] * 2, surface.K, NO_IMAGES, lk, sighted=sighted, stabilized=()
+        )(facing, 0, still(2))  # fmt: skip
+        has = np.isfinite(sights[1]).all(axis=1)
+        unseen = ~np.isfinite(surface.point_at(surface.K.project(facing))).all(axis=1)
+        assert not (has & ~unseen).any() and not np.isfinite(points[1][has]).any()
+        if not sighted:
+            assert not has.any()
+            continue
+        assert has.any() and not has[~mouth].any()
+        rays = surface.K.pixel_rays(surface.K.project(facing[has]) + [2.0, 0.0])
+        np.testing.assert_allclose(sights[1][has], rays / np.linalg.norm(rays, axis=1)[:, None])
 
 
 def test_lk_on_images_stabilized_by_the_heads_motion_follows_the_moved_skin():
@@ -294,7 +330,7 @@ def test_lk_on_images_stabilized_by_the_heads_motion_follows_the_moved_skin():
 
     skin = texture_skin_tracker(
         model, [surface] * 2, surface.K, [first, np.roll(first, 6, axis=1)], lk, None
-    )(facing, 0, motion)
+    )(facing, 0, motion).points
     tracked = np.isfinite(skin[1]).all(axis=1)
     assert tracked.sum() > 50
     np.testing.assert_allclose(
@@ -324,7 +360,7 @@ def test_an_lk_track_far_from_the_flows_has_slid_and_the_flows_replaces_it(slid_
 
     skin = texture_skin_tracker(
         model, [surface] * 2, surface.K, NO_IMAGES, lk, flow, 8.0, ("mouth",), stabilized=()
-    )(facing, 0, still(2))
+    )(facing, 0, still(2)).points
     tracked = np.isfinite(skin[1]).all(axis=1)
     moved = skin[1] - skin[0]
     assert tracked[mouth].sum() > 10 and tracked[~mouth].sum() > 50
@@ -358,7 +394,7 @@ def test_parted_tracks_keep_the_one_that_looks_like_its_skin(skin_px):
         skin = texture_skin_tracker(
             model, [surface] * 2, surface.K, images, lk, flow, 8.0, ("mouth",), stabilized=(),
             by_appearance=by_appearance,
-        )(facing, 0, still(2))  # fmt: skip
+        )(facing, 0, still(2)).points  # fmt: skip
         tracked = np.isfinite(skin[1]).all(axis=1) & mouth
         assert tracked.sum() > 10
         return (skin[1] - skin[0])[tracked, 0]
@@ -605,7 +641,7 @@ def test_optical_flow_fills_the_regions_asked_for_and_lost_feature_points():
     skin = texture_skin_tracker(
         model, [surface] * 2, surface.K, NO_IMAGES, lk, flow, fill=("brows", "features"),
         stabilized=(),
-    )(facing, 0, still(2))  # fmt: skip
+    )(facing, 0, still(2)).points  # fmt: skip
     seen = np.isfinite(skin[0]).all(axis=1) | features  # frame 0: LK's own, feature vertices not
     filled = np.isfinite(skin[1]).all(axis=1)
     assert filled[brows & seen].all() and filled[features & seen].sum() >= 15
@@ -633,6 +669,6 @@ def test_untracked_vertices_get_no_skin_tracks_from_lk_or_the_flow():
         skin = texture_skin_tracker(
             model, [surface] * 2, surface.K, NO_IMAGES, first, track, fill=("mouth",),
             untracked=rims, stabilized=(),
-        )(facing, 0, still(2))  # fmt: skip
+        )(facing, 0, still(2)).points  # fmt: skip
         assert np.isnan(skin[:, rims]).all()
         assert np.isfinite(skin[1, mouth]).all(axis=1).sum() >= len(mouth) // 2

@@ -132,6 +132,47 @@ def test_a_feature_points_depth_off_its_surface_is_followed_only_by_its_share():
     assert miss(1.0) > 2.0 and miss(0.0) < 0.1, (miss(1.0), miss(0.0))
 
 
+class _TruthWithHole(_TruthAlongRays):
+    """The true depth on each vertex's ray but at the `hole` vertices, which have none."""
+
+    def __init__(self, truth: np.ndarray, hole: np.ndarray):
+        super().__init__(truth)
+        self.hole = hole
+
+    def project_onto(self, points: np.ndarray) -> np.ndarray:
+        out = super().project_onto(points)
+        out[self.hole] = np.nan
+        return out
+
+
+def test_skin_with_no_surface_is_pulled_across_its_line_of_sight():
+    """Skin beside a mouth corner slid 5 mm sideways where the surface has a hole (the
+    stripes lost in the corner's shadow): with its lines of sight the fit follows it there
+    as closely as with its skin points lifted onto a surface; without, it stays put."""
+    fit = frame_fit(MODEL, replace(RegistrationParams(), refit_mm=None))
+    prior = COARSE * (-1.0, 1.0, -1.0) + (0.0, 0.0, 700.0)  # facing the camera at the origin
+    corner = COARSE[MODEL.feature("right_mouth_corner")]
+    near = np.linalg.norm(COARSE - corner, axis=1) < 12.0
+    hole = near & ~np.isin(np.arange(len(COARSE)), MODEL.coarse_features)
+    truth = prior.copy()
+    truth[hole] += (5.0, 0.0, 0.0)
+    features = np.asarray(MODEL.coarse_features)
+    sights = np.full(truth.shape, np.nan)
+    sights[hole] = truth[hole] / np.linalg.norm(truth[hole], axis=1, keepdims=True)
+    surface = _TruthWithHole(truth, hole)
+
+    lifted = np.where(hole[:, None], truth, np.nan)  # the skin points, had it a surface
+
+    def miss(skin, skin_sights=None):  # mean distance to the truth
+        x = fit.coarse(prior, truth[features], surface, skin, fit.params.frame, None, None, 1.0,
+                       skin_sights)  # fmt: skip
+        return np.linalg.norm(x[hole] - truth[hole], axis=1).mean()
+
+    assert hole.sum() >= 3
+    seen, points, unseen = miss(None, sights), miss(lifted), miss(None)
+    assert seen < 1.05 * points < 2.0 and unseen > 4.5, (seen, points, unseen)
+
+
 def test_a_neutral_is_placed_where_the_planes_hold_it_not_where_a_points_depth_is():
     """A hand-fitted neutral placed on points 0.7 mm off across their lines of sight and lifted
     too deep where the range data miss the skin (as measured: the nose's 3 mm, the lids' 1):

@@ -10,6 +10,7 @@ from gem3d.tools.register.jaw_hinge import HINGE_MM, JawHinge, carried_share
 from gem3d.tools.register.params import RegistrationParams
 from gem3d.tools.register.scanned_video import ClosestPointSurface
 from gem3d.tools.register.sequence_fit import fit_sequence, jaw_openings
+from gem3d.tools.register.skin_tracking import SkinTracks
 
 MODEL = generic_model()
 
@@ -149,11 +150,12 @@ def test_the_fit_follows_an_opening_jaw_closer_with_the_hinge():
     seen = np.concatenate([hinge.bone[::3], np.asarray(MODEL.coarse_lip_pairs)[:, 1]])
     tracked[:, seen] = truth[:, seen]
     jaw = np.asarray(MODEL.coarse_regions["jaw"])
+    skin = SkinTracks(tracked, np.full_like(tracked, np.nan))
     off = {}
     for on in (False, True):
         params = RegistrationParams(shape_modes=0, rim_weight=0.0, jaw_hinge=on, temporal_weight=0)
         seq = fit_sequence(
-            MODEL, surfaces, targets, np.zeros(2, np.uint8), params, skin=lambda *a: tracked
+            MODEL, surfaces, targets, np.zeros(2, np.uint8), params, skin=lambda *a: skin
         )
         off[on] = np.sqrt(((seq.coarse[1, jaw] - opened[jaw]) ** 2).sum(axis=1).mean())
     assert off[True] < 0.01 and off[False] > 2.0

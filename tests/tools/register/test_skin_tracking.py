@@ -66,10 +66,11 @@ def test_skin_points_follow_the_texture_onto_the_surface():
     skip[[0, 10]] = True  # e.g. the feature points, tracked on their own
     surfaces = [Plane()] * len(shifts)
     images = textures(shifts)
-    targets = track_skin(
+    targets, sights = track_skin(
         lambda p: track_points(images, p)[0], surfaces, K, vertices, normals, 0,
         mesh_laplacian(len(vertices), quads), skip,
     )  # fmt: skip
+    assert np.isnan(sights).all()  # the surface has a point at every tracked pixel
     assert targets.shape == (len(shifts), len(vertices), 3)
     assert np.isnan(targets[:, skip]).all()
     expected = np.stack([Plane().point_at(K.project(vertices) + s) for s in shifts])
@@ -79,3 +80,47 @@ def test_skin_points_follow_the_texture_onto_the_surface():
     # 0.1 field px is 0.1 mm across and 0.2 mm down at 600 mm
     assert np.median(error) < 0.1 and error.max() < 0.5
     assert np.allclose(targets[0][~skip], vertices[~skip], atol=1e-6)
+
+
+class PlaneWithHole(Plane):
+    """The plane with no surface left of x = 0 (the stripes lost there)."""
+
+    def point_at(self, pixels: np.ndarray) -> np.ndarray:
+        points = super().point_at(pixels)
+        points[points[:, 0] < 0] = np.nan
+        return points
+
+
+def _shifted_skin(surfaces, shift):
+    vertices, quads = grid()
+    normals = np.tile([0.0, 0.0, -1.0], (len(vertices), 1))
+    skip = np.zeros(len(vertices), bool)
+    tracks = track_skin(
+        lambda p: np.stack([p, p + shift]), surfaces, K, vertices, normals, 0,
+        mesh_laplacian(len(vertices), quads), skip,
+    )  # fmt: skip
+    return vertices, tracks
+
+
+def test_skin_where_the_surface_has_a_hole_keeps_its_line_of_sight():
+    """The grid's left half has no surface: its skin is still tracked (LK moves it 6 px
+    right), as the line through the pixel it moved to; the right half is lifted as before."""
+    shift = np.array([6.0, 2.0])
+    vertices, (targets, sights) = _shifted_skin([PlaneWithHole()] * 2, shift)
+    left = vertices[:, 0] < 0
+    moved = Plane().point_at(K.project(vertices) + shift)  # where the skin went, on the plane
+    assert np.isnan(targets[:, left]).all() and np.isnan(sights[:, ~left]).all()
+    np.testing.assert_allclose(targets[1, ~left], moved[~left], atol=1e-6)
+    np.testing.assert_allclose(np.linalg.norm(sights[1, left], axis=1), 1.0)
+    rays = moved[left] / np.linalg.norm(moved[left], axis=1, keepdims=True)
+    np.testing.assert_allclose(sights[1, left], rays, atol=1e-9)
+
+
+def test_skin_seen_at_the_reference_that_leaves_the_surface_gets_no_line_of_sight():
+    """The left half is on the surface at the reference and in a hole a frame later (as lips
+    over an opening mouth): neither a point nor a line there; the right half is lifted."""
+    shift = np.array([6.0, 2.0])
+    vertices, (targets, sights) = _shifted_skin([Plane(), PlaneWithHole()], shift)
+    left = vertices[:, 0] < 0
+    assert np.isnan(sights).all() and np.isnan(targets[1, left]).all()
+    assert np.isfinite(targets[:, ~left]).all() and np.isfinite(targets[0]).all()
