@@ -1,5 +1,6 @@
-"""The head frame and head pose of a video's fit (`sequence_fit.head_frame`, `head_pose`), and
-the feature points' weights laying a face's shape on its reference frame."""
+"""The head frame and head pose of a video's fit (`sequence_fit.head_frame`, `head_pose`), the
+feature points' weights laying a face's shape on its reference frame, and the skin's lines of
+sight followed in a later frame."""
 
 import numpy as np
 import pytest
@@ -7,14 +8,17 @@ from scipy.spatial.transform import Rotation
 
 from gem3d.eval.registration_score import rotation_angles
 from gem3d.tools.face.pose import robust_rigid_fit
-from gem3d.tools.face.topology import generic_model
+from gem3d.tools.face.topology import generic_model, triangulate
 from gem3d.tools.register.params import RegistrationParams
+from gem3d.tools.register.scanned_video import ClosestPointSurface
 from gem3d.tools.register.sequence_fit import (
+    fit_sequence,
     head_frame,
     head_pose,
     reference_weights,
     rigid_motions,
 )
+from gem3d.tools.register.skin_tracking import SkinTracks
 from gem3d.tools.synth import population
 
 MODEL = generic_model()
@@ -115,3 +119,32 @@ def test_rigid_motions_are_the_feature_points_motion_and_nan_where_the_fit_skips
     np.testing.assert_allclose(motion[0], np.eye(4))
     assert np.isnan(motion[1]).all()
     np.testing.assert_allclose(motion[2], expected, atol=1e-9)  # bottom row (0, 0, 0, 1) too
+
+
+def test_a_frames_skin_lines_of_sight_draw_the_skin_they_saw():
+    """The generic face, its skin beside the right mouth corner slid 5 mm sideways in the
+    second frame: given only as lines of sight through where it went (no range data there,
+    no skin points), the fit follows it; without them it stays behind."""
+    coarse = MODEL.coarse_vertices.astype(np.float64) * (-1.0, 1.0, -1.0) + (0.0, 0.0, 700.0)
+    dense = MODEL.dense_vertices.astype(np.float64) * (-1.0, 1.0, -1.0) + (0.0, 0.0, 700.0)
+    corner = MODEL.coarse_vertices[MODEL.feature("right_mouth_corner")]
+    near = np.linalg.norm(MODEL.coarse_vertices - corner, axis=1) < 12.0
+    slid = near & ~np.isin(np.arange(len(coarse)), MODEL.coarse_features)
+    moved = coarse.copy()
+    moved[slid] += (5.0, 0.0, 0.0)
+    triangles = triangulate(MODEL.dense_faces)
+    surfaces = [ClosestPointSurface(dense, triangles)] * 2  # the skin slid along it
+    targets = np.stack([coarse, moved])[:, MODEL.coarse_features]
+    sights = np.full((2, *coarse.shape), np.nan)
+    sights[1, slid] = moved[slid] / np.linalg.norm(moved[slid], axis=1, keepdims=True)
+    params = RegistrationParams(shape_modes=0, rim_weight=0.0, temporal_weight=0)
+
+    def miss(tracks):
+        seq = fit_sequence(
+            MODEL, surfaces, targets, np.zeros(2, np.uint8), params, skin=lambda *a: tracks
+        )
+        return np.linalg.norm(seq.coarse[1, slid] - moved[slid], axis=1).mean()
+
+    without = miss(SkinTracks.none(sights.shape))
+    with_sights = miss(SkinTracks(np.full_like(sights, np.nan), sights))
+    assert slid.sum() >= 3 and with_sights < 0.5 * without, (with_sights, without)
