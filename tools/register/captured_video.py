@@ -162,7 +162,7 @@ def texture_skin_tracker(
         np.arange(n), [v for k in fill if k != "features" for v in model.coarse_regions[k]]
     )
     filled = np.where(is_feature, "features" in fill, in_regions) & ~skipped
-    unsighted = ~np.isin(np.arange(n), [v for k in sighted for v in model.coarse_regions[k]])
+    in_sight = np.isin(np.arange(n), [v for k in sighted for v in model.coarse_regions[k]])
     smooth = SkinTrackingParams(neighbour_px=np.inf)
     if unknown := set(stabilized) - {"lk", "flow"}:
         raise ValueError(f"stabilized: unknown trackers {sorted(unknown)} (lk, flow)")
@@ -179,22 +179,20 @@ def texture_skin_tracker(
         lk_on, flow_on = (steady if k in stabilized else plain for k in ("lk", "flow"))
         lk = track_skin(
             partial(lk_on, track), surfaces, intrinsics, reference, normals, ref, laplacian,
-            is_feature | skipped,
+            is_feature | skipped, sighted=in_sight,
         )  # fmt: skip
-        tracked, sights = lk
-        sights[:, unsighted] = np.nan
         if flow is None:
             return lk
+        tracked, sights = lk
         flowed, flowed_sights = track_skin(
             partial(flow_on, flow), surfaces, intrinsics, reference, normals, ref, laplacian,
-            ~filled, smooth,
+            ~filled, smooth, in_sight,
         )  # fmt: skip
         with np.errstate(invalid="ignore"):
             slid = np.linalg.norm(tracked - flowed, axis=2) > slip_mm
         if by_appearance:
             slid &= ~looks_kept(reference, ref, tracked, flowed, slid)
         lost = ~(np.isfinite(tracked).all(axis=2) | np.isfinite(sights).all(axis=2)) | slid
-        flowed_sights[:, unsighted] = np.nan
         tracked[lost], sights[lost] = flowed[lost], flowed_sights[lost]
         return SkinTracks(tracked, sights)
 

@@ -91,20 +91,25 @@ def track_skin(
     adjacency: sp.csr_matrix,
     skip: np.ndarray,
     params: SkinTrackingParams = SkinTrackingParams(),
+    sighted: np.ndarray | None = None,
 ) -> SkinTracks:
     """The skin of the reference frame's mesh (n, 3), camera frame: each vertex seen squarely
-    at frame `ref` followed through the texture and lifted onto each frame's surface (objects
-    with `point_at(pixels)`, or None); where the surface has no point there and had none at
-    frame `ref` either, its line of sight (skin seen at `ref` that leaves the surface has moved
-    into a hole, the lips over an open mouth, where its tracks misled: a disgust's rising upper
-    lip 13 mm behind); NaN where untracked, rejected or `skip` (the feature points, tracked on
-    their own).
+    at frame `ref` and on its surface there followed through the texture and lifted onto each
+    frame's surface (objects with `point_at(pixels)`, or None); NaN where untracked, rejected,
+    off the surface or `skip` (the feature points, tracked on their own). The `sighted`
+    vertices (n,) bool (default none) the surface missed at `ref` are followed too, as lines
+    of sight where a frame's surface has no point either (skin on the surface at `ref` that
+    leaves it has moved into a hole, the lips over an open mouth, where its tracks misled: a
+    disgust's rising upper lip 13 mm behind); they do not count as the others' neighbours, so
+    the others' tracks are kept or rejected as without them.
     `track` follows pixels (m, 2) of frame `ref` through frames ref.. (T - ref, m, 2), NaN
     where lost."""
     targets, sights = SkinTracks.none((len(surfaces), *reference.shape))
     start = intrinsics.project(reference)
     seen = np.isfinite(surfaces[ref].point_at(start)).all(axis=1)  # by the scanner, at `ref`
-    chosen = np.flatnonzero(facing_camera(reference, normals, params.min_facing) & ~skip)
+    sighted = np.zeros(len(reference), bool) if sighted is None else sighted
+    facing = facing_camera(reference, normals, params.min_facing) & ~skip
+    chosen = np.flatnonzero(facing & (seen | sighted))
     if len(chosen) == 0:
         return SkinTracks(targets, sights)
     tracked = track(start[chosen])
@@ -114,8 +119,11 @@ def track_skin(
             continue
         motion = np.full((len(reference), 2), np.nan)
         motion[chosen] = tracked[k] - start[chosen]
-        outliers = neighbour_outliers(
-            motion, neighbours, params.neighbour_px, params.min_neighbours
+        judged = np.where(seen[:, None], motion, np.nan)  # the surface's skin among itself
+        outliers = np.where(
+            seen,
+            neighbour_outliers(judged, neighbours, params.neighbour_px, params.min_neighbours),
+            neighbour_outliers(motion, neighbours, params.neighbour_px, params.min_neighbours),
         )
         motion[outliers] = np.nan
         keep = chosen[np.isfinite(motion[chosen]).all(axis=1)]

@@ -97,7 +97,7 @@ def _shifted_skin(surfaces, shift):
     skip = np.zeros(len(vertices), bool)
     tracks = track_skin(
         lambda p: np.stack([p, p + shift]), surfaces, K, vertices, normals, 0,
-        mesh_laplacian(len(vertices), quads), skip,
+        mesh_laplacian(len(vertices), quads), skip, sighted=np.ones(len(vertices), bool),
     )  # fmt: skip
     return vertices, tracks
 
