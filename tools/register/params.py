@@ -89,7 +89,8 @@ class RegistrationParams:
     lk_slip_mm: float = 8.0  # an LK mouth track this far from the flow's slid: the flow's kept
     slip_by_appearance: bool = True  # ...unless LK's looks more like its skin (`patch_match`)
     # skin the stripes never reached pulled across its line of sight (`SkinTracks.sights`), in
-    # these regions: on the chin, jaw, cheeks and forehead, weakly textured, it made them worse
+    # these regions: everywhere, the weakly textured forehead, cheeks, chin and jaw came out
+    # 0.01-0.09 mm RMS worse (development quick seeds 1 and 3)
     sight_regions: tuple[str, ...] = ("mouth", "brows", "eyes")
     frame: AsapParams = AsapParams(iterations=3)  # each frame, from the moved reference
     reference: AsapParams = AsapParams(iterations=15)  # laying the generic model on the first
