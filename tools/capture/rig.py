@@ -233,6 +233,11 @@ class PinholeIntrinsics:
         xy = self.undistort_points(pixels)
         return np.concatenate([xy, np.ones(xy.shape[:-1] + (1,))], axis=-1)
 
+    def pixel_directions(self, pixels: np.ndarray) -> np.ndarray:
+        """Unit directions (..., 3) of the rays through pixels (..., 2), device frame."""
+        rays = self.pixel_rays(pixels)
+        return rays / np.linalg.norm(rays, axis=-1, keepdims=True)
+
 
 def look_at_rotation(center: np.ndarray, target: np.ndarray) -> np.ndarray:
     """Rotation whose z axis points from ``center`` to ``target``, y axis as close to +y.

@@ -53,8 +53,7 @@ def boundary_planes(rig: Rig, columns: np.ndarray, n_samples: int = 17) -> np.nd
     else:
         rows = np.linspace(-0.5, proj.height - 0.5, n_samples)
         pixels = np.stack(np.broadcast_arrays(x[:, None], rows[None, :]), axis=-1)  # (n, m, 2)
-        rays = proj.pixel_rays(pixels)
-        rays /= np.linalg.norm(rays, axis=-1, keepdims=True)
+        rays = proj.pixel_directions(pixels)
         # normal = right singular vector of the smallest singular value of each (m, 3) stack
         normals = np.linalg.svd(rays)[2][:, -1, :]
         normals *= np.sign(normals[:, :1])  # same orientation as the exact case (+x)

@@ -149,7 +149,10 @@ def texture_skin_tracker(
     in `stabilized` ("lk", "flow") run on the images seen from the reference's pose, the
     head's rigid motion undone (`gem3d.tools.register.stabilized`; by default LK only: with
     the flow stabilized as well, the development seeds' worst videos' mouths came out worse).
-    Only the `sighted` regions' skin keeps its lines of sight (`SkinTracks.sights`).
+    The `sighted` regions' skin the surface missed at the reference is tracked too, by both,
+    as points where it lands on a frame's surface and lines of sight where not
+    (`SkinTracks.sights`); a track is lost where it has neither, and the slip check compares
+    points only (an LK line of sight is kept whatever the flow says).
 
     The flow's tracks skip the check against their neighbours' motion: a flow field is smooth
     by construction, and where a laugh stretches the lips neighbours rightly differ by more

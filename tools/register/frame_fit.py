@@ -313,7 +313,7 @@ class FrameFit:
         where the surface is matched along camera rays (`sight_pull`). `skin_sights` (V, 3),
         NaN rows where none, are the lines of sight (unit, through the camera at the origin)
         of skin tracked in the texture where the surface has no point to lift it onto: such a
-        vertex is pulled across its line only."""
+        vertex, if it has no skin point, is pulled across its line only."""
         p = self.params
         handles = np.full(prior.shape, np.nan) if skin_targets is None else skin_targets.copy()
         weights = np.tile(p.skin_weight * np.eye(3), (len(prior), 1, 1))

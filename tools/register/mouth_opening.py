@@ -132,8 +132,7 @@ def opening_ends(
     pixels = np.column_stack([columns + c0, rows + r0]).astype(np.float64)
     a, b = intrinsics.project(np.stack([middle, middle + along]))
     position = pixels @ ((b - a) / np.linalg.norm(b - a))
-    rays = intrinsics.pixel_rays(pixels[[np.argmin(position), np.argmax(position)]])
-    return rays / np.linalg.norm(rays, axis=1, keepdims=True)
+    return intrinsics.pixel_directions(pixels[[np.argmin(position), np.argmax(position)]])
 
 
 def _run(

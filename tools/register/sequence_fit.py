@@ -116,7 +116,7 @@ def lost_lower_face(
     prior: np.ndarray,
     params: ReacquireParams,
 ) -> np.ndarray:
-    """Mouth, jaw and chin vertices (not feature points) with no skin track in `tracked`
+    """Mouth, jaw and chin vertices (not feature points) with no skin point in `tracked`
     (V, 3), facing the camera in `guess` (V, 3) as squarely as the skin tracker asks of the
     vertices it follows, and predicted at least `params.min_deformation_mm` from the rigidly
     moved reference `prior`: where the skin stretches, and where a face that barely moves is
@@ -388,8 +388,10 @@ def fit_sequence(
     motion = rigid_motions(
         reference[features], feature_targets, surfaces, has_geometry, ref, still_skin
     )
-    no_skin = SkinTracks.none((n, *reference.shape))
-    tracked, sights = no_skin if skin is None else skin(reference, ref, motion)
+    if skin is None:
+        tracked, sights = SkinTracks.none((n, *reference.shape))
+    else:
+        tracked, sights = skin(reference, ref, motion)
     axes = head_frame(model, reference)[0]
     right, up = axes[:, 0], axes[:, 1]  # the head's axes in the camera frame
     rim = None
@@ -423,8 +425,7 @@ def fit_sequence(
             if reacquire_skin is not None:
                 lower = lost_lower_face(model, tracked[t], guess, prior, params.reacquire)
                 found = reacquire_skin(t, reference, ref, guess, lower)
-                tracked[t][lower] = found[lower]
-                sights[t][np.isfinite(tracked[t]).all(axis=1)] = np.nan
+                tracked[t][lower] = found[lower]  # a point found wins over a line of sight
             if params.jaw_hinge:
                 prior = hinge.opened(reference, opening[t]) @ R.T + tr
             lips = LipPulls(R @ right)

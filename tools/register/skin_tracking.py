@@ -130,6 +130,5 @@ def track_skin(
         pixels = start[keep] + motion[keep]
         targets[t, keep] = surfaces[t].point_at(pixels)
         unlifted = ~np.isfinite(targets[t, keep]).all(axis=1) & ~seen[keep]
-        rays = intrinsics.pixel_rays(pixels[unlifted])
-        sights[t, keep[unlifted]] = rays / np.linalg.norm(rays, axis=1, keepdims=True)
+        sights[t, keep[unlifted]] = intrinsics.pixel_directions(pixels[unlifted])
     return SkinTracks(targets, sights)

@@ -305,7 +305,12 @@ def test_only_the_sighted_regions_skin_keeps_its_lines_of_sight():
         if not sighted:
             assert not has.any()
             continue
-        assert has.any() and not has[~mouth].any()
+        shifted = surface.K.project(facing) + [2.0, 0.0]
+        still_unseen = ~np.isfinite(surface.point_at(shifted)).all(axis=1)
+        facing_mouth = (
+            mouth & unseen & still_unseen & ~np.isin(np.arange(len(facing)), model.coarse_features)
+        )
+        assert has[facing_mouth].mean() > 0.8 and not has[~mouth].any()
         rays = surface.K.pixel_rays(surface.K.project(facing[has]) + [2.0, 0.0])
         np.testing.assert_allclose(sights[1][has], rays / np.linalg.norm(rays, axis=1)[:, None])
 

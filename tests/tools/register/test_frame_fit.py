@@ -171,6 +171,9 @@ def test_skin_with_no_surface_is_pulled_across_its_line_of_sight():
     assert hole.sum() >= 3
     seen, points, unseen = miss(None, sights), miss(lifted), miss(None)
     assert seen < 1.05 * points < 2.0 and unseen > 4.5, (seen, points, unseen)
+    elsewhere = sights.copy()  # lines through the prior's skin: a skin point wins over them
+    elsewhere[hole] = prior[hole] / np.linalg.norm(prior[hole], axis=1, keepdims=True)
+    assert miss(lifted, elsewhere) == points
 
 
 def test_a_neutral_is_placed_where_the_planes_hold_it_not_where_a_points_depth_is():

@@ -70,7 +70,7 @@ def test_skin_points_follow_the_texture_onto_the_surface():
         lambda p: track_points(images, p)[0], surfaces, K, vertices, normals, 0,
         mesh_laplacian(len(vertices), quads), skip,
     )  # fmt: skip
-    assert np.isnan(sights).all()  # the surface has a point at every tracked pixel
+    assert np.isnan(sights).all()  # no vertex is `sighted`
     assert targets.shape == (len(shifts), len(vertices), 3)
     assert np.isnan(targets[:, skip]).all()
     expected = np.stack([Plane().point_at(K.project(vertices) + s) for s in shifts])
@@ -124,3 +124,29 @@ def test_skin_seen_at_the_reference_that_leaves_the_surface_gets_no_line_of_sigh
     left = vertices[:, 0] < 0
     assert np.isnan(sights).all() and np.isnan(targets[1, left]).all()
     assert np.isfinite(targets[:, ~left]).all() and np.isfinite(targets[0]).all()
+
+
+def test_skin_the_surface_missed_is_not_the_neighbour_that_rejects_the_rest():
+    """The left half has no surface at the reference and its tracks go wild (20 px), the right
+    half's move 2 px: tracked as sighted, the wild ones do not get the right half's tracks
+    rejected (they are judged among the surface's own skin alone)."""
+    vertices, quads = grid()
+    normals = np.tile([0.0, 0.0, -1.0], (len(vertices), 1))
+    left = vertices[:, 0] < 0
+    start = K.project(vertices)
+
+    def track(p):
+        moved = p + [2.0, 0.0]
+        wild = np.isin(np.round(p[:, 0], 6), np.round(start[left, 0], 6))
+        moved[wild] += [18.0, 9.0]
+        return np.stack([p, moved])
+
+    skip = np.zeros(len(vertices), bool)
+    adjacency = mesh_laplacian(len(vertices), quads)
+    alone, _ = track_skin(track, [PlaneWithHole()] * 2, K, vertices, normals, 0, adjacency, skip)
+    both, sights = track_skin(
+        track, [PlaneWithHole()] * 2, K, vertices, normals, 0, adjacency, skip,
+        sighted=np.ones(len(vertices), bool),
+    )  # fmt: skip
+    np.testing.assert_array_equal(both[:, ~left], alone[:, ~left])
+    assert np.isfinite(both[1, ~left]).all(axis=1).sum() >= 0.9 * (~left).sum()
