@@ -125,6 +125,12 @@ def texture_opening_finder(
     return find
 
 
+def in_regions(model: FaceModel, names: tuple[str, ...]) -> np.ndarray:
+    """(V,) bool: the coarse vertices in any of the regions `names` ("features" names none)."""
+    chosen = [v for k in names if k != "features" for v in model.coarse_regions[k]]
+    return np.isin(np.arange(len(model.coarse_vertices)), chosen)
+
+
 def texture_skin_tracker(
     model: FaceModel,
     surfaces: list[Surface | None],
@@ -161,11 +167,8 @@ def texture_skin_tracker(
     laplacian = mesh_laplacian(n, model.coarse_faces)
     is_feature = np.isin(np.arange(n), model.coarse_features)
     skipped = np.isin(np.arange(n), [] if untracked is None else untracked)
-    in_regions = np.isin(
-        np.arange(n), [v for k in fill if k != "features" for v in model.coarse_regions[k]]
-    )
-    filled = np.where(is_feature, "features" in fill, in_regions) & ~skipped
-    in_sight = np.isin(np.arange(n), [v for k in sighted for v in model.coarse_regions[k]])
+    filled = np.where(is_feature, "features" in fill, in_regions(model, fill)) & ~skipped
+    in_sight = in_regions(model, sighted)
     smooth = SkinTrackingParams(neighbour_px=np.inf)
     if unknown := set(stabilized) - {"lk", "flow"}:
         raise ValueError(f"stabilized: unknown trackers {sorted(unknown)} (lk, flow)")

@@ -27,7 +27,7 @@ from gem3d.tools.face.pose import robust_rigid_fit, umeyama
 from gem3d.tools.face.topology import FaceModel
 
 from .asap import AsapFit, AsapParams, SurfaceTargets
-from .lines_of_sight import sight_pull
+from .lines_of_sight import across_lines, sight_pull
 from .params import RegistrationParams, Surface
 from .shape_model import ShapeModel
 
@@ -205,8 +205,8 @@ def pull_lips(
     if lips.ends is not None:
         points, directions = lips.ends
         seen = np.isfinite(points).all(axis=1)
-        across = np.eye(3) - directions[seen, :, None] * directions[seen, None, :]
-        handles[seen], weights[seen] = points[seen], params.opening_weight * across
+        handles[seen] = points[seen]
+        weights[seen] = params.opening_weight * across_lines(directions[seen])
     if lips.opening is None:
         return
     points, normals = lips.opening
@@ -320,8 +320,8 @@ class FrameFit:
         if skin_sights is not None:
             seen = np.isfinite(skin_sights).all(axis=1) & ~np.isfinite(handles).all(axis=1)
             d = skin_sights[seen]
-            handles[seen] = d * (d * prior[seen]).sum(axis=1, keepdims=True)
-            weights[seen] = sight_pull(d, 0.0) * p.skin_weight
+            handles[seen] = d * (d * prior[seen]).sum(axis=1, keepdims=True)  # nearest the prior
+            weights[seen] = p.skin_weight * across_lines(d)
         if lips is not None:
             pull_lips(handles, weights, lips, p)
         found = np.isfinite(feature_targets).all(axis=1)  # a lost one keeps the lips' pull

@@ -4,7 +4,8 @@ A point's image position is tracked; its depth is the range surface's at that pi
 the vertex's own tangent plane already draws it onto where it faces the camera, and which is
 another surface's where it does not (the nose's underside, seen edge-on, takes the upper
 lip's depth behind it). So the pull is whole across the point's line of sight and only a
-share of it along.
+share of it along. Where nothing gives a depth (skin the stripes missed, the mouth's corners
+seen as the opening's ends) the pull is across the line alone.
 """
 
 from __future__ import annotations
@@ -18,3 +19,8 @@ def sight_pull(points: np.ndarray, depth_share: float) -> np.ndarray:
     sight = points / np.linalg.norm(points, axis=1, keepdims=True)
     along = sight[:, :, None] * sight[:, None, :]
     return np.eye(3) - (1.0 - depth_share) * along
+
+
+def across_lines(directions: np.ndarray) -> np.ndarray:
+    """Pulls (n, 3, 3) across the lines along unit `directions` (n, 3), free along them."""
+    return np.eye(3) - directions[:, :, None] * directions[:, None, :]

@@ -110,6 +110,8 @@ def track_skin(
     sighted = np.zeros(len(reference), bool) if sighted is None else sighted
     facing = facing_camera(reference, normals, params.min_facing) & ~skip
     chosen = np.flatnonzero(facing & (seen | sighted))
+    missed = facing & sighted & ~seen
+    min_count = params.min_neighbours
     if len(chosen) == 0:
         return SkinTracks(targets, sights)
     tracked = track(start[chosen])
@@ -120,11 +122,11 @@ def track_skin(
         motion = np.full((len(reference), 2), np.nan)
         motion[chosen] = tracked[k] - start[chosen]
         judged = np.where(seen[:, None], motion, np.nan)  # the surface's skin among itself
-        outliers = np.where(
-            seen,
-            neighbour_outliers(judged, neighbours, params.neighbour_px, params.min_neighbours),
-            neighbour_outliers(motion, neighbours, params.neighbour_px, params.min_neighbours),
-        )
+        outliers = neighbour_outliers(judged, neighbours, params.neighbour_px, min_count)
+        if missed.any():  # the skin it missed, among all
+            outliers[missed] = neighbour_outliers(
+                motion, neighbours, params.neighbour_px, min_count
+            )[missed]
         motion[outliers] = np.nan
         keep = chosen[np.isfinite(motion[chosen]).all(axis=1)]
         pixels = start[keep] + motion[keep]
