@@ -144,6 +144,7 @@ def texture_skin_tracker(
     stabilized: tuple[str, ...] = ("lk",),
     by_appearance: bool = False,
     sighted: tuple[str, ...] = (),
+    steady_fill: tuple[str, ...] = (),
 ) -> SkinTracker:
     """The skin tracker of a video's texture images seen by `intrinsics`: `track(images, p)`
     follows pixels (m, 2) of the first of `images` through the rest (len(images), m, 2), NaN
@@ -158,7 +159,9 @@ def texture_skin_tracker(
     The `sighted` regions' skin the surface missed at the reference is tracked too, by both,
     as points where it lands on a frame's surface and lines of sight where not
     (`SkinTracks.sights`); a track is lost where it has neither, and the slip check compares
-    points only (an LK line of sight is kept whatever the flow says).
+    points only (an LK line of sight is kept whatever the flow says). The `steady_fill`
+    regions' flow runs on the stabilized images too, and is taken where the flow on the
+    images themselves still follows the skin (`skin_flow.STEADY`).
 
     The flow's tracks skip the check against their neighbours' motion: a flow field is smooth
     by construction, and where a laugh stretches the lips neighbours rightly differ by more
@@ -169,6 +172,7 @@ def texture_skin_tracker(
     skipped = np.isin(np.arange(n), [] if untracked is None else untracked)
     filled = np.where(is_feature, "features" in fill, in_regions(model, fill)) & ~skipped
     in_sight = in_regions(model, sighted)
+    steady_flow = filled & in_regions(model, steady_fill)
     smooth = SkinTrackingParams(neighbour_px=np.inf)
     if unknown := set(stabilized) - {"lk", "flow"}:
         raise ValueError(f"stabilized: unknown trackers {sorted(unknown)} (lk, flow)")
@@ -178,11 +182,12 @@ def texture_skin_tracker(
         images = textures[ref:]
         plain = steady = partial(_on_images, images)
         stabilizer = None
-        if stabilized and images[0] is not None:  # (no first texture: `track` says so)
+        wanted = stabilized or steady_flow.any()
+        if wanted and images[0] is not None:  # (no first texture: `track` says so)
             stabilizer = Stabilizer.at_reference(surfaces[ref], intrinsics, images[0].shape[:2])
         if stabilizer is not None:
             steady = StabilizedVideo.of(images, stabilizer, motion[ref:]).track
-        lk_on, flow_on = (steady if k in stabilized else plain for k in ("lk", "flow"))
+        lk_on = steady if "lk" in stabilized else plain
         lk = track_skin(
             partial(lk_on, track), surfaces, intrinsics, reference, normals, ref, laplacian,
             is_feature | skipped, sighted=in_sight,
@@ -190,10 +195,14 @@ def texture_skin_tracker(
         if flow is None:
             return lk
         tracked, sights = lk
-        flowed, flowed_sights = track_skin(
-            partial(flow_on, flow), surfaces, intrinsics, reference, normals, ref, laplacian,
-            ~filled, smooth, in_sight,
-        )  # fmt: skip
+        flow_on = steady if "flow" in stabilized else plain
+        flowed, flowed_sights = flowed_skin(flow_on, reference, ref, normals)
+        if flow_on is plain and steady is not plain and steady_flow.any():
+            points, lines = flowed_skin(steady, reference, ref, normals)
+            # only where the flow on the images themselves still follows the skin: off the
+            # reference's surface the warp is a guess (a chin opened below it, 35 mm off)
+            take = steady_flow & (np.isfinite(flowed) | np.isfinite(flowed_sights)).all(axis=2)
+            flowed[take], flowed_sights[take] = points[take], lines[take]
         with np.errstate(invalid="ignore"):
             slid = np.linalg.norm(tracked - flowed, axis=2) > slip_mm
         if by_appearance:
@@ -201,6 +210,13 @@ def texture_skin_tracker(
         lost = ~(np.isfinite(tracked).all(axis=2) | np.isfinite(sights).all(axis=2)) | slid
         tracked[lost], sights[lost] = flowed[lost], flowed_sights[lost]
         return SkinTracks(tracked, sights)
+
+    def flowed_skin(on, reference, ref, normals) -> SkinTracks:
+        """The fill's skin followed by the flow on the images `on` gives."""
+        return track_skin(
+            partial(on, flow), surfaces, intrinsics, reference, normals, ref, laplacian,
+            ~filled, smooth, in_sight,
+        )  # fmt: skip
 
     def looks_kept(reference, ref, tracked, flowed, parted) -> np.ndarray:
         """Where the two tracks parted (T, V) bool, those whose LK track looks more like
@@ -349,6 +365,7 @@ def register_video(
         model, surfaces, intrinsics, textures, lambda images, p: track_points(images, p)[0],
         flow, params.lk_slip_mm, params.flow.fill if params.flow else (), rims,
         params.stabilized, params.slip_by_appearance, params.sight_regions,
+        params.flow.steady if params.flow else (),
     )  # fmt: skip
     again = texture_skin_reacquirer(model, surfaces, intrinsics, textures, params.reacquire)
     opening = texture_opening_finder(model, intrinsics, textures)

@@ -48,6 +48,23 @@ from .tracking import TrackerParams, contrast_gain, from_tracking, to_tracking, 
 #: forehead 1.37 -> 1.99, weak texture where the flow drifts); without the chin 1.70
 FILL = ("mouth", "features", "brows", "eyes", "chin")
 
+#: the fill regions flowed on the images with the head's motion undone, where the flow on the
+#: images themselves still follows the skin. A turning head (the paper preset turns up to 28
+#: degrees) carries the chin along the jaw's silhouette, and the flow slid with it: 18 mm
+#: sideways at the end of development paper seed 152's S05_sadness, whose chin hardly moved.
+#: Stabilized, that video's coarse RMS went 2.51 -> 1.71 mm (jaw 4.46 -> 2.93) and S04_anger's
+#: 2.42 -> 1.88; before the guard below, six of eight of that seed's videos tried gained
+#: 0.01-0.79, one lost 0.11, of paper seed 151's five four gained (3.03 -> 2.76 the most) and
+#: one lost 0.35, and quick seed 142 (every video) went 1.519 -> 1.513 pooled; with it, quick
+#: seed 124's every video 1.437 -> 1.435 (mean of the videos' RMS). Where the flow on
+#: the images lost the skin, a chin opened below the reference's surface, the stabilized warp
+#: is a guess and its tracks ran 16-35 mm off (quick 124's S04_happiness_transition_surprise
+#: 1.90 -> 2.40 with them, 1.84 without). The mouth stays on the images themselves: stabilized
+#: too, paper 152's S03_happiness went 5.06 -> 7.39 mm in coarse mouth p95. Both flows follow
+#: every fill point, so the flow's box, and the mouth's tracks, are as without this (on a box
+#: of the mouth's points alone they moved by up to 14 mm).
+STEADY = ("chin", "brows", "eyes")
+
 
 @dataclass(frozen=True)
 class FlowParams:
@@ -58,6 +75,8 @@ class FlowParams:
     refine_levels: int = 2  # scales of that refinement: halved, then the image's own
     fill: tuple[str, ...] = FILL  # the regions whose lost skin it fills; "features": the
     # feature vertices, a lost feature point then followed as skin
+    steady: tuple[str, ...] = STEADY  # fill regions flowed on the images with the head's
+    # motion undone (`RegistrationParams.stabilized`), whatever that says of the flow
 
 
 def _box(points: np.ndarray, shape: tuple[int, int], margin: tuple[float, float]) -> tuple:

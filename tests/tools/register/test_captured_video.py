@@ -346,6 +346,51 @@ def test_lk_on_images_stabilized_by_the_heads_motion_follows_the_moved_skin():
     np.testing.assert_array_equal(seen[0][:, 20:-20], first[:, 20:-20])  # nothing moves there
 
 
+def test_the_steady_regions_are_flowed_on_the_stabilized_images_over_the_same_points():
+    """The head moves 6 mm right with the skin still on it; a flow that sees no motion is
+    right on the stabilized images only. The chin, named steady, is flowed there and moves
+    with the head, except where the flow on the images themselves lost it (left of the
+    image's centre); the mouth, on the images themselves, stays; both flows follow the same
+    points (so the flow's box, and the mouth's result, do not depend on the choice)."""
+    model = generic_model()
+    facing = model.coarse_vertices.astype(np.float64) * [-1, 1, -1] + [0, 0, 600]
+    surface = RaysAt600()
+    first = np.full((240, 640, 3), 128, np.uint8)
+    motion = still(2)
+    motion[1, 0, 3] = 6.0
+    n = len(facing)
+    features = np.isin(np.arange(n), model.coarse_features)
+    chin, mouth = (
+        np.isin(np.arange(n), model.coarse_regions[k]) & ~features for k in ("chin", "mouth")
+    )
+    asked = []
+
+    def lk(images, pixels):  # loses every skin point after the first frame
+        out = np.repeat(pixels[None], 2, axis=0)
+        out[1:] = np.nan
+        return out
+
+    def flow(images, pixels):  # sees no motion; on the images themselves loses the left half
+        asked.append(pixels.copy())
+        out = np.repeat(pixels[None], 2, axis=0)
+        if images[0] is first:
+            out[1, pixels[:, 0] < surface.K.cx] = np.nan
+        return out
+
+    skin = texture_skin_tracker(
+        model, [surface] * 2, surface.K, [first, first.copy()], lk, flow, fill=("mouth", "chin"),
+        stabilized=(), steady_fill=("chin",),
+    )(facing, 0, motion).points  # fmt: skip
+    start = surface.K.project(facing)
+    moved = skin[1] - surface.point_at(start)
+    on_chin, on_mouth = (m & np.isfinite(moved).all(axis=1) for m in (chin, mouth))
+    assert on_chin.sum() > 5 and on_mouth.sum() > 5
+    assert not (on_chin | on_mouth)[start[:, 0] < surface.K.cx].any()
+    np.testing.assert_allclose(moved[on_chin], [[6.0, 0.0, 0.0]] * on_chin.sum(), atol=0.05)
+    np.testing.assert_allclose(moved[on_mouth], 0.0, atol=1e-9)
+    assert len(asked) == 2 and np.array_equal(asked[0], asked[1])
+
+
 @pytest.mark.parametrize("slid_px", [4.0, 30.0])  # px = mm at 600 mm
 def test_an_lk_track_far_from_the_flows_has_slid_and_the_flows_replaces_it(slid_px):
     """LK moves every point `slid_px` right (so no neighbour check rejects them), the flow
