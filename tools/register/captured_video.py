@@ -172,7 +172,8 @@ def texture_skin_tracker(
     skipped = np.isin(np.arange(n), [] if untracked is None else untracked)
     filled = np.where(is_feature, "features" in fill, in_regions(model, fill)) & ~skipped
     in_sight = in_regions(model, sighted)
-    steady_flow = filled & in_regions(model, steady_fill)
+    steady_flow = filled & in_regions(model, steady_fill) & (flow is not None)
+    both_flows = "flow" not in stabilized and steady_flow.any()
     smooth = SkinTrackingParams(neighbour_px=np.inf)
     if unknown := set(stabilized) - {"lk", "flow"}:
         raise ValueError(f"stabilized: unknown trackers {sorted(unknown)} (lk, flow)")
@@ -182,8 +183,7 @@ def texture_skin_tracker(
         images = textures[ref:]
         plain = steady = partial(_on_images, images)
         stabilizer = None
-        wanted = stabilized or steady_flow.any()
-        if wanted and images[0] is not None:  # (no first texture: `track` says so)
+        if (stabilized or both_flows) and images[0] is not None:  # (none: `track` says so)
             stabilizer = Stabilizer.at_reference(surfaces[ref], intrinsics, images[0].shape[:2])
         if stabilizer is not None:
             steady = StabilizedVideo.of(images, stabilizer, motion[ref:]).track
@@ -197,7 +197,7 @@ def texture_skin_tracker(
         tracked, sights = lk
         flow_on = steady if "flow" in stabilized else plain
         flowed, flowed_sights = flowed_skin(flow_on, reference, ref, normals)
-        if flow_on is plain and steady is not plain and steady_flow.any():
+        if both_flows and stabilizer is not None:
             points, lines = flowed_skin(steady, reference, ref, normals)
             # only where the flow on the images themselves still follows the skin: off the
             # reference's surface the warp is a guess (a chin opened below it, 35 mm off)
