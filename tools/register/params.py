@@ -114,6 +114,7 @@ class RegistrationParams:
     # (fewer: bridged from its neighbours); the head's motion is matched on the still skin too
     jaw_hinge: bool = True  # each frame's prior has the lower face turned open about the jaw's
     # hinge by the angle its tracked chin and jaw skin show (`jaw_hinge`)
-    temporal_weight: float = 0.25  # each neighbour frame's share in a frame's local shape
+    temporal_weight: float = 0.25  # each neighbour frame's share in a frame's mesh, brought
+    # onto it by their still skin (`sequence_fit.smoothed_in_time`)
     reacquire: ReacquireParams = ReacquireParams()  # lost lower-face skin looked for again
     flow: FlowParams | None = FlowParams()  # mouth skin LK lost, followed by optical flow

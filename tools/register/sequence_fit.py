@@ -466,9 +466,9 @@ def fit_sequence(
     for t in np.flatnonzero(has_geometry):  # the reference's pose moved with the head
         rotation[t] = motion[t, :3, :3] @ rotation[ref]
         translation[t] = motion[t, :3, :3] @ translation[ref] + motion[t, :3, 3]
-    w = params.temporal_weight
-    coarse = smoothed_in_time(coarse, rotation, translation, has_geometry, w)
-    dense = smoothed_in_time(dense, rotation, translation, has_geometry, w)
+    coarse, dense = smoothed_in_time(
+        coarse, dense, still_vertices(model), has_geometry, params.temporal_weight
+    )
     return SequenceFit(coarse, dense, rotation, translation, reason, ref)
 
 
@@ -524,22 +524,43 @@ def rigid_motions(
     return motion
 
 
+def still_vertices(model: FaceModel) -> np.ndarray:
+    """Coarse vertices of the forehead and the model's rigid points (the eyes' inner corners,
+    the orbits, the glabella, the nose's bridge): the skin expressions move least, over which
+    neighbouring frames are matched."""
+    return np.union1d(model.coarse_regions["forehead"], model.coarse_rigid)
+
+
 def smoothed_in_time(
-    meshes: np.ndarray,
-    rotation: np.ndarray,
-    translation: np.ndarray,
+    coarse: np.ndarray,
+    dense: np.ndarray,
+    still: np.ndarray,
     fitted: np.ndarray,
     weight: float,
-) -> np.ndarray:
-    """Meshes (T, V, 3), camera frame, whose local shape (head pose removed) at every
-    fitted frame between two fitted neighbours is blended with theirs: (1 - 2 w) x_t +
-    w (x_t-1 + x_t+1); the head pose is kept. Each frame is fitted on its own, and at 30
-    fps its tracking and fitting errors change faster than the face does."""
+) -> tuple[np.ndarray, np.ndarray]:
+    """The coarse (T, V, 3) and dense (T, Vd, 3) meshes, camera frame, each fitted frame
+    between two fitted neighbours blended with theirs: (1 - 2 w) x_t + w (M x_t-1 + M' x_t+1),
+    M and M' the rigid motions that take each neighbour's `still` coarse vertices best onto
+    this frame's. Each frame is fitted on its own, and at 30 fps its tracking and fitting
+    errors change faster than the face does.
+
+    The neighbours are brought over by their own still skin, not by the head poses: each
+    frame's pose has an error of its own (in a disgust, whose nose and brows move, up to 4-5
+    degrees), and blending the shapes in the head frame carried the neighbours' pose errors
+    into every vertex. Development quick seeds 161 and 164, every video: coarse RMS 1.200 ->
+    1.173 and 1.336 -> 1.240 mm, mouth p95 3.38 -> 3.32 and 3.30 -> 3.06 (quick 164's
+    S02_disgust 2.71 -> 1.44, its forehead 1.74 -> 0.74); a weight of 1/3 instead of 1/4
+    measured the same (1.243, 3.06)."""
     inner = np.flatnonzero(fitted[1:-1] & fitted[:-2] & fitted[2:]) + 1
     if weight <= 0 or not len(inner):
-        return meshes
-    local = np.einsum("tji,tvj->tvi", rotation, meshes - translation[:, None])
-    blended = (1 - 2 * weight) * local[inner] + weight * (local[inner - 1] + local[inner + 1])
-    out = meshes.copy()
-    out[inner] = np.einsum("tij,tvj->tvi", rotation[inner], blended) + translation[inner, None]
-    return out
+        return coarse, dense
+    out_coarse, out_dense = coarse.copy(), dense.copy()
+    ones = np.ones(len(still))
+    for t in inner:
+        out_coarse[t] = (1 - 2 * weight) * coarse[t]
+        out_dense[t] = (1 - 2 * weight) * dense[t]
+        for s in (t - 1, t + 1):
+            R, shift = weighted_kabsch(coarse[s, still], coarse[t, still], ones)
+            out_coarse[t] += weight * (coarse[s] @ R.T + shift)
+            out_dense[t] += weight * (dense[s] @ R.T + shift)
+    return out_coarse, out_dense

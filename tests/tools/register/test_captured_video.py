@@ -625,26 +625,32 @@ def test_annotation_errors_bend_neither_the_reference_nor_the_frames_after_it():
     assert rms(strict.coarse[0], face + shift) > 1.6 * rms(seq.coarse[0], face + shift)  # 0.79
 
 
-def test_smoothing_in_time_keeps_the_pose_and_a_steady_expression_and_damps_jitter():
+def test_smoothing_in_time_keeps_the_motion_and_a_steady_expression_and_damps_jitter():
     rng = np.random.default_rng(3)
     T, face = 7, rng.normal(0, 30, (50, 3))
+    still = np.arange(10)  # the skin no expression moves
     rotation = Rotation.from_euler("y", np.linspace(0, 20, T)[:, None], degrees=True).as_matrix()
     translation = np.column_stack([np.linspace(0, 15, T), np.zeros(T), np.full(T, 700.0)])
-    opening = np.linspace(0, 1, T)[:, None, None] * rng.normal(0, 3, (1, 50, 3))
-    jitter = np.where(np.arange(T) % 2, 0.4, -0.4)[:, None, None] * rng.normal(0, 1, (1, 50, 3))
+    moving = np.arange(50) >= 10
+    opening = np.linspace(0, 1, T)[:, None, None] * rng.normal(0, 3, (1, 50, 3)) * moving[:, None]
+    sign = np.where(np.arange(T) % 2, 0.4, -0.4)[:, None, None]
+    jitter = sign * rng.normal(0, 1, (1, 50, 3)) * moving[:, None]
     fitted = np.array([True, True, True, True, False, True, True])
 
     def camera(local):
         return np.einsum("tij,tvj->tvi", rotation, local) + translation[:, None]
 
     steady = camera(face + opening)  # the head turns, the expression grows steadily
-    out = smoothed_in_time(steady, rotation, translation, fitted, 0.25)
-    np.testing.assert_allclose(out, steady, atol=1e-9)
+    dense = camera(rng.normal(0, 30, (80, 3)) + 2 * opening[:, :40].repeat(2, axis=1))
+    coarse_out, dense_out = smoothed_in_time(steady, dense, still, fitted, 0.25)
+    np.testing.assert_allclose(coarse_out, steady, atol=1e-9)
+    np.testing.assert_allclose(dense_out, dense, atol=1e-9)
     noisy = camera(face + opening + jitter)
-    out = smoothed_in_time(noisy, rotation, translation, fitted, 0.25)
+    out, _ = smoothed_in_time(noisy, noisy, still, fitted, 0.25)
     inner = [1, 2]  # both neighbours fitted; 3, 5 and 6 border a gap or the end
     np.testing.assert_allclose(out[inner], steady[inner], atol=1e-9)  # [1 2 1] / 4 cancels it
     np.testing.assert_array_equal(out[[0, 3, 4, 5, 6]], noisy[[0, 3, 4, 5, 6]])
+    assert smoothed_in_time(noisy, noisy, still, fitted, 0.0)[0] is noisy
 
 
 class _FartherAlongRays:
