@@ -88,6 +88,9 @@ class RegistrationParams:
     # with the head's rigid motion undone
     lk_slip_mm: float = 8.0  # an LK mouth track this far from the flow's slid: the flow's kept
     slip_by_appearance: bool = True  # ...unless LK's looks more like its skin (`patch_match`)
+    feature_slip_mm: float | None = 8.0  # a feature point this far from its vertex's skin
+    # track (the flow's, `FlowParams.fill`) slid: dropped in that frame, the skin track kept
+    # (None: not checked)
     # skin the stripes never reached pulled across its line of sight (`SkinTracks.sights`), in
     # these regions: everywhere, the weakly textured forehead, cheeks, chin and jaw came out
     # 0.01-0.09 mm RMS worse (development quick seeds 1 and 3)

@@ -413,6 +413,8 @@ def fit_sequence(
         skin_first = np.isin(np.arange(n_v), borders.vertices)
     # each point's offset moved along with the head (none where its motion is unknown)
     targets = feature_targets + offsets @ np.nan_to_num(motion[:, :3, :3]).transpose(0, 2, 1)
+    if params.feature_slip_mm is not None:
+        targets[slid_features(targets, tracked[:, features], params.feature_slip_mm)] = np.nan
     if params.jaw_hinge:
         hinge, opening = jaw_openings(model, reference, tracked, targets, motion)
     last = ref
@@ -470,6 +472,19 @@ def fit_sequence(
         coarse, dense, still_vertices(model), has_geometry, params.temporal_weight
     )
     return SequenceFit(coarse, dense, rotation, translation, reason, ref)
+
+
+def slid_features(targets: np.ndarray, skin: np.ndarray, limit_mm: float) -> np.ndarray:
+    """(T, L) bool: the feature points `targets` (T, L, 3) farther than `limit_mm` from their
+    vertices' skin tracks `skin` (T, L, 3); False where either is missing.
+
+    A feature point's LK window can slide where its skin does not: a chin's went 28 px along
+    the jaw's silhouette while the chin stood still (its flow track stayed within 3 mm), and
+    the feature point, which wins over the skin, pulled the chin 13 mm sideways. Development
+    paper seed 171's S04_happiness: coarse RMS 1.94 -> 1.76 mm, chin 4.50 -> 3.43, brows 1.92
+    -> 0.78 (an outer brow's point slid as well)."""
+    with np.errstate(invalid="ignore"):  # NaN rows compare False
+        return np.linalg.norm(targets - skin, axis=2) > limit_mm
 
 
 def jaw_openings(

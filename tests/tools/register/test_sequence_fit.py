@@ -148,3 +148,33 @@ def test_a_frames_skin_lines_of_sight_draw_the_skin_they_saw():
     without = miss(SkinTracks.none(sights.shape))
     with_sights = miss(SkinTracks(np.full_like(sights, np.nan), sights))
     assert slid.sum() >= 3 and with_sights < 0.5 * without, (with_sights, without)
+
+
+def test_a_feature_point_that_slid_from_its_skin_track_is_dropped_and_the_skin_kept():
+    """The generic face standing still; in the second frame the chin's feature point slid
+    15 mm sideways (its LK window went along the jaw), while the flow's track of the chin's
+    skin stayed. Checked against that track, the point is dropped and the chin stays; not
+    checked, the point wins and drags it."""
+    coarse = MODEL.coarse_vertices.astype(np.float64) * (-1.0, 1.0, -1.0) + (0.0, 0.0, 700.0)
+    dense = MODEL.dense_vertices.astype(np.float64) * (-1.0, 1.0, -1.0) + (0.0, 0.0, 700.0)
+    surfaces = [ClosestPointSurface(dense, triangulate(MODEL.dense_faces))] * 2
+    chin = MODEL.feature_names.index("chin")
+    targets = np.stack([coarse, coarse])[:, MODEL.coarse_features]
+    targets[1, chin] += (15.0, 0.0, 0.0)
+    skin = np.full((2, *coarse.shape), np.nan)
+    skin[1, MODEL.coarse_features] = coarse[MODEL.coarse_features]  # the flow's tracks
+
+    def miss(slip_mm):
+        params = RegistrationParams(
+            shape_modes=0, rim_weight=0.0, temporal_weight=0, feature_slip_mm=slip_mm
+        )
+        tracks = SkinTracks(skin, np.full_like(skin, np.nan))
+        seq = fit_sequence(
+            MODEL, surfaces, targets, np.zeros(2, np.uint8), params, skin=lambda *a: tracks
+        )
+        return np.linalg.norm(
+            seq.coarse[1, MODEL.coarse_features[chin]] - coarse[MODEL.coarse_features[chin]]
+        )
+
+    checked, unchecked = miss(8.0), miss(None)
+    assert checked < 1.0 and unchecked > 4.0, (checked, unchecked)  # measured 0.0 and 14.8
