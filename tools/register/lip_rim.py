@@ -7,8 +7,10 @@ hole's edges are measured along the head's up direction through each pair of fac
 vertices of the generic model's lip line (its slit), relative to those vertices (no hole
 there: the lips decode, and an opening's edges are the lips' inner rims). In every later frame
 each lip vertex is pulled to its edge of the hole, less that offset. Where a frame shows no
-hole near a pair, the pair gets nothing. The four mouth feature points alone leave the lips
-between them to the model's closed-mouth shape, and are often lost as the mouth opens.
+hole near a pair, or its texture shows that pair's lips closed (the hole is then the
+vermilion's, undecoded as the head turned: `where_parted`), the pair gets nothing. The four
+mouth feature points alone leave the lips between them to the model's closed-mouth shape,
+and are often lost as the mouth opens.
 """
 
 from __future__ import annotations
@@ -76,6 +78,20 @@ class LipRim:
             found = np.isfinite(edges[:, k])
             out[self.pairs[found, k]] = feet[found, k] - self.offsets[found, k, None] * up
         return out
+
+
+def where_parted(targets: np.ndarray, pairs: np.ndarray, inner_rims: np.ndarray) -> np.ndarray:
+    """The rim `targets` (V, 3) (`LipRim.targets`) kept only at the lip `pairs` (P, 2) whose
+    lips the texture shows parted: the opening's inner rims `inner_rims` (P, 2, 3)
+    (`LipEdges.points`, NaN where the lips are closed). A hole where the reference had none
+    is taken for an opening, but closed lips leave one too when the vermilion stops decoding
+    (a head turned 11 degrees, lips darker than the skin): its edges, the vermilion's borders,
+    pulled the lips 14-16 mm apart (development paper seed 192's S06_sadness, coarse mouth p95
+    7.29 mm; 2.92 kept where parted)."""
+    closed = ~np.isfinite(inner_rims).all(axis=(1, 2))
+    out = targets.copy()
+    out[np.asarray(pairs)[closed].ravel()] = np.nan
+    return out
 
 
 def hole_edges(

@@ -34,7 +34,7 @@ from .frame_fit import (
 )
 from .jaw_hinge import JawHinge
 from .lip_order import LipColumns, out_of_order
-from .lip_rim import HoleExits, LipRim
+from .lip_rim import HoleExits, LipRim, where_parted
 from .mouth_opening import LipEdges
 from .params import OpeningFinder, RegistrationParams, SkinReacquirer, SkinTracker, Surface
 from .range_surface import RangeSurface
@@ -448,6 +448,9 @@ def fit_sequence(
                         tracked[t][order(tracked[t], params.lip_order_mm)] = np.nan
                         slipped = order(points, params.lip_order_mm)
                         points[slipped], normals[slipped] = np.nan, np.nan
+                    if lips.rim is not None and params.rim_where_parted:
+                        pairs = model.coarse_lip_pairs
+                        lips = replace(lips, rim=where_parted(lips.rim, pairs, edges.points))
                     lips = replace(
                         lips,
                         opening=(points, normals),

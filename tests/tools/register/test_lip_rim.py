@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from gem3d.tools.register.lip_rim import HoleExits, LipRim, RimParams, hole_edges
+from gem3d.tools.register.lip_rim import HoleExits, LipRim, RimParams, hole_edges, where_parted
 
 UP = np.array([0.0, -1.0, 0.0])  # the camera's y points down: the head's up is -y
 DEPTH = 600.0
@@ -75,6 +75,22 @@ def test_decoded_lips_put_the_rims_on_the_opening():
     targets = rim.targets(PlaneWithHole(-12.0, 4.0), rest, UP)
     np.testing.assert_allclose(targets[:3] @ UP, 4.0, atol=0.6)
     np.testing.assert_allclose(targets[3:] @ UP, -12.0, atol=0.6)
+
+
+def test_a_hole_the_texture_sees_closed_pulls_nothing_there():
+    """Decoded lips at the reference; later the vermilion stops decoding with the lips still
+    closed: the hole's edges would part them, so only the pair the texture sees parted keeps
+    its pulls."""
+    rest, pairs = lips(0.0, 0.0)
+    rim = LipRim.at_reference(PlaneWithHole(None, None), rest, pairs, UP)
+    targets = rim.targets(PlaneWithHole(-7.0, 7.0), rest, UP)
+    assert np.isfinite(targets).all()
+    inner = np.full((3, 2, 3), np.nan)  # the texture's opening: closed but at the middle pair
+    inner[1] = rest[pairs[1]] + [[0.0, -3.0, 0.0], [0.0, 3.0, 0.0]]
+    kept = where_parted(targets, pairs, inner)
+    np.testing.assert_array_equal(kept[pairs[1]], targets[pairs[1]])
+    assert np.isnan(kept[pairs[[0, 2]].ravel()]).all()
+    assert np.isfinite(targets).all()  # the input is left as it was
 
 
 @pytest.mark.parametrize(
