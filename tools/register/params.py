@@ -80,7 +80,8 @@ class RegistrationParams:
     rim_weight: float = 10.0  # lips pulled to the mouth hole's edges (0: off, no exits either)
     opening_weight: float = 10.0  # lips' edges and corners seen in the texture (0: off)
     rim_where_parted: bool = True  # a lip pair pulled to the range hole's edges only where
-    # the texture shows its lips parted (`lip_rim.where_parted`; off: wherever there is a hole)
+    # the texture shows its lips parted (`lip_rim.where_parted`; off, or with no texture
+    # opening to ask, `opening_weight` 0: wherever there is a hole)
     opening_agreement_mm: float = 4.0  # other lip pulls farther across the opening: dropped
     border_skin_first: bool = True  # ...but at the vermilion's borders a skin track wins:
     # an edge looked for around a lip that moved 20 mm finds another (15 mm off, its track 0.3)
