@@ -28,6 +28,7 @@ from gem3d.tools.face.topology import FaceModel
 
 from .asap import AsapFit, AsapParams, SurfaceTargets
 from .lines_of_sight import across_lines, sight_pull
+from .occlusion import hidden, near_vertices
 from .params import RegistrationParams, Surface
 from .shape_model import ShapeModel
 
@@ -107,17 +108,25 @@ def turned_away(vertices: np.ndarray, normals: np.ndarray, min_facing: float) ->
     return (normals * sight).sum(axis=1) > -min_facing
 
 
-def tangent_planes(surface: Surface, faces: np.ndarray, min_facing: float) -> SurfaceTargets:
+def tangent_planes(
+    surface: Surface, faces: np.ndarray, min_facing: float, hidden_mm: float | None = None
+) -> SurfaceTargets:
     """The surface's tangent planes a mesh's vertices are drawn onto: through each vertex's
     matched surface point, normal to the mesh there (to first order the same plane as at the
     foot along the normal); for a surface matched along camera rays only where the vertex
-    faces the camera (the underside of the chin would meet the front of the face)."""
+    faces the camera (the underside of the chin would meet the front of the face) and, with
+    `hidden_mm`, is not hidden behind another part of the mesh (`occlusion.hidden`)."""
+    near = None
+    if hidden_mm is not None and surface.along_rays:
+        near = near_vertices(mesh_laplacian(int(faces.max()) + 1, faces))
 
     def planes(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         normals = vertex_normals(vertices, faces)
         foot = surface.project_onto(vertices)
         if surface.along_rays:
             foot[turned_away(vertices, normals, min_facing)] = np.nan
+            if near is not None:
+                foot[hidden(vertices, foot, near, hidden_mm)] = np.nan
         return foot, normals
 
     return planes
@@ -332,7 +341,7 @@ class FrameFit:
         weights[self.features[found]] = w[found, None, None] * sight_pull(
             feature_targets[found], depth
         )
-        planes = tangent_planes(surface, self.coarse_faces, p.min_facing)
+        planes = tangent_planes(surface, self.coarse_faces, p.min_facing, p.hidden_mm)
         if lips is not None and lips.exits is not None:
             planes = lips.exits(planes)
         fitted = self.asap(prior, handles, weights, planes, asap)

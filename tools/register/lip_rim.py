@@ -8,9 +8,13 @@ vertices of the generic model's lip line (its slit), relative to those vertices 
 there: the lips decode, and an opening's edges are the lips' inner rims). In every later frame
 each lip vertex is pulled to its edge of the hole, less that offset. Where a frame shows no
 hole near a pair, or its texture shows that pair's lips closed (the hole is then the
-vermilion's, undecoded as the head turned: `where_parted`), the pair gets nothing. The four
-mouth feature points alone leave the lips between them to the model's closed-mouth shape,
-and are often lost as the mouth opens.
+vermilion's, undecoded as the head turned: `where_parted`), the pair gets nothing. Nor does
+a lip vertex whose edge lay far from it at the reference (over 12 mm, `limit_mm`): that edge
+is the skin above or below the lip, turned from the projector, which moves with that skin,
+not with the lip's rim, and at another depth; the rims of development paper seed 192's S06
+(edges 13-17 mm above the upper lip) were pulled 8 mm off in depth (median) and 13 mm in its
+disgust, against 1-2 mm for edges within 8 mm. The four mouth feature points alone leave the
+lips between them to the model's closed-mouth shape, and are often lost as the mouth opens.
 """
 
 from __future__ import annotations
@@ -47,7 +51,8 @@ class LipRim:
     """Where each lip vertex sat below its edge of the hole at the reference frame."""
 
     pairs: np.ndarray  # (P, 2) facing lip vertices (upper, lower)
-    offsets: np.ndarray  # (P, 2) signed mm along up: edge minus vertex (upper, lower)
+    offsets: np.ndarray  # (P, 2) signed mm along up: edge minus vertex (upper, lower), NaN:
+    # too far to be the lip's
     params: RimParams
 
     @classmethod
@@ -58,15 +63,20 @@ class LipRim:
         pairs: np.ndarray,
         up: np.ndarray,
         params: RimParams | None = None,
+        limit_mm: float | None = None,
     ) -> LipRim:
-        """Measure the hole's edges against the reference fit `vertices` (V, 3)."""
+        """Measure the hole's edges against the reference fit `vertices` (V, 3); a lip
+        vertex farther than `limit_mm` from its edge gets no offset (NaN) and no pull."""
         params = params or RimParams()
         pairs = np.asarray(pairs)
         up = _unit(up)
         edges, _ = hole_edges(surface, vertices, pairs, up, params)
         centre = 0.5 * (vertices[pairs[:, 0]] + vertices[pairs[:, 1]])
         height = np.stack([(vertices[pairs[:, k]] - centre) @ up for k in (0, 1)], axis=1)
-        return cls(pairs, np.where(np.isfinite(edges), edges - height, 0.0), params)
+        offsets = np.where(np.isfinite(edges), edges - height, 0.0)
+        if limit_mm is not None:
+            offsets[np.abs(offsets) > limit_mm] = np.nan
+        return cls(pairs, offsets, params)
 
     def targets(self, surface: Surface, vertices: np.ndarray, up: np.ndarray) -> np.ndarray:
         """Points (V, 3) the lip vertices are pulled to in a frame (the mesh placed there,
@@ -75,7 +85,7 @@ class LipRim:
         out = np.full(vertices.shape, np.nan)
         edges, feet = hole_edges(surface, vertices, self.pairs, up, self.params)
         for k in (0, 1):
-            found = np.isfinite(edges[:, k])
+            found = np.isfinite(edges[:, k]) & np.isfinite(self.offsets[:, k])
             out[self.pairs[found, k]] = feet[found, k] - self.offsets[found, k, None] * up
         return out
 

@@ -77,16 +77,24 @@ class RegistrationParams:
     inner_lip_skin: bool = False  # the lips' inner rims tracked as skin too: at a closed
     # mouth's reference the hole opens under them, and their tracks stay on the teeth or go
     # with the other lip (10-35 mm off in the development seeds' wide surprises and disgusts)
+    hidden_mm: float | None = 1.0  # a vertex whose surface point met along its camera ray
+    # lies in front of it and this much nearer to another part of the mesh is hidden behind
+    # that part: no surface pull there (`occlusion`; None: every facing vertex pulled)
     rim_weight: float = 10.0  # lips pulled to the mouth hole's edges (0: off, no exits either)
     opening_weight: float = 10.0  # lips' edges and corners seen in the texture (0: off)
     rim_where_parted: bool = True  # a lip pair pulled to the range hole's edges only where
     # the texture shows its lips parted (`lip_rim.where_parted`; off, or with no texture
     # opening to ask, `opening_weight` 0: wherever there is a hole)
+    rim_offset_limit_mm: float | None = 12.0  # a lip vertex farther than this from its
+    # hole's edge at the reference is not that edge's: no rim pull (`LipRim.at_reference`;
+    # None: any)
     opening_agreement_mm: float = 4.0  # other lip pulls farther across the opening: dropped
     border_skin_first: bool = True  # ...but at the vermilion's borders a skin track wins:
     # an edge looked for around a lip that moved 20 mm finds another (15 mm off, its track 0.3)
     lip_order_mm: float | None = 1.0  # a lip pull this far on the wrong side of its lip's
     # inner rim seen in the texture (an upper-lip one below it, ...) is dropped (`lip_order`)
+    lip_order_sights: bool = True  # ...and a skin track's line of sight likewise (its point
+    # nearest the frame's guess, `lip_order.nearest_on_sights`)
     stabilized: tuple[str, ...] = ("lk",)  # the skin trackers ("lk", "flow") run on images
     # with the head's rigid motion undone
     lk_slip_mm: float = 8.0  # an LK mouth track this far from the flow's slid: the flow's kept

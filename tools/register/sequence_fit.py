@@ -33,7 +33,7 @@ from .frame_fit import (
     vertex_normals,
 )
 from .jaw_hinge import JawHinge
-from .lip_order import LipColumns, out_of_order
+from .lip_order import LipColumns, nearest_on_sights, out_of_order
 from .lip_rim import HoleExits, LipRim, where_parted
 from .mouth_opening import LipEdges
 from .params import OpeningFinder, RegistrationParams, SkinReacquirer, SkinTracker, Surface
@@ -242,7 +242,7 @@ def fit_reference(
     params = fit.params
     if shape is None and params.shape_modes > 0:
         shape = population_shape_model(params.shape_modes)
-    planes = tangent_planes(surface, model.coarse_faces, params.min_facing)
+    planes = tangent_planes(surface, model.coarse_faces, params.min_facing, params.hidden_mm)
     # along camera rays a point's depth is the surface's at its pixel, the planes hold the
     # pose too, and those the stripes got wrong weigh less; a scan's closest-point surface
     # is fitted as before (on the real test scan the planes' pose folded the nose's sides)
@@ -262,7 +262,9 @@ def fit_reference(
                 model, fit.upsample, head_frame(model, placed)[0]
             )
             surface = DebiasedSurface.of(captured, face, model.dense_faces)
-            planes = tangent_planes(surface, model.coarse_faces, params.min_facing)
+            planes = tangent_planes(
+                surface, model.coarse_faces, params.min_facing, params.hidden_mm
+            )
             placed = place(planes=planes)
     generic = neutral is None and shape is None
     # a face's own shape: laid as a frame, its points followed loosely (a hand annotation)
@@ -396,7 +398,10 @@ def fit_sequence(
     right, up = axes[:, 0], axes[:, 1]  # the head's axes in the camera frame
     rim = None
     if params.rim_weight > 0:
-        rim = LipRim.at_reference(surfaces[ref], reference, model.coarse_lip_pairs, up)
+        rim = LipRim.at_reference(
+            surfaces[ref], reference, model.coarse_lip_pairs, up,
+            limit_mm=params.rim_offset_limit_mm,
+        )  # fmt: skip
         mouth = model.coarse_regions["mouth"]
         hole = HoleExits.at_reference(
             surfaces[ref], reference, mouth, model.coarse_lip_pairs, up, right
@@ -446,6 +451,9 @@ def fit_sequence(
                     if params.lip_order_mm is not None:  # slipped lip pulls dropped
                         order = partial(out_of_order, columns, edges, R @ up)
                         tracked[t][order(tracked[t], params.lip_order_mm)] = np.nan
+                        if params.lip_order_sights:
+                            on_sights = nearest_on_sights(sights[t], guess)
+                            sights[t][order(on_sights, params.lip_order_mm)] = np.nan
                         slipped = order(points, params.lip_order_mm)
                         points[slipped], normals[slipped] = np.nan, np.nan
                     if lips.rim is not None and params.rim_where_parted:

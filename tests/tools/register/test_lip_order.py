@@ -3,11 +3,12 @@
 import numpy as np
 
 from gem3d.tools.face.topology import generic_model
-from gem3d.tools.register.lip_order import LipColumns, out_of_order
+from gem3d.tools.register.lip_order import LipColumns, nearest_on_sights, out_of_order
 from gem3d.tools.register.mouth_opening import LipEdges
 
 MODEL = generic_model()
 UP = np.array([0.0, 1.0, 0.0])  # the generic model's head frame
+FIELDS = ("normals", "outer_points", "outer_normals", "ends")
 
 
 def edges_at(upper_mm: float, lower_mm: float) -> LipEdges:
@@ -57,3 +58,29 @@ def test_a_pull_left_above_a_dropped_lower_rim_is_out_of_order_and_nan_pulls_nev
     assert set(np.flatnonzero(wrong)) == set(lower[1:])
     # within the margin: kept
     assert not out_of_order(columns, edges_at(0.0, 0.5), UP, MODEL.coarse_vertices, 1.0).any()
+
+
+def test_a_line_of_sight_left_below_a_raised_upper_rim_is_out_of_order():
+    """A track off the range surface pulls onto its line of sight: a line through the upper
+    lip's old place, under a rim risen 10 mm, slipped; one through its new place did not."""
+    columns = LipColumns.of(MODEL)
+    upper = np.concatenate(columns.upper)
+    camera_frame = np.array([0.0, 0.0, 600.0])
+    rest = MODEL.coarse_vertices.astype(np.float64) + camera_frame
+    raised = rest.copy()
+    raised[upper, 1] += 10.0
+    edges = edges_at(10.0, 0.0)
+    edges = LipEdges(edges.points + camera_frame, *[getattr(edges, f) for f in FIELDS])
+    old_lines = rest / np.linalg.norm(rest, axis=1, keepdims=True)
+    on_old = nearest_on_sights(old_lines, raised)  # the fit's guess rose with the lip
+    np.testing.assert_allclose(np.linalg.norm(np.cross(on_old, old_lines), axis=1), 0, atol=1e-9)
+    assert np.all(np.linalg.norm(on_old - rest, axis=1) < 2.0)  # 10 mm across the line
+    wrong = out_of_order(columns, edges, UP, on_old, margin_mm=1.0)
+    assert set(np.flatnonzero(wrong)) == set(
+        np.flatnonzero(out_of_order(columns, edges, UP, rest, margin_mm=1.0))
+    )
+    assert wrong[upper].sum() > 0
+    new_lines = raised / np.linalg.norm(raised, axis=1, keepdims=True)
+    assert not out_of_order(columns, edges, UP, nearest_on_sights(new_lines, raised), 1.0).any()
+    lost = np.full_like(rest, np.nan)
+    assert np.isnan(nearest_on_sights(lost, raised)).all()

@@ -68,6 +68,21 @@ def test_lips_follow_the_edges_of_the_hole_they_had_at_the_reference():
     np.testing.assert_allclose(targets[:, 0], rest[:, 0], atol=1e-9)
 
 
+def test_an_edge_far_from_its_lip_at_the_reference_pulls_nothing():
+    """The hole reached 15 mm above the closed lips at the reference (the skin over the lip
+    turned from the projector): that edge is not the upper lip's, whose pulls are dropped
+    at every later frame; the lower lip's, 8 mm away, are kept."""
+    rest, pairs = lips(0.0, 0.0)
+    rim = LipRim.at_reference(PlaneWithHole(-8.0, 15.0), rest, pairs, UP, limit_mm=12.0)
+    assert np.isnan(rim.offsets[:, 0]).all()
+    np.testing.assert_allclose(rim.offsets[:, 1], -8.0, atol=0.5)
+    targets = rim.targets(PlaneWithHole(-15.0, 20.0), rest, UP)
+    assert np.isnan(targets[:3]).all()
+    np.testing.assert_allclose(targets[3:] @ UP, -7.0, atol=1.0)
+    unlimited = LipRim.at_reference(PlaneWithHole(-8.0, 15.0), rest, pairs, UP)
+    assert np.isfinite(unlimited.targets(PlaneWithHole(-15.0, 20.0), rest, UP)).all()
+
+
 def test_decoded_lips_put_the_rims_on_the_opening():
     rest, pairs = lips(0.0, 0.0)
     rim = LipRim.at_reference(PlaneWithHole(None, None), rest, pairs, UP)
