@@ -116,17 +116,17 @@ def tangent_planes(
     foot along the normal); for a surface matched along camera rays only where the vertex
     faces the camera (the underside of the chin would meet the front of the face) and, with
     `hidden_mm`, is not hidden behind another part of the mesh (`occlusion.hidden`)."""
-    near = None
-    if hidden_mm is not None and surface.along_rays:
-        near = near_vertices(mesh_laplacian(int(faces.max()) + 1, faces))
+    near: list[np.ndarray] = []  # the mesh's two-ring neighbourhoods, on the first call
 
     def planes(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         normals = vertex_normals(vertices, faces)
         foot = surface.project_onto(vertices)
         if surface.along_rays:
             foot[turned_away(vertices, normals, min_facing)] = np.nan
-            if near is not None:
-                foot[hidden(vertices, foot, near, hidden_mm)] = np.nan
+            if hidden_mm is not None:
+                if not near:
+                    near.append(near_vertices(mesh_laplacian(len(vertices), faces)))
+                foot[hidden(vertices, foot, near[0], hidden_mm)] = np.nan
         return foot, normals
 
     return planes

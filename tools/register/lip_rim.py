@@ -9,12 +9,13 @@ there: the lips decode, and an opening's edges are the lips' inner rims). In eve
 each lip vertex is pulled to its edge of the hole, less that offset. Where a frame shows no
 hole near a pair, or its texture shows that pair's lips closed (the hole is then the
 vermilion's, undecoded as the head turned: `where_parted`), the pair gets nothing. Nor does
-a lip vertex whose edge lay far from it at the reference (over 12 mm, `limit_mm`): that edge
-is the skin above or below the lip, turned from the projector, which moves with that skin,
-not with the lip's rim, and at another depth; the rims of development paper seed 192's S06
-(edges 13-17 mm above the upper lip) were pulled 8 mm off in depth (median) and 13 mm in its
-disgust, against 1-2 mm for edges within 8 mm. The four mouth feature points alone leave the
-lips between them to the model's closed-mouth shape, and are often lost as the mouth opens.
+a lip vertex whose edge lay far from it along up at the reference (`limit_mm`; the
+registration's default 12 mm): that edge is the skin above or below the lip, turned from the
+projector, which moves with that skin, not with the lip's rim, and lies at another depth.
+Edges 14 mm or more from their vertex put the rim 13 mm off in depth (median), edges within
+8 mm 1.1-2.0 mm (development quick seed 164 and paper seed 192, whose S06 had its edges 13-17
+mm above the upper lip). The four mouth feature points alone leave the lips between them to
+the model's closed-mouth shape, and are often lost as the mouth opens.
 """
 
 from __future__ import annotations
@@ -66,7 +67,8 @@ class LipRim:
         limit_mm: float | None = None,
     ) -> LipRim:
         """Measure the hole's edges against the reference fit `vertices` (V, 3); a lip
-        vertex farther than `limit_mm` from its edge gets no offset (NaN) and no pull."""
+        vertex farther than `limit_mm` from its edge along `up` gets no offset (NaN) and no
+        pull."""
         params = params or RimParams()
         pairs = np.asarray(pairs)
         up = _unit(up)

@@ -74,7 +74,7 @@ def test_a_line_of_sight_left_below_a_raised_upper_rim_is_out_of_order():
     old_lines = rest / np.linalg.norm(rest, axis=1, keepdims=True)
     on_old = nearest_on_sights(old_lines, raised)  # the fit's guess rose with the lip
     np.testing.assert_allclose(np.linalg.norm(np.cross(on_old, old_lines), axis=1), 0, atol=1e-9)
-    assert np.all(np.linalg.norm(on_old - rest, axis=1) < 2.0)  # 10 mm across the line
+    assert np.all(np.linalg.norm(on_old - rest, axis=1) < 2.0)  # the guess 10 mm off the line
     wrong = out_of_order(columns, edges, UP, on_old, margin_mm=1.0)
     assert set(np.flatnonzero(wrong)) == set(
         np.flatnonzero(out_of_order(columns, edges, UP, rest, margin_mm=1.0))

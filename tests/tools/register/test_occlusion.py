@@ -64,6 +64,32 @@ def test_skin_off_its_own_surface_is_not_hidden():
     assert not hidden(vertices, nowhere, near, margin_mm=1.0).any()
 
 
+def test_a_point_nearest_a_neighbour_within_two_rings_is_the_vertexs_own_skin():
+    """Skin slid 4 mm sideways and 5 mm forward: each point lies nearer to the next vertex
+    along than to its own, but that one is its neighbour, so none is hidden; counted as
+    another part's (no rings), every one would be."""
+    vertices, quads = strip(0.0, LOWER_Z, 0)
+    feet = vertices + [4.0, 0.0, -5.0]
+    near = near_vertices(mesh_laplacian(len(vertices), quads))
+    assert not hidden(vertices, feet, near, margin_mm=1.0).any()
+    no_rings = np.eye(len(vertices), dtype=bool)
+    slid_onto_a_vertex = vertices[:, 0] < 8.0  # the last column's points pass the strip's end
+    np.testing.assert_array_equal(
+        hidden(vertices, feet, no_rings, margin_mm=1.0), slid_onto_a_vertex
+    )
+
+
+def test_rings_cover_every_vertex_even_one_no_face_uses():
+    vertices, quads = strip(0.0, LOWER_Z, 0)
+    near = near_vertices(mesh_laplacian(len(vertices) + 1, quads))
+    assert near.shape == (16, 16)
+    assert near[7, [1, 2, 3, 6, 8, 11, 12, 13, 5, 9]].all() and not near[7, 0]
+    assert near[15, 15] and near.diagonal().all() and not near[15, :15].any()
+    extra = np.vstack([vertices, [[0.0, 20.0, LOWER_Z]]])
+    feet, _ = tangent_planes(TwoLips(), quads, 0.3, hidden_mm=1.0)(extra)
+    assert feet.shape == extra.shape
+
+
 def test_the_fits_tangent_planes_skip_hidden_vertices_only_when_asked():
     vertices, quads = two_lips()
     feet, _ = tangent_planes(TwoLips(), quads, 0.3, hidden_mm=1.0)(vertices)
