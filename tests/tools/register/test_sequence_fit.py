@@ -9,6 +9,8 @@ from scipy.spatial.transform import Rotation
 from gem3d.eval.registration_score import rotation_angles
 from gem3d.tools.face.pose import robust_rigid_fit
 from gem3d.tools.face.topology import generic_model, triangulate
+from gem3d.tools.register.lip_order import LipColumns
+from gem3d.tools.register.mouth_opening import LipEdges
 from gem3d.tools.register.params import RegistrationParams
 from gem3d.tools.register.scanned_video import ClosestPointSurface
 from gem3d.tools.register.sequence_fit import (
@@ -178,3 +180,42 @@ def test_a_feature_point_that_slid_from_its_skin_track_is_dropped_and_the_skin_k
 
     checked, unchecked = miss(8.0), miss(None)
     assert checked < 1.0 and unchecked > 4.0, (checked, unchecked)  # measured 0.0 and 14.8
+
+
+def test_a_line_of_sight_below_a_seen_upper_rim_is_dropped_with_the_lips_order():
+    """The generic face standing still, its lips' inner rims seen in the texture where they
+    are; in the second frame the upper lip's skin near its rim is given only as lines of
+    sight 10 mm lower (LK left at a risen lip's old place, in the opening). Kept in order,
+    those lines are dropped and the lip stays; not, they drag it down."""
+    coarse = MODEL.coarse_vertices.astype(np.float64) * (-1.0, 1.0, -1.0) + (0.0, 0.0, 700.0)
+    dense = MODEL.dense_vertices.astype(np.float64) * (-1.0, 1.0, -1.0) + (0.0, 0.0, 700.0)
+    surfaces = [ClosestPointSurface(dense, triangulate(MODEL.dense_faces))] * 2
+    targets = np.stack([coarse, coarse])[:, MODEL.coarse_features]
+    pairs = np.asarray(MODEL.coarse_lip_pairs)
+    columns = LipColumns.of(MODEL)
+    rim_height = coarse[pairs[:, 0], 1]
+    upper = np.concatenate(
+        [u[coarse[u, 1] < rim_height[k] + 8.0] for k, u in enumerate(columns.upper)]
+    )
+    upper = np.setdiff1d(upper, MODEL.coarse_features)
+    lower_place = coarse[upper] - (0.0, 10.0, 0.0)
+    sights = np.full((2, *coarse.shape), np.nan)
+    sights[1, upper] = lower_place / np.linalg.norm(lower_place, axis=1, keepdims=True)
+    across = np.cross(coarse[pairs].reshape(-1, 3), (1.0, 0.0, 0.0))
+    normals = (across / np.linalg.norm(across, axis=1, keepdims=True)).reshape(pairs.shape + (3,))
+    none = np.full(normals.shape, np.nan)
+    edges = LipEdges(coarse[pairs], normals, none, none, np.full((2, 3), np.nan))
+
+    def miss(in_order: bool) -> float:
+        params = RegistrationParams(
+            shape_modes=0, rim_weight=0.0, temporal_weight=0, lip_order_sights=in_order
+        )
+        tracks = SkinTracks(np.full_like(sights, np.nan), sights.copy())  # the fit drops some
+        seq = fit_sequence(
+            MODEL, surfaces, targets, np.zeros(2, np.uint8), params,
+            skin=lambda *a: tracks, find_opening=lambda *a: edges,
+        )  # fmt: skip
+        return np.linalg.norm(seq.coarse[1, upper] - coarse[upper], axis=1).mean()
+
+    kept, dragged = miss(True), miss(False)
+    assert len(upper) >= 3 and kept < 1.0 and dragged > 2.0, (kept, dragged)
