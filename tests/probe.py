@@ -90,6 +90,12 @@ def catches(sig: int) -> Callable[[int], bool]:
     return ready
 
 
+def _as_in_a_terminal() -> None:
+    """SIGINT as a command run from a terminal gets it: a test suite started as a background
+    job of a shell without job control inherits it ignored, and so would the command."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def interrupt(
     args: list[str], watch: Path, *, when: Path | float | Callable[[int], bool],
     sig: int = signal.SIGINT,
@@ -106,6 +112,7 @@ def interrupt(
     proc = subprocess.Popen(
         [*GEM3D, *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         cwd=cwd, env={**os.environ, "COLUMNS": "200"}, start_new_session=group,
+        preexec_fn=_as_in_a_terminal,
     )  # fmt: skip
     deadline = time.monotonic() + timeout
     if isinstance(when, Path | Callable):
