@@ -27,7 +27,7 @@ from gem3d.tools.face.pose import robust_rigid_fit, umeyama
 from gem3d.tools.face.topology import FaceModel
 
 from .asap import AsapFit, AsapParams, SurfaceTargets
-from .lines_of_sight import across_lines, sight_pull
+from .lines_of_sight import across_lines, nearest_on_sights, sight_pull
 from .occlusion import hidden, near_vertices
 from .params import RegistrationParams, Surface
 from .shape_model import ShapeModel
@@ -329,7 +329,7 @@ class FrameFit:
         if skin_sights is not None:
             seen = np.isfinite(skin_sights).all(axis=1) & ~np.isfinite(handles).all(axis=1)
             d = skin_sights[seen]
-            handles[seen] = d * (d * prior[seen]).sum(axis=1, keepdims=True)  # nearest the prior
+            handles[seen] = nearest_on_sights(d, prior[seen])
             weights[seen] = p.skin_weight * across_lines(d)
         if lips is not None:
             pull_lips(handles, weights, lips, p)

@@ -21,6 +21,12 @@ def sight_pull(points: np.ndarray, depth_share: float) -> np.ndarray:
     return np.eye(3) - (1.0 - depth_share) * along
 
 
+def nearest_on_sights(sights: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """The points (n, 3) on the lines of sight through the camera centre with unit
+    directions `sights` (n, 3) (NaN rows: none) nearest to `points` (n, 3)."""
+    return sights * (sights * points).sum(axis=1, keepdims=True)
+
+
 def across_lines(directions: np.ndarray) -> np.ndarray:
     """Pulls (n, 3, 3) across the lines along unit `directions` (n, 3), free along them."""
     return np.eye(3) - directions[:, :, None] * directions[:, None, :]

@@ -7,7 +7,8 @@ below its rim (or a lower-lip one above its rim) has slipped: a track left behin
 teeth or the other lip as the lip moved 15-20 mm (a disgust's raised upper lip, a wide-open
 jaw), or a border found around it. Such a pull is dropped, and the vertex follows its
 neighbours. A track off the range surface pulls its vertex onto a line of sight instead
-(`skin_tracking`); its place on the line nearest the frame's guess is put in order likewise:
+(`skin_tracking`); its place on the line nearest the frame's guess
+(`lines_of_sight.nearest_on_sights`) is put in order likewise:
 LK tracks left on the vermilion's old place in the image, in the opening a disgust's upper
 lip had risen from, held the lip 13 mm below its rim (development paper seed 192).
 """
@@ -61,9 +62,3 @@ def out_of_order(
             wrong[upper] |= (points[upper] - top) @ up < -margin_mm
             wrong[lower] |= (points[lower] - bottom) @ up > margin_mm
     return wrong
-
-
-def nearest_on_sights(sights: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """The points (V, 3) on the lines of sight through the camera centre with unit
-    directions `sights` (V, 3) (NaN rows: none) nearest to `points` (V, 3)."""
-    return sights * (sights * points).sum(axis=1, keepdims=True)

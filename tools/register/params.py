@@ -94,7 +94,7 @@ class RegistrationParams:
     lip_order_mm: float | None = 1.0  # a lip pull this far on the wrong side of its lip's
     # inner rim seen in the texture (an upper-lip one below it, ...) is dropped (`lip_order`)
     lip_order_sights: bool = True  # ...and a skin track's line of sight likewise (its point
-    # nearest the frame's guess, `lip_order.nearest_on_sights`)
+    # nearest the frame's guess, `lines_of_sight.nearest_on_sights`)
     stabilized: tuple[str, ...] = ("lk",)  # the skin trackers ("lk", "flow") run on images
     # with the head's rigid motion undone
     lk_slip_mm: float = 8.0  # an LK mouth track this far from the flow's slid: the flow's kept

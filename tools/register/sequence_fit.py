@@ -33,7 +33,8 @@ from .frame_fit import (
     vertex_normals,
 )
 from .jaw_hinge import JawHinge
-from .lip_order import LipColumns, nearest_on_sights, out_of_order
+from .lines_of_sight import nearest_on_sights
+from .lip_order import LipColumns, out_of_order
 from .lip_rim import HoleExits, LipRim, where_parted
 from .mouth_opening import LipEdges
 from .params import OpeningFinder, RegistrationParams, SkinReacquirer, SkinTracker, Surface

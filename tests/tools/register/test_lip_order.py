@@ -3,7 +3,8 @@
 import numpy as np
 
 from gem3d.tools.face.topology import generic_model
-from gem3d.tools.register.lip_order import LipColumns, nearest_on_sights, out_of_order
+from gem3d.tools.register.lines_of_sight import nearest_on_sights
+from gem3d.tools.register.lip_order import LipColumns, out_of_order
 from gem3d.tools.register.mouth_opening import LipEdges
 
 MODEL = generic_model()
