@@ -4,7 +4,9 @@ The paper's steps (Sec. 3.1), per frame ``k`` (pattern ``P = k mod 2`` in field 
 its complement in field 1):
 
 1. check the fields (shape, dtype, content) -> ``bad_field`` / ``missing_frame``;
-2. texture = the sum of the two fields in linear light (white light);
+2. texture = the sum of the two fields in linear light (white light), with the bands a
+   motion between the fields leaves at the stripe boundaries refilled along the rows
+   (:mod:`gem3d.tools.capture.motion_residue`);
 3. stripe colours and boundaries from the difference, zero crossings with sub-pixel
    precision (:mod:`gem3d.tools.capture.zero_crossings`) -> ``no_pattern`` if none;
 4. track each boundary from the previous frame, which showed the other pattern, and
@@ -52,6 +54,7 @@ from .boundary_tracking import (
     start_tracks,
     stripe_triples,
 )
+from .motion_residue import residue_filled
 from .rig import Rig
 from .triangulate import boundary_planes, intersect
 from .zero_crossings import field_tables, find_boundaries, texture
@@ -113,6 +116,11 @@ class DecoderParams:
         A field with 99.9 % of its values at or below this is black.
     saturated_fraction : float
         A field with more of its values at 255 is saturated (``bad_field``).
+    residue_share : float or None
+        A channel's normalised difference below this share of its plateau marks the band a
+        motion between the fields left in the texture (None: the plain sum).
+    residue_gap_px : int
+        Longest run of such pixels along a row that is refilled.
     """
 
     gamma: float = 0.45
@@ -132,6 +140,8 @@ class DecoderParams:
     depth_range_mm: tuple[float, float] = (200.0, 3000.0)
     black_level: int = 8
     saturated_fraction: float = 0.5
+    residue_share: float | None = 0.6
+    residue_gap_px: int = 8
 
 
 @dataclass(frozen=True)
@@ -149,8 +159,8 @@ class DecodedFrame:
     pattern : int
         Pattern shown in field 0 (``frame_index mod n_patterns``).
     texture : ndarray of shape (H, W, 3), uint8
-        Sum of the two fields (zeros when the fields are unusable); row ``r`` centred on
-        frame row ``2 r + 0.5``.
+        Sum of the two fields, the bands of their motion refilled (zeros when the fields are
+        unusable); row ``r`` centred on frame row ``2 r + 0.5``.
     points : ndarray of shape (n, 3), float32
         Range points, camera frame, mm (empty unless ``status == "ok"``).
     pixels : ndarray of shape (n, 2), float32
@@ -241,9 +251,9 @@ class Decoder:
         if status != "ok":
             readable = isinstance(fields, np.ndarray) and fields.shape == self._shape
             readable = readable and fields.dtype == np.uint8
-            tex = texture(fields, self._tables) if readable else np.zeros(self._shape[1:], np.uint8)
+            tex = self._texture(fields) if readable else np.zeros(self._shape[1:], np.uint8)
             return self._frame(k, status, message, pattern, tex)
-        tex = texture(fields, self._tables)
+        tex = self._texture(fields)
         p = self.params
         found = find_boundaries(fields, self._tables, p.min_run, p.max_gap, p.max_spread_px)
         counts: dict = {"found": len(found), "decoded": 0,
@@ -283,6 +293,13 @@ class Decoder:
             message = f"{len(keep)} boundaries decoded (< {p.min_points})"
             return self._frame(k, "decode_failed", message, pattern, tex, counts=counts)
         return self._frame(k, "ok", message, pattern, tex, points, pixels, index, counts)
+
+    def _texture(self, fields: np.ndarray) -> np.ndarray:
+        tex = texture(fields, self._tables)
+        p = self.params
+        if p.residue_share is None:
+            return tex
+        return residue_filled(tex, fields, self._tables, p.residue_share, p.residue_gap_px)
 
     def _decode_boundaries(self, found, previous, k, pattern):
         p = self.params
