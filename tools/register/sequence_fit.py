@@ -43,7 +43,7 @@ from .shape_model import ShapeModel, population_shape_model
 from .skin_reacquire import ReacquireParams
 from .skin_tracking import SkinTrackingParams, SkinTracks, facing_camera
 from .stripe_bias import DebiasedSurface
-from .surface_icp import surface_icp
+from .surface_icp import surface_icp, surface_misfit
 
 REASON = {name: code for code, name in enumerate(current_schema().enums["frame_reason"])}
 MIN_TRACKED = 10  # feature points a video's reference frame needs (later ones: min_tracked)
@@ -539,15 +539,27 @@ def rigid_motions(
     still: tuple[np.ndarray, np.ndarray],
 ) -> np.ndarray:
     """The head's rigid motion (T, 4, 4) of each frame since the reference `ref` (NaN where
-    the frame has no geometry, which the fit skips): the reference's feature vertices
-    `points` (L, 3) fitted robustly to the frame's (T, L, 3), then the `still` skin (dense
-    points and normals of the reference, `least_deforming`) matched to its surface."""
+    the frame has no geometry, which the fit skips): the `still` skin (dense points and
+    normals of the reference, `least_deforming`) matched to the frame's surface, from the
+    reference's feature vertices `points` (L, 3) fitted robustly to the frame's (T, L, 3)
+    and from the last fitted frame's motion, whichever lies on the surface better
+    (`surface_misfit`). The head moves little from one frame to the next, while a smile
+    moves half the feature points: their fit put development quick seed 221's
+    S01_happiness 5 degrees and 8 mm off at its apex, the match from there settled 13 mm
+    off, and the fit of those frames followed (coarse RMS 4.62 mm; 1.13 so)."""
     motion = np.full((len(surfaces), 4, 4), np.nan)
     motion[has_geometry] = np.eye(4)  # the reference is the first frame with geometry
+    last = ref
     for t in np.flatnonzero(has_geometry):
         if t != ref:
-            R, tr = robust_rigid_fit(points, feature_targets[t])
-            motion[t, :3, :3], motion[t, :3, 3] = surface_icp(*still, surfaces[t], R, tr)
+            starts = (
+                robust_rigid_fit(points, feature_targets[t]),
+                (motion[last, :3, :3], motion[last, :3, 3]),
+            )
+            matched = [surface_icp(*still, surfaces[t], R, tr) for R, tr in starts]
+            misfit = [surface_misfit(*still, surfaces[t], R, tr) for R, tr in matched]
+            motion[t, :3, :3], motion[t, :3, 3] = matched[int(np.argmin(misfit))]
+            last = t
     return motion
 
 

@@ -52,3 +52,22 @@ def surface_icp(
         if np.linalg.norm(step) < CONVERGED:
             break
     return R, t
+
+
+def surface_misfit(
+    points: np.ndarray,
+    normals: np.ndarray,
+    surface: MatchedSurface,
+    rotation: np.ndarray,
+    translation: np.ndarray,
+) -> float:
+    """How far the skin points (n, 3) with unit normals (n, 3), moved by (rotation,
+    translation), lie from the surface: the median point-to-plane distance of those matched,
+    over the share matched (a motion that slid the skin off the face matches fewer); inf if
+    fewer than `MIN_MATCHES` match."""
+    x, n = points @ np.asarray(rotation).T + translation, normals @ np.asarray(rotation).T
+    residual = ((x - surface.project_onto(x)) * n).sum(axis=1)
+    ok = np.isfinite(residual)
+    if ok.sum() < MIN_MATCHES:
+        return np.inf
+    return float(np.median(np.abs(residual[ok])) / ok.mean())

@@ -4,6 +4,7 @@ sight followed in a later frame."""
 
 import numpy as np
 import pytest
+from analytic_bowl import Bowl, skin_on_bowl
 from scipy.spatial.transform import Rotation
 
 from gem3d.eval.registration_score import rotation_angles
@@ -121,6 +122,26 @@ def test_rigid_motions_are_the_feature_points_motion_and_nan_where_the_fit_skips
     np.testing.assert_allclose(motion[0], np.eye(4))
     assert np.isnan(motion[1]).all()
     np.testing.assert_allclose(motion[2], expected, atol=1e-9)  # bottom row (0, 0, 0, 1) too
+
+
+def test_rigid_motions_start_from_the_last_frame_where_the_feature_points_slid():
+    """Frame 1's head turned 3 degrees and moved 5 mm, its feature points with it; frame 2's
+    head stayed, but its feature points slid 300 mm: the skin they put off the scanned bowl
+    matches nothing, and the last frame's motion, matched on the bowl, wins."""
+    rng = np.random.default_rng(6)
+    bowl = Bowl()
+    skin = skin_on_bowl(rng, 200)
+    normals = bowl.normals(skin)
+    R = Rotation.from_rotvec(np.radians(3.0) * np.array([0.3, -0.8, 0.5])).as_matrix()
+    t = np.array([3.0, -4.0, 1.0])
+    still = (skin - t) @ R, normals @ R  # the reference's skin, before the head moved
+    points = rng.uniform(-60, 60, (22, 3)) + [0, 0, 700]
+    moved = points @ R.T + t
+    targets = np.stack([points, moved, moved + [300.0, 0.0, 0.0]])
+    motion = rigid_motions(points, targets, [bowl] * 3, np.ones(3, bool), 0, still)
+    for frame in (1, 2):
+        assert rotation_angles(motion[None, frame, :3, :3], R[None])[0] < 0.02
+        assert np.linalg.norm(motion[frame, :3, 3] - t) < 0.05
 
 
 def test_a_frames_skin_lines_of_sight_draw_the_skin_they_saw():
