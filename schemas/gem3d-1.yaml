@@ -414,7 +414,7 @@ root:
             - {name: dropped, dtype: bool, shape: [T], storage: small, kinds: [captures], required: false, doc: frames the capture lost (their fields are zero)}
             - {name: timestamps, dtype: float64, shape: [T], units: s, finite: true, storage: small, kinds: [captures, database], required: false, doc: frame times from the start of the video}
             # registered (database kind)
-            - {name: texture, dtype: uint8, shape: [T, Hf, Wf, 3], frame: field_px, storage: image, kinds: [database], optional_if: [direct, scanned], doc: "texture per frame (sum of the two fields, the bands their motion left at the stripes refilled along the rows; a scanned video: the scanner's image)"}
+            - {name: texture, dtype: uint8, shape: [T, Hf, Wf, 3], frame: field_px, storage: image, kinds: [database], optional_if: [direct, scanned], doc: "texture per frame (sum of the two fields; a scanned video: the scanner's image)"}
             - {name: feature_points, dtype: float32, shape: [T, L, 2], units: px, frame: field_px, storage: mesh, kinds: [database], optional_if: scanned, doc: "tracked feature points per frame (NaN where lost)"}
             - {name: landmarks, dtype: float32, shape: [T, L, 3], units: mm, frame: camera, storage: mesh, kinds: [database], required: false, doc: "3D feature points per frame given with the scans (scan_layout landmarks), NaN where missing"}
           groups:

@@ -4,9 +4,9 @@ The paper's steps (Sec. 3.1), per frame ``k`` (pattern ``P = k mod 2`` in field 
 its complement in field 1):
 
 1. check the fields (shape, dtype, content) -> ``bad_field`` / ``missing_frame``;
-2. texture = the sum of the two fields in linear light (white light), with the bands a
-   motion between the fields leaves at the stripe boundaries refilled along the rows
-   (:mod:`gem3d.tools.capture.motion_residue`);
+2. texture = the sum of the two fields in linear light (white light); beside it the same
+   with the bands a motion between the fields leaves at the stripe boundaries refilled
+   along the rows (:mod:`gem3d.tools.capture.motion_residue`), for dense optical flow;
 3. stripe colours and boundaries from the difference, zero crossings with sub-pixel
    precision (:mod:`gem3d.tools.capture.zero_crossings`) -> ``no_pattern`` if none;
 4. track each boundary from the previous frame, which showed the other pattern, and
@@ -118,7 +118,7 @@ class DecoderParams:
         A field with more of its values at 255 is saturated (``bad_field``).
     residue_share : float or None
         A channel's normalised difference below this share of its plateau marks the band a
-        motion between the fields left in the texture (None: the plain sum).
+        motion between the fields left in the texture (None: no refilled texture).
     residue_gap_px : int
         Longest run of such pixels along a row that is refilled.
     """
@@ -159,8 +159,8 @@ class DecodedFrame:
     pattern : int
         Pattern shown in field 0 (``frame_index mod n_patterns``).
     texture : ndarray of shape (H, W, 3), uint8
-        Sum of the two fields, the bands of their motion refilled (zeros when the fields are
-        unusable); row ``r`` centred on frame row ``2 r + 0.5``.
+        Sum of the two fields (zeros when the fields are unusable); row ``r`` centred on
+        frame row ``2 r + 0.5``.
     points : ndarray of shape (n, 3), float32
         Range points, camera frame, mm (empty unless ``status == "ok"``).
     pixels : ndarray of shape (n, 2), float32
@@ -171,6 +171,9 @@ class DecodedFrame:
         ``found`` (boundaries detected), ``decoded`` (points), ``rejected`` (dict
         reason -> count, reasons of :data:`gem3d.tools.capture.boundary_tracking.REASONS` and
         ``inconsistent_crossings``).
+    refilled : ndarray of shape (H, W, 3), uint8, or None
+        The texture with the bands a motion between the fields left refilled along the rows
+        (:mod:`gem3d.tools.capture.motion_residue`); None without ``residue_share``.
     """
 
     frame_index: int
@@ -182,6 +185,7 @@ class DecodedFrame:
     pixels: np.ndarray
     boundary: np.ndarray
     counts: dict = field(default_factory=dict)
+    refilled: np.ndarray | None = None
 
     @property
     def ok(self) -> bool:
@@ -251,9 +255,10 @@ class Decoder:
         if status != "ok":
             readable = isinstance(fields, np.ndarray) and fields.shape == self._shape
             readable = readable and fields.dtype == np.uint8
-            tex = self._texture(fields) if readable else np.zeros(self._shape[1:], np.uint8)
+            blank = np.zeros(self._shape[1:], np.uint8), None
+            tex = self._textures(fields) if readable else blank
             return self._frame(k, status, message, pattern, tex)
-        tex = self._texture(fields)
+        tex = self._textures(fields)
         p = self.params
         found = find_boundaries(fields, self._tables, p.min_run, p.max_gap, p.max_spread_px)
         counts: dict = {"found": len(found), "decoded": 0,
@@ -294,12 +299,13 @@ class Decoder:
             return self._frame(k, "decode_failed", message, pattern, tex, counts=counts)
         return self._frame(k, "ok", message, pattern, tex, points, pixels, index, counts)
 
-    def _texture(self, fields: np.ndarray) -> np.ndarray:
+    def _textures(self, fields: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """The fields' texture, and that texture refilled (None without `residue_share`)."""
         tex = texture(fields, self._tables)
         p = self.params
         if p.residue_share is None:
-            return tex
-        return residue_filled(tex, fields, self._tables, p.residue_share, p.residue_gap_px)
+            return tex, None
+        return tex, residue_filled(tex, fields, self._tables, p.residue_share, p.residue_gap_px)
 
     def _decode_boundaries(self, found, previous, k, pattern):
         p = self.params
@@ -320,7 +326,8 @@ class Decoder:
             status=status,
             message=message,
             pattern=pattern,
-            texture=tex,
+            texture=tex[0],
+            refilled=tex[1],
             points=np.zeros((0, 3), np.float32) if points is None else points.astype(np.float32),
             pixels=np.zeros((0, 2), np.float32) if pixels is None else pixels.astype(np.float32),
             boundary=np.zeros(0, np.int32) if index is None else index.astype(np.int32),

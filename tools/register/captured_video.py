@@ -59,6 +59,7 @@ from .stabilized import ImageTracker, StabilizedVideo, Stabilizer
 from .tracking import (
     TrackerParams,
     contrast_gain,
+    flow_texture,
     frame_texture,
     from_tracking,
     to_tracking,
@@ -145,6 +146,7 @@ def texture_skin_tracker(
     by_appearance: bool = False,
     sighted: tuple[str, ...] = (),
     steady_fill: tuple[str, ...] = (),
+    flow_textures: list[np.ndarray | None] | None = None,
 ) -> SkinTracker:
     """The skin tracker of a video's texture images seen by `intrinsics`: `track(images, p)`
     follows pixels (m, 2) of the first of `images` through the rest (len(images), m, 2), NaN
@@ -161,7 +163,14 @@ def texture_skin_tracker(
     (`SkinTracks.sights`); a track is lost where it has neither, and the slip check compares
     points only (an LK line of sight is kept whatever the flow says). The `steady_fill`
     regions' flow runs on the stabilized images too, and is taken where the flow on the
-    images themselves still follows the skin (`skin_flow.STEADY`).
+    images themselves still follows the skin (`skin_flow.STEADY`). The flow on the images
+    themselves runs on `flow_textures` if given (`tracking.flow_texture`: the bands a motion
+    between the fields left at the stripes refilled): a surprised jaw's chin moved in depth,
+    the bands on it shifted sideways, and the flow on the lower lip slid 18 mm sideways with
+    them (development quick seed 225's S01_surprise, coarse mouth p95 11.6 -> 6.2 mm).
+    LK keeps the plain texture: it drops a window the bands cross, and on a refilled one it
+    kept tracks that drifted on the weakly textured jaw (development paper seed 192's
+    S01_anger, coarse RMS 1.38 -> 1.65 mm with LK on the refilled images too).
 
     The flow's tracks skip the check against their neighbours' motion: a flow field is smooth
     by construction, and where a laugh stretches the lips neighbours rightly differ by more
@@ -182,6 +191,7 @@ def texture_skin_tracker(
         normals = vertex_normals(reference, model.coarse_faces)
         images = textures[ref:]
         plain = steady = partial(_on_images, images)
+        flow_plain = plain if flow_textures is None else partial(_on_images, flow_textures[ref:])
         stabilizer = None
         if (stabilized or both_flows) and images[0] is not None:  # (none: `track` says so)
             stabilizer = Stabilizer.at_reference(surfaces[ref], intrinsics, images[0].shape[:2])
@@ -195,7 +205,7 @@ def texture_skin_tracker(
         if flow is None:
             return lk
         tracked, sights = lk
-        flow_on = steady if "flow" in stabilized else plain
+        flow_on = steady if "flow" in stabilized else flow_plain
         flowed, flowed_sights = flowed_skin(flow_on, reference, ref, normals)
         if both_flows and stabilizer is not None:
             points, lines = flowed_skin(steady, reference, ref, normals)
@@ -365,7 +375,7 @@ def register_video(
         model, surfaces, intrinsics, textures, lambda images, p: track_points(images, p)[0],
         flow, params.lk_slip_mm, params.flow.fill if params.flow else (), rims,
         params.stabilized, params.slip_by_appearance, params.sight_regions,
-        params.flow.steady if params.flow else (),
+        params.flow.steady if params.flow else (), [flow_texture(x) for x in frames],
     )  # fmt: skip
     again = texture_skin_reacquirer(model, surfaces, intrinsics, textures, params.reacquire)
     opening = texture_opening_finder(model, intrinsics, textures)

@@ -28,6 +28,7 @@ import numpy as np
 __all__ = [
     "STATUS",
     "TrackerParams",
+    "flow_texture",
     "frame_texture",
     "track_points",
     "tracking_drift",
@@ -219,6 +220,15 @@ def frame_texture(frame) -> np.ndarray | None:
     if frame is None or frame.status in UNUSABLE_FRAMES or not frame.texture.any():
         return None
     return frame.texture
+
+
+def flow_texture(frame) -> np.ndarray | None:
+    """A decoded frame's texture for dense optical flow: `frame_texture`, with the bands a
+    motion between its fields left at the stripe boundaries refilled where the decoder did
+    (``DecodedFrame.refilled``)."""
+    texture = frame_texture(frame)
+    refilled = getattr(frame, "refilled", None)
+    return texture if texture is None or refilled is None else refilled
 
 
 # ---------------------------------------------------------------- the LK step

@@ -17,13 +17,7 @@ from gem3d.eval.capture_scores import (
     visible_boundaries,
 )
 from gem3d.tools.capture.boundary_tracking import REASONS
-from gem3d.tools.capture.decode import (
-    FRAME_REASONS,
-    DecodedFrame,
-    Decoder,
-    DecoderParams,
-    decode_video,
-)
+from gem3d.tools.capture.decode import FRAME_REASONS, DecodedFrame, Decoder, decode_video
 from gem3d.tools.capture.field_sim import CaptureParams, simulate_video
 from gem3d.tools.capture.rig import default_rig
 from gem3d.tools.synth import surfaces
@@ -205,7 +199,7 @@ def test_decoding_depends_only_on_the_fields_and_the_rig(dome_video) -> None:
 
 def test_texture_is_the_sum_of_the_fields(plane_video) -> None:
     fields, truth = plane_video[1]
-    d = Decoder(RIG, DecoderParams(residue_share=None)).decode(fields)  # no refill
+    d = Decoder(RIG).decode(fields)
     gamma = 0.45
     lin = (fields.astype(np.float64) / 255.0) ** (1.0 / gamma)
     expect = np.floor(255.0 * np.clip(lin[0] + lin[1], 0, 1) ** gamma + 0.5)

@@ -33,9 +33,8 @@ def still():
 
 
 def _textures(fields):
-    plain = Decoder(RIG, DecoderParams(residue_share=None)).decode(fields).texture
-    filled = Decoder(RIG, DecoderParams()).decode(fields).texture
-    return plain.astype(float), filled.astype(float)
+    frame = Decoder(RIG).decode(fields)
+    return frame.texture.astype(float), frame.refilled.astype(float)
 
 
 @pytest.mark.parametrize("step_mm", [2.0, 5.0])
@@ -82,10 +81,10 @@ def test_short_bands_are_refilled_linearly_and_long_runs_kept() -> None:
     assert np.array_equal(filled[0, :, 2], plain[0, :, 2])
 
 
-def test_decoder_texture_is_refilled_only_when_asked(still) -> None:
+def test_decoder_gives_the_sum_and_beside_it_the_refilled_texture() -> None:
     fields, _ = _fields(5.0)
     tables = field_tables(0.45, 0.25, 0.012)
-    plain = Decoder(RIG, DecoderParams(residue_share=None)).decode(fields).texture
-    assert np.array_equal(plain, texture(fields, tables))
-    default = Decoder(RIG).decode(fields).texture
-    assert np.array_equal(default, residue_filled(plain, fields, tables, 0.6, 8))
+    frame = Decoder(RIG).decode(fields)
+    assert np.array_equal(frame.texture, texture(fields, tables))
+    assert np.array_equal(frame.refilled, residue_filled(frame.texture, fields, tables, 0.6, 8))
+    assert Decoder(RIG, DecoderParams(residue_share=None)).decode(fields).refilled is None

@@ -274,6 +274,31 @@ def test_optical_flow_fills_in_only_the_mouth_skin_lk_lost():
     np.testing.assert_allclose(moved[:, 0], 6.0, atol=1e-6)  # 6 px at 600 mm, f = 600 px
 
 
+def test_the_flow_follows_its_own_textures_and_lk_the_plain_ones():
+    """The refilled textures (`tracking.flow_texture`) go to the flow, the plain sums to LK."""
+    model = generic_model()
+    facing = model.coarse_vertices.astype(np.float64) * [-1, 1, -1] + [0, 0, 600]
+    surface = RaysAt600()
+    plain = [np.full((240, 640, 3), k, np.uint8) for k in range(3)]
+    refilled = [np.full((240, 640, 3), 10 + k, np.uint8) for k in range(3)]
+    seen = {}
+
+    def tracker(name):
+        def track(images, pixels):
+            seen[name] = [int(im[0, 0, 0]) for im in images]
+            out = np.repeat(pixels[None], 3, axis=0)
+            out[1:] = np.nan  # lost: the flow fills in
+            return out
+
+        return track
+
+    texture_skin_tracker(
+        model, [surface] * 3, surface.K, plain, tracker("lk"), tracker("flow"), stabilized=(),
+        flow_textures=refilled,
+    )(facing, 0, still(3))  # fmt: skip
+    assert seen == {"lk": [0, 1, 2], "flow": [10, 11, 12]}
+
+
 class LeftHalfUnseen(RaysAt600):
     """The surface at 600 mm with no point left of the image's centre (stripes lost)."""
 
