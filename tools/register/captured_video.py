@@ -163,11 +163,13 @@ def texture_skin_tracker(
     (`SkinTracks.sights`); a track is lost where it has neither, and the slip check compares
     points only (an LK line of sight is kept whatever the flow says). The `steady_fill`
     regions' flow runs on the stabilized images too, and is taken where the flow on the
-    images themselves still follows the skin (`skin_flow.STEADY`). The flow on the images
-    themselves runs on `flow_textures` if given (`tracking.flow_texture`: the bands a motion
-    between the fields left at the stripes refilled): a surprised jaw's chin moved in depth,
-    the bands on it shifted sideways, and the flow on the lower lip slid 18 mm sideways with
-    them (development quick seed 225's S01_surprise, coarse mouth p95 11.6 -> 6.2 mm).
+    images themselves still follows the skin (`skin_flow.STEADY`). Both flows run on
+    `flow_textures` if given (`tracking.flow_texture`: the bands a motion between the fields
+    left at the stripes refilled), the stabilized one warped as LK's: a surprised jaw's chin
+    moved in depth, the bands on it shifted sideways, and the flow on the lower lip and the
+    chin slid up to 18 mm sideways with them (development quick seed 225's S01_surprise,
+    coarse mouth p95 11.6 mm; 6.2 with the flow on the images themselves refilled, 5.5 with
+    both, its chin 7.8 -> 6.2 -> 3.7 mm RMS).
     LK keeps the plain texture: it drops a window the bands cross, and on a refilled one it
     kept tracks that drifted on the weakly textured jaw (development paper seed 192's
     S01_anger, coarse RMS 1.38 -> 1.65 mm with LK on the refilled images too).
@@ -190,13 +192,17 @@ def texture_skin_tracker(
     def skin(reference: np.ndarray, ref: int, motion: np.ndarray) -> SkinTracks:
         normals = vertex_normals(reference, model.coarse_faces)
         images = textures[ref:]
+        flow_images = images if flow_textures is None else flow_textures[ref:]
         plain = steady = partial(_on_images, images)
-        flow_plain = plain if flow_textures is None else partial(_on_images, flow_textures[ref:])
+        flow_plain = flow_steady = partial(_on_images, flow_images)
         stabilizer = None
         if (stabilized or both_flows) and images[0] is not None:  # (none: `track` says so)
             stabilizer = Stabilizer.at_reference(surfaces[ref], intrinsics, images[0].shape[:2])
         if stabilizer is not None:
             steady = StabilizedVideo.of(images, stabilizer, motion[ref:]).track
+            flow_steady = steady
+            if flow_textures is not None:
+                flow_steady = StabilizedVideo.of(flow_images, stabilizer, motion[ref:]).track
         lk_on = steady if "lk" in stabilized else plain
         lk = track_skin(
             partial(lk_on, track), surfaces, intrinsics, reference, normals, ref, laplacian,
@@ -205,10 +211,10 @@ def texture_skin_tracker(
         if flow is None:
             return lk
         tracked, sights = lk
-        flow_on = steady if "flow" in stabilized else flow_plain
+        flow_on = flow_steady if "flow" in stabilized else flow_plain
         flowed, flowed_sights = flowed_skin(flow_on, reference, ref, normals)
         if both_flows and stabilizer is not None:
-            points, lines = flowed_skin(steady, reference, ref, normals)
+            points, lines = flowed_skin(flow_steady, reference, ref, normals)
             # only where the flow on the images themselves still follows the skin: off the
             # reference's surface the warp is a guess (a chin opened below it, 35 mm off)
             take = steady_flow & (np.isfinite(flowed) | np.isfinite(flowed_sights)).all(axis=2)

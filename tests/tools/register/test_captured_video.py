@@ -274,18 +274,19 @@ def test_optical_flow_fills_in_only_the_mouth_skin_lk_lost():
     np.testing.assert_allclose(moved[:, 0], 6.0, atol=1e-6)  # 6 px at 600 mm, f = 600 px
 
 
-def test_the_flow_follows_its_own_textures_and_lk_the_plain_ones():
-    """The refilled textures (`tracking.flow_texture`) go to the flow, the plain sums to LK."""
+def test_the_flows_follow_their_own_textures_and_lk_the_plain_ones():
+    """The refilled textures (`tracking.flow_texture`) go to the flow, on the images
+    themselves and stabilized (the chin, named steady), the plain sums to LK."""
     model = generic_model()
     facing = model.coarse_vertices.astype(np.float64) * [-1, 1, -1] + [0, 0, 600]
     surface = RaysAt600()
     plain = [np.full((240, 640, 3), k, np.uint8) for k in range(3)]
     refilled = [np.full((240, 640, 3), 10 + k, np.uint8) for k in range(3)]
-    seen = {}
+    seen = {"lk": [], "flow": []}
 
     def tracker(name):
         def track(images, pixels):
-            seen[name] = [int(im[0, 0, 0]) for im in images]
+            seen[name].append([int(im[120, 320, 0]) for im in images])
             out = np.repeat(pixels[None], 3, axis=0)
             out[1:] = np.nan  # lost: the flow fills in
             return out
@@ -294,9 +295,9 @@ def test_the_flow_follows_its_own_textures_and_lk_the_plain_ones():
 
     texture_skin_tracker(
         model, [surface] * 3, surface.K, plain, tracker("lk"), tracker("flow"), stabilized=(),
-        flow_textures=refilled,
+        steady_fill=("chin",), flow_textures=refilled,
     )(facing, 0, still(3))  # fmt: skip
-    assert seen == {"lk": [0, 1, 2], "flow": [10, 11, 12]}
+    assert seen == {"lk": [[0, 1, 2]], "flow": [[10, 11, 12], [10, 11, 12]]}
 
 
 class LeftHalfUnseen(RaysAt600):
