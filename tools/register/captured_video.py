@@ -199,10 +199,10 @@ def texture_skin_tracker(
         if (stabilized or both_flows) and images[0] is not None:  # (none: `track` says so)
             stabilizer = Stabilizer.at_reference(surfaces[ref], intrinsics, images[0].shape[:2])
         if stabilizer is not None:
-            steady = StabilizedVideo.of(images, stabilizer, motion[ref:]).track
-            flow_steady = steady
+            video = StabilizedVideo.of(images, stabilizer, motion[ref:])
+            steady = flow_steady = video.track
             if flow_textures is not None:
-                flow_steady = StabilizedVideo.of(flow_images, stabilizer, motion[ref:]).track
+                flow_steady = video.of_others(flow_images, stabilizer).track
         lk_on = steady if "lk" in stabilized else plain
         lk = track_skin(
             partial(lk_on, track), surfaces, intrinsics, reference, normals, ref, laplacian,

@@ -124,6 +124,17 @@ class StabilizedVideo:
         ]
         return cls(images, shifts)
 
+    def of_others(
+        self, textures: list[np.ndarray | None], stabilizer: Stabilizer
+    ) -> StabilizedVideo:
+        """Other images of the same frames, `textures` (None where these are), stabilized by
+        the same displacements."""
+        images = [
+            None if d is None else stabilizer.image(x, d)
+            for x, d in zip(textures, self.shifts, strict=True)
+        ]
+        return StabilizedVideo(images, self.shifts)
+
     def track(self, track: ImageTracker, pixels: np.ndarray) -> np.ndarray:
         """`track` run on the stabilized images, its tracks carried back into each frame's
         own image."""

@@ -65,6 +65,19 @@ def test_a_shifted_image_seen_from_the_reference_pose_is_the_reference_image():
     assert video.images[2] is None
 
 
+def test_other_images_of_the_frames_are_stabilized_by_the_same_displacements():
+    rng = np.random.default_rng(1)
+    stabilizer = Stabilizer.at_reference(PlaneAt600(), K, SHAPE)
+    moves = np.stack([motion(), motion((6.0, 0.0, 0.0)), np.full((4, 4), np.nan)])
+    first, other = (rng.integers(0, 255, (3, *SHAPE, 3), dtype=np.uint8) for _ in range(2))
+    video = StabilizedVideo.of(list(first), stabilizer, moves)
+    others = video.of_others(list(other), stabilizer)
+    alone = StabilizedVideo.of(list(other), stabilizer, moves)
+    assert others.shifts is video.shifts and others.images[2] is None
+    for mine, theirs in zip(others.images[:2], alone.images[:2], strict=True):
+        np.testing.assert_array_equal(mine, theirs)
+
+
 def test_tracks_on_the_stabilized_images_are_carried_back_into_each_frame():
     """A tracker that sees still skin (the stabilized images show no motion) gives points
     that move with the plane in the frames' own images; a lost point stays lost."""
