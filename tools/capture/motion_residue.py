@@ -19,7 +19,10 @@ not so marked, in runs up to ``max_gap_px`` long. Longer runs are left as they a
 mouth's hole, the background, a shadow. On a still surface the marked pixels are the
 boundaries' own blur, whose sum was right and whose refill is close to it; a pixel black in
 both fields (noise in the background or the hole) has no contrast either, and is smoothed
-where such pixels are few.
+where such pixels are few. The decoder keeps the sum as the frame's texture and gives the
+refilled one beside it (``DecodedFrame.refilled``), for the optical flow: LK drops a window
+a band crosses, and on the refilled texture more of its tracks survived on the weakly
+textured jaw and drifted.
 """
 
 from __future__ import annotations
