@@ -35,9 +35,7 @@ def surface_icp(
     match. Each step minimises sum_i w_i (n_i . (R x_i + t - p_i))^2, linearised in R."""
     R, t = np.asarray(rotation, float).copy(), np.asarray(translation, float).copy()
     for _ in range(ITERATIONS):
-        x, n = points @ R.T + t, normals @ R.T
-        foot = surface.project_onto(x)
-        residual = ((x - foot) * n).sum(axis=1)
+        x, n, residual = _plane_residuals(points, normals, surface, R, t)
         ok = np.isfinite(residual)
         if ok.sum() < MIN_MATCHES:
             break
@@ -65,9 +63,22 @@ def surface_misfit(
     translation), lie from the surface: the median point-to-plane distance of those matched,
     over the share matched (a motion that slid the skin off the face matches fewer); inf if
     fewer than `MIN_MATCHES` match."""
-    x, n = points @ np.asarray(rotation).T + translation, normals @ np.asarray(rotation).T
-    residual = ((x - surface.project_onto(x)) * n).sum(axis=1)
+    residual = _plane_residuals(points, normals, surface, rotation, translation)[2]
     ok = np.isfinite(residual)
     if ok.sum() < MIN_MATCHES:
         return np.inf
     return float(np.median(np.abs(residual[ok])) / ok.mean())
+
+
+def _plane_residuals(
+    points: np.ndarray,
+    normals: np.ndarray,
+    surface: MatchedSurface,
+    rotation: np.ndarray,
+    translation: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The moved points (n, 3) and normals (n, 3), and each point's signed distance (n,) to
+    the tangent plane at its matched surface point (NaN where none matched)."""
+    R = np.asarray(rotation)
+    x, n = points @ R.T + translation, normals @ R.T
+    return x, n, ((x - surface.project_onto(x)) * n).sum(axis=1)

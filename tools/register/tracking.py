@@ -227,8 +227,7 @@ def flow_texture(frame) -> np.ndarray | None:
     motion between its fields left at the stripe boundaries refilled where the decoder did
     (``DecodedFrame.refilled``)."""
     texture = frame_texture(frame)
-    refilled = getattr(frame, "refilled", None)
-    return texture if texture is None or refilled is None else refilled
+    return texture if texture is None or frame.refilled is None else frame.refilled
 
 
 # ---------------------------------------------------------------- the LK step
