@@ -13,7 +13,12 @@ Tracking rule, per row, for each boundary of frame ``k``:
    velocity of its tracked neighbours on the row, else not at all.
 2. **Candidates**: previous boundaries whose predicted position lies within
    ``track_radius_px`` (own velocity) or ``search_radius_px`` (otherwise) of the
-   current boundary, both per frame interval.
+   current boundary, both per frame interval.  Where none lies on the boundary's own
+   row, the nearest rows within ``rows_reach`` above and below that hold a candidate
+   are searched, and their candidates must agree on one index: skin moving along the
+   stripes (a lip rising 7 px a frame in a disgust) brings other skin into a row, whose
+   boundaries found nothing on that row of the previous frame (most of the moving lip's
+   boundaries in such frames), though the same stripe lies a few rows away.
 3. **Colour consistency**: a previous boundary that was itself tracked from frame
    ``k - 2`` knows its colours in the current pattern; it stays a candidate only if
    they equal the colours seen now (two neighbouring boundaries never share a colour
@@ -234,6 +239,7 @@ def decode_boundaries(
     margin_px: float,
     max_neighbour_gap_px: float,
     vertical_px: float,
+    rows_reach: int = 0,
 ) -> tuple[TrackedBoundaries, np.ndarray]:
     """Match a frame's boundaries to the previous frame's and decode them.
 
@@ -259,6 +265,9 @@ def decode_boundaries(
         Farthest neighbour along the row that can support a decoded index.
     vertical_px : float
         Largest column difference of a supporting boundary in the row above or below.
+    rows_reach : int
+        A boundary with no candidate on its own row is matched on the nearest rows within
+        this many above or below that have one (0: its own row only).
 
     Returns
     -------
@@ -277,7 +286,7 @@ def decode_boundaries(
     _match_kernel(found.offsets, found.x, found.left, found.right, previous.offsets, pred,
                   radius, np.ascontiguousarray(previous.colors[:, pattern]),
                   np.ascontiguousarray(previous.colors[:, other]), table, n_colors, pattern,
-                  float(margin_px), match, index, reason)  # fmt: skip
+                  float(margin_px), int(rows_reach), match, index, reason)  # fmt: skip
 
     colors = np.full((n, 2, 2), -1, np.int8)
     colors[:, pattern, 0] = found.left
@@ -429,43 +438,81 @@ def _vertical_kernel(offsets, x, index, pool, which, tolerance, out):
 
 
 @njit(cache=True)
+def _row_candidates(k0, k1, x, pred, radius, prev_same, prev_other, cur_l, cur_r, table, b,
+                    pattern):  # fmt: skip
+    """The best previous boundary among ``k0:k1`` for a boundary at ``x`` with colours
+    ``cur_l``, ``cur_r``: (best, its distance, its index, the runner-up's distance,
+    colour misfits, code misfits); best -1 if none."""
+    best, d_best, best_idx = -1, 1e30, -1
+    d_second = 1e30
+    n_colour_bad, n_code_bad = 0, 0
+    for k in range(k0, k1):
+        d = abs(pred[k] - x)
+        if d > radius[k]:
+            continue
+        if prev_same[k, 0] >= 0 and (prev_same[k, 0] != cur_l or prev_same[k, 1] != cur_r):
+            n_colour_bad += 1
+            continue
+        idx = -2  # incomplete: a blocker
+        if prev_other[k, 0] >= 0:
+            if pattern == 0:
+                key = ((cur_l * b + prev_other[k, 0]) * b + cur_r) * b + prev_other[k, 1]
+            else:
+                key = ((prev_other[k, 0] * b + cur_l) * b + prev_other[k, 1]) * b + cur_r
+            idx = table[key]
+            if idx < 0:
+                n_code_bad += 1
+                continue
+        if d < d_best:
+            d_second = d_best
+            best, d_best, best_idx = k, d, idx
+        elif d < d_second:
+            d_second = d
+    return best, d_best, best_idx, d_second, n_colour_bad, n_code_bad
+
+
+@njit(cache=True)
 def _match_kernel(cur_off, cur_x, cur_l, cur_r, prev_off, pred, radius, prev_same, prev_other,
-                  table, b, pattern, margin, match, index, reason):  # fmt: skip
+                  table, b, pattern, margin, rows_reach, match, index, reason):  # fmt: skip
     h = cur_off.shape[0] - 1
+    hp = prev_off.shape[0] - 1
+    across = np.zeros(cur_x.shape[0], np.bool_)  # matched on another row
     for r in range(h):
         ca, cb = cur_off[r], cur_off[r + 1]
-        pa, pb = prev_off[r], prev_off[r + 1]
         for j in range(ca, cb):
             x = cur_x[j]
-            best, d_best, best_idx = -1, 1e30, -1
-            d_second = 1e30
-            n_colour_bad, n_code_bad = 0, 0
-            for k in range(pa, pb):
-                d = abs(pred[k] - x)
-                if d > radius[k]:
-                    continue
-                if prev_same[k, 0] >= 0 and (
-                    prev_same[k, 0] != cur_l[j] or prev_same[k, 1] != cur_r[j]
-                ):
-                    n_colour_bad += 1
-                    continue
-                idx = -2  # incomplete: a blocker
-                if prev_other[k, 0] >= 0:
-                    if pattern == 0:
-                        key = ((cur_l[j] * b + prev_other[k, 0]) * b + cur_r[j]) * b
-                        key += prev_other[k, 1]
-                    else:
-                        key = ((prev_other[k, 0] * b + cur_l[j]) * b + prev_other[k, 1]) * b
-                        key += cur_r[j]
-                    idx = table[key]
-                    if idx < 0:
-                        n_code_bad += 1
-                        continue
-                if d < d_best:
-                    d_second = d_best
-                    best, d_best, best_idx = k, d, idx
-                elif d < d_second:
-                    d_second = d
+            best, d_best, best_idx, d_second, n_colour_bad, n_code_bad = -1, 1e30, -1, 1e30, 0, 0
+            if r < hp:
+                best, d_best, best_idx, d_second, n_colour_bad, n_code_bad = _row_candidates(
+                    prev_off[r], prev_off[r + 1], x, pred, radius, prev_same, prev_other,
+                    cur_l[j], cur_r[j], table, b, pattern,
+                )  # fmt: skip
+            if best < 0 and n_colour_bad == 0 and n_code_bad == 0:
+                # nothing on its own row: the skin there moved along the stripes (a lip
+                # rising 7 px a frame); the nearest rows with a decodable candidate, one
+                # index among them, give its code
+                for step in range(1, rows_reach + 1):
+                    found, found_idx, clash = -1, -1, False
+                    d_found = 1e30
+                    for rr in (r - step, r + step):
+                        if rr < 0 or rr >= hp:
+                            continue
+                        k, d, idx, d2, _, _ = _row_candidates(
+                            prev_off[rr], prev_off[rr + 1], x, pred, radius, prev_same,
+                            prev_other, cur_l[j], cur_r[j], table, b, pattern,
+                        )  # fmt: skip
+                        if k < 0 or idx < 0 or d2 < d + margin:
+                            continue
+                        if found >= 0 and idx != found_idx:
+                            clash = True
+                        if d < d_found:
+                            found, d_found, found_idx = k, d, idx
+                    if clash:
+                        break
+                    if found >= 0:
+                        best, d_best, best_idx = found, d_found, found_idx
+                        across[j] = True
+                        break
             if best < 0:
                 if n_colour_bad > 0:
                     reason[j] = 3  # INCONSISTENT
@@ -481,12 +528,12 @@ def _match_kernel(cur_off, cur_x, cur_l, cur_r, prev_off, pred, radius, prev_sam
             else:
                 match[j] = best
                 index[j] = best_idx
-        # one previous boundary, one current boundary: the nearer keeps it
+        # one previous boundary, one current boundary of its row: the nearer keeps it
         for j in range(ca, cb):
-            if match[j] < 0:
+            if match[j] < 0 or across[j]:
                 continue
             for q in range(j + 1, cb):
-                if match[q] != match[j]:
+                if match[q] != match[j] or across[q]:
                     continue
                 dj = abs(pred[match[j]] - cur_x[j])
                 dq = abs(pred[match[q]] - cur_x[q])

@@ -100,6 +100,10 @@ class DecoderParams:
         ~2.6 px per frame; turning 30 deg/s adds up to ~5 px on a face-sized surface).
     match_margin_px : float
         The chosen previous boundary must be this much nearer than any other candidate.
+    match_rows : int
+        A boundary with no previous one near it on its row is matched on the nearest rows
+        within this many above or below (field rows) that have one: skin moving along the
+        stripes brings other skin into a row.
     max_neighbour_gap_px : float
         Farthest neighbour along the row that can confirm a decoded index.
     vertical_support_px : float
@@ -132,6 +136,7 @@ class DecoderParams:
     track_radius_px: float = 3.0
     search_radius_px: float = 8.0
     match_margin_px: float = 1.5
+    match_rows: int = 8
     max_neighbour_gap_px: float = 40.0
     vertical_support_px: float = 3.0
     bridge_frames: int = 1
@@ -312,7 +317,7 @@ class Decoder:
         return decode_boundaries(
             found, previous, k, pattern, self._table, self.rig.n_colors, self._direction,
             p.track_radius_px, p.search_radius_px, p.match_margin_px, p.max_neighbour_gap_px,
-            p.vertical_support_px,
+            p.vertical_support_px, p.match_rows,
         )  # fmt: skip
 
     def _triangulate(self, pixels: np.ndarray, index: np.ndarray) -> np.ndarray:

@@ -17,7 +17,13 @@ from gem3d.eval.capture_scores import (
     visible_boundaries,
 )
 from gem3d.tools.capture.boundary_tracking import REASONS
-from gem3d.tools.capture.decode import FRAME_REASONS, DecodedFrame, Decoder, decode_video
+from gem3d.tools.capture.decode import (
+    FRAME_REASONS,
+    DecodedFrame,
+    Decoder,
+    DecoderParams,
+    decode_video,
+)
 from gem3d.tools.capture.field_sim import CaptureParams, simulate_video
 from gem3d.tools.capture.rig import default_rig
 from gem3d.tools.synth import surfaces
@@ -91,6 +97,28 @@ def test_moving_dome_indices_and_window(dome_video) -> None:
               for d, (_, t) in zip(out[1:], dome_video[1:], strict=True)]  # fmt: skip
     s = summarize(scores)
     assert s["wrong_share"] <= 0.005 and s["correct_share"] >= 0.9 and s["depth_rms_mm"] <= 0.5
+
+
+def test_skin_moving_along_the_stripes_is_matched_on_nearby_rows() -> None:
+    """A bumpy sheet rising 150 mm/s (5 field rows a frame): on its own row a boundary
+    often finds no previous one (other relief came into the row); on the nearby rows the
+    same stripe is found, and every boundary decodes, none wrongly."""
+    sheet = surfaces.bumpy_sheet(bumps=6.0)
+    rising = _video(sheet, 6, surfaces.RigidMotion(velocity=(0.0, 150.0, 0.0)), seed=3)
+    fields = [f for f, _ in rising]
+
+    def scored(params):
+        out = list(decode_video(RIG, fields, params))
+        scores = [score_frame(RIG, t.reference, d.pixels, d.points, d.boundary)
+                  for d, (_, t) in zip(out[1:], rising[1:], strict=True)]  # fmt: skip
+        return summarize(scores), sum(d.counts["rejected"]["no_match"] for d in out[1:])
+
+    (own_row, unmatched), (nearby, unmatched_nearby) = (
+        scored(DecoderParams(match_rows=0)), scored(DecoderParams())
+    )  # fmt: skip
+    assert unmatched > 300 and own_row["rejected_share"] > 0.01
+    assert unmatched_nearby < 0.1 * unmatched and nearby["rejected_share"] < 0.002
+    assert nearby["wrong_share"] == own_row["wrong_share"] == 0.0
 
 
 def test_black_frame_is_no_pattern_and_the_video_recovers(dome_video) -> None:
