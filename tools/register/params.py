@@ -102,8 +102,9 @@ class RegistrationParams:
     feature_slip_mm: float | None = 8.0  # a feature point this far from its vertex's skin
     # track (the flow's, `FlowParams.fill`) slid: dropped in that frame, the skin track kept
     # (None: not checked)
-    # skin the stripes never reached pulled across its line of sight (`SkinTracks.sights`), in
-    # these regions: everywhere, the weakly textured forehead, cheeks, chin and jaw came out
+    # skin with no range surface at its tracked pixel (the stripes never reached it, or a fast
+    # motion left a hole) pulled across its line of sight (`SkinTracks.sights`), in these
+    # regions: everywhere, the weakly textured forehead, cheeks, chin and jaw came out
     # 0.01-0.09 mm RMS worse (development quick seeds 1 and 3)
     sight_regions: tuple[str, ...] = ("mouth", "brows", "eyes")
     frame: AsapParams = AsapParams(iterations=3)  # each frame, from the moved reference

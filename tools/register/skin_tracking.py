@@ -36,8 +36,9 @@ class SkinTrackingParams:
 class SkinTracks(NamedTuple):
     """Skin of a mesh tracked through a video's texture, camera frame, (T, V, 3) each, NaN
     rows where none: `points` lifted onto each frame's range surface, and for skin the
-    stripes did not reach (a mouth corner's shadow) the unit `sights` through its tracked
-    pixel, which still say where across that line the skin is."""
+    stripes did not reach (a mouth corner's shadow, a lip moving too fast to decode) the
+    unit `sights` through its tracked pixel, which still say where across that line the skin
+    is."""
 
     points: np.ndarray
     sights: np.ndarray
@@ -97,11 +98,12 @@ def track_skin(
     at frame `ref` and on its surface there followed through the texture and lifted onto each
     frame's surface (objects with `point_at(pixels)`, or None); NaN where untracked, rejected,
     off the surface or `skip` (the feature points, tracked on their own). The `sighted`
-    vertices (n,) bool (default none) the surface missed at `ref` are followed too, as lines
-    of sight where a frame's surface has no point either (skin on the surface at `ref` that
-    leaves it has moved into a hole, the lips over an open mouth, where its tracks misled: a
-    disgust's rising upper lip 13 mm behind); they do not count as the others' neighbours, so
-    the others' tracks are kept or rejected as without them.
+    vertices (n,) bool (default none) are followed as lines of sight where a frame's surface
+    has no point at their tracked pixel, and those the surface missed at `ref` are tracked
+    too: a lip moving fast along the stripes leaves the range data with holes for a few
+    frames (the decoder matches fewer of its boundaries), and its skin tracks, lost there,
+    left a disgust's rising upper lip 8-11 mm behind. Those missed at `ref` do not count as
+    the others' neighbours, so the others' tracks are kept or rejected as without them.
     `track` follows pixels (m, 2) of frame `ref` through frames ref.. (T - ref, m, 2), NaN
     where lost."""
     targets, sights = SkinTracks.none((len(surfaces), *reference.shape))
@@ -131,6 +133,6 @@ def track_skin(
         keep = chosen[np.isfinite(motion[chosen]).all(axis=1)]
         pixels = start[keep] + motion[keep]
         targets[t, keep] = surfaces[t].point_at(pixels)
-        unlifted = ~np.isfinite(targets[t, keep]).all(axis=1) & ~seen[keep]
+        unlifted = ~np.isfinite(targets[t, keep]).all(axis=1) & sighted[keep]
         sights[t, keep[unlifted]] = intrinsics.pixel_directions(pixels[unlifted])
     return SkinTracks(targets, sights)

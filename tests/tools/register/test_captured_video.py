@@ -309,35 +309,38 @@ class LeftHalfUnseen(RaysAt600):
         return points
 
 
+def _sights(model, surfaces, facing, sighted):
+    """The lines of sight of a skin tracker whose LK moves every pixel 2 px right a frame."""
+
+    def lk(images, pixels):
+        return np.stack([pixels + [2.0 * k, 0.0] for k in range(len(surfaces))])
+
+    tracker = texture_skin_tracker(
+        model, surfaces, surfaces[0].K, NO_IMAGES, lk, sighted=sighted, stabilized=()
+    )
+    return tracker(facing, 0, still(len(surfaces)))
+
+
 def test_only_the_sighted_regions_skin_keeps_its_lines_of_sight():
     """Half the face has no range data: its skin is tracked, and only in the `sighted`
     regions (here the mouth) keeps the lines of sight through its pixels; off them, and
-    where the surface has a point, none."""
+    where the surface has a point at the tracked pixel, none."""
     model = generic_model()
     facing = model.coarse_vertices.astype(np.float64) * [-1, 1, -1] + [0, 0, 600]
     surface = LeftHalfUnseen()
     mouth = np.isin(np.arange(len(facing)), model.coarse_regions["mouth"])
-
-    def lk(images, pixels):
-        return np.stack([pixels, pixels + [2.0, 0.0]])
-
+    features = np.isin(np.arange(len(facing)), model.coarse_features)
+    shifted = surface.K.project(facing) + [2.0, 0.0]
+    off_surface = ~np.isfinite(surface.point_at(shifted)).all(axis=1)
     for sighted in ((), ("mouth",)):
-        points, sights = texture_skin_tracker(
-            model, [surface] * 2, surface.K, NO_IMAGES, lk, sighted=sighted, stabilized=()
-        )(facing, 0, still(2))  # fmt: skip
+        points, sights = _sights(model, [surface] * 2, facing, sighted)
         has = np.isfinite(sights[1]).all(axis=1)
-        unseen = ~np.isfinite(surface.point_at(surface.K.project(facing))).all(axis=1)
-        assert not (has & ~unseen).any() and not np.isfinite(points[1][has]).any()
+        assert not (has & ~off_surface).any() and not np.isfinite(points[1][has]).any()
         if not sighted:
             assert not has.any()
             continue
-        shifted = surface.K.project(facing) + [2.0, 0.0]
-        still_unseen = ~np.isfinite(surface.point_at(shifted)).all(axis=1)
-        facing_mouth = (
-            mouth & unseen & still_unseen & ~np.isin(np.arange(len(facing)), model.coarse_features)
-        )
-        assert has[facing_mouth].mean() > 0.8 and not has[~mouth].any()
-        rays = surface.K.pixel_rays(surface.K.project(facing[has]) + [2.0, 0.0])
+        assert has[mouth & off_surface & ~features].mean() > 0.8 and not has[~mouth].any()
+        rays = surface.K.pixel_rays(shifted[has])
         np.testing.assert_allclose(sights[1][has], rays / np.linalg.norm(rays, axis=1)[:, None])
 
 

@@ -91,13 +91,13 @@ class PlaneWithHole(Plane):
         return points
 
 
-def _shifted_skin(surfaces, shift):
+def _shifted_skin(surfaces, shift, sighted=True):
     vertices, quads = grid()
     normals = np.tile([0.0, 0.0, -1.0], (len(vertices), 1))
     skip = np.zeros(len(vertices), bool)
     tracks = track_skin(
         lambda p: np.stack([p, p + shift]), surfaces, K, vertices, normals, 0,
-        mesh_laplacian(len(vertices), quads), skip, sighted=np.ones(len(vertices), bool),
+        mesh_laplacian(len(vertices), quads), skip, sighted=np.full(len(vertices), sighted),
     )  # fmt: skip
     return vertices, tracks
 
@@ -116,14 +116,20 @@ def test_skin_where_the_surface_has_a_hole_keeps_its_line_of_sight():
     np.testing.assert_allclose(sights[1, left], rays, atol=1e-9)
 
 
-def test_skin_seen_at_the_reference_that_leaves_the_surface_gets_no_line_of_sight():
-    """The left half is on the surface at the reference and in a hole a frame later (as lips
-    over an opening mouth): neither a point nor a line there; the right half is lifted."""
+def test_skin_seen_at_the_reference_that_leaves_the_surface_keeps_its_line_of_sight():
+    """The left half is on the surface at the reference and in a hole a frame later (stripes
+    a fast motion left undecoded): there the line through the pixel it moved to, no point;
+    the right half is lifted; skin not `sighted` gets no line."""
     shift = np.array([6.0, 2.0])
     vertices, (targets, sights) = _shifted_skin([Plane(), PlaneWithHole()], shift)
     left = vertices[:, 0] < 0
+    moved = Plane().point_at(K.project(vertices) + shift)
+    rays = moved[left] / np.linalg.norm(moved[left], axis=1, keepdims=True)
+    np.testing.assert_allclose(sights[1, left], rays, atol=1e-9)
+    assert np.isnan(sights[0]).all() and np.isnan(sights[1, ~left]).all()
+    assert np.isnan(targets[1, left]).all() and np.isfinite(targets[:, ~left]).all()
+    vertices, (targets, sights) = _shifted_skin([Plane(), PlaneWithHole()], shift, sighted=False)
     assert np.isnan(sights).all() and np.isnan(targets[1, left]).all()
-    assert np.isfinite(targets[:, ~left]).all() and np.isfinite(targets[0]).all()
 
 
 def test_skin_the_surface_missed_is_not_the_neighbour_that_rejects_the_rest():
