@@ -103,7 +103,8 @@ class DecoderParams:
     match_rows : int
         A boundary with no previous one near it on its row is matched on the nearest rows
         within this many above or below (field rows) that have one: skin moving along the
-        stripes brings other skin into a row.
+        stripes brings other skin into a row (8: a disgust's upper lip rises 7 a frame; 4
+        did worse on development quick seeds 242-244's disgusts).
     max_neighbour_gap_px : float
         Farthest neighbour along the row that can confirm a decoded index.
     vertical_support_px : float
