@@ -309,18 +309,6 @@ class LeftHalfUnseen(RaysAt600):
         return points
 
 
-def _sights(model, surfaces, facing, sighted):
-    """The lines of sight of a skin tracker whose LK moves every pixel 2 px right a frame."""
-
-    def lk(images, pixels):
-        return np.stack([pixels + [2.0 * k, 0.0] for k in range(len(surfaces))])
-
-    tracker = texture_skin_tracker(
-        model, surfaces, surfaces[0].K, NO_IMAGES, lk, sighted=sighted, stabilized=()
-    )
-    return tracker(facing, 0, still(len(surfaces)))
-
-
 def test_only_the_sighted_regions_skin_keeps_its_lines_of_sight():
     """Half the face has no range data: its skin is tracked, and only in the `sighted`
     regions (here the mouth) keeps the lines of sight through its pixels; off them, and
@@ -332,8 +320,14 @@ def test_only_the_sighted_regions_skin_keeps_its_lines_of_sight():
     features = np.isin(np.arange(len(facing)), model.coarse_features)
     shifted = surface.K.project(facing) + [2.0, 0.0]
     off_surface = ~np.isfinite(surface.point_at(shifted)).all(axis=1)
+
+    def lk(images, pixels):
+        return np.stack([pixels, pixels + [2.0, 0.0]])
+
     for sighted in ((), ("mouth",)):
-        points, sights = _sights(model, [surface] * 2, facing, sighted)
+        points, sights = texture_skin_tracker(
+            model, [surface] * 2, surface.K, NO_IMAGES, lk, sighted=sighted, stabilized=()
+        )(facing, 0, still(2))  # fmt: skip
         has = np.isfinite(sights[1]).all(axis=1)
         assert not (has & ~off_surface).any() and not np.isfinite(points[1][has]).any()
         if not sighted:
