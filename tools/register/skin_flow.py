@@ -17,13 +17,27 @@ Measured against the simulator's truth on the quick preset's mouth skin (px, mea
 percentile over frames and the six eval videos): DeepFlow chained 1.78 / 6.09; refined at one
 scale 1.33 / 4.85, at two 1.00 / 3.53 (seed 1's 12 videos: 1.22 / 3.77 chained, 0.78 / 2.66
 refined); DIS refined at two 1.03 / 3.78 (seed 1's: 0.88 / 3.03), at three 1.15 / 4.45; LK's
-surviving tracks 1.18 / 3.65 (a third lost). Smoothness 5 or 60 instead of OpenCV's 20 tracked
-worse. The fit's mouth 95th percentile (mm, the six / 12 other videos of seed 0 / seed 1's 12)
-went from 3.04 / 4.30 / 3.06 with DeepFlow chained to 2.94 / 4.17 / 2.97 refined, and 2.77 /
-4.13 / 2.95 with DIS refined; the flow's share of a frame in `gem3d eval bench registration`
-from 102 to 14 ms. A smear of 25 px in one frame is beyond the refinement's reach with DIS
-(DeepFlow's step recovered it, at 6 times the time). A flow from the first image to the current
-one at once, with no chain, lost the large motion (12.3 mm).
+surviving tracks 1.18 / 3.65 (a third lost). The fit's mouth 95th percentile (mm, the six / 12
+other videos of seed 0 / seed 1's 12) went from 3.04 / 4.30 / 3.06 with DeepFlow chained to
+2.94 / 4.17 / 2.97 refined, and 2.77 / 4.13 / 2.95 with DIS refined; the flow's share of a
+frame in `gem3d eval bench registration` from 102 to 14 ms. A smear of 25 px in one frame is
+beyond the refinement's reach with DIS (DeepFlow's step recovered it, at 6 times the time). A
+flow from the first image to the current one at once, with no chain, lost the large motion
+(12.3 mm).
+
+The refinement's smoothness is 10, half OpenCV's 20. At 20 the field over a fast, large lip
+motion stayed near the still skin around it: a disgust's upper lip rising 25-30 mm and a
+laugh's corners moving 17 mm out and 14 up were followed by a half to two thirds, and the fit
+left them 8-15 mm behind (development paper seed 272's S06_happiness, coarse mouth p95 12.25
+mm; 4.73 at 10, 3.46 at 5). Over every video of the development seeds quick 261-265 and paper
+271-272, 10 gave a lower coarse and dense mouth p95 on six of seven and a better worst video
+on six (quick 261 8.05 -> 6.55 mm, paper 271 5.79 -> 4.05); on quick 263 the laugh whose
+lower lip carries the coloured bands a motion between the fields leaves (`motion_residue`,
+which the refill does not reach there) slid further with them, 10.88 -> 13.59. At 5 quick
+261's videos measured worse than at 10 (coarse mouth p95 3.01 against 2.90); with 20 kept at
+the halved scale the five worst videos stayed as at 20, and more iterations at 20 changed
+nothing. The price: after a smeared frame the tracks come back less far (0.9 px against 0.6
+in the test).
 
 There is no forward-backward check: a smooth flow is as smooth backwards, and a patch of the
 image replaced outright passed it; with a 1 px check DeepFlow's chain measured the same or
@@ -71,7 +85,7 @@ class FlowParams:
     """Where the flow is computed, and how it is refined."""
 
     margin_px: float = 32.0  # the flow's box: the points' bounding box grown by this, field-0 px
-    refine_alpha: float | None = 20.0  # smoothness, refined against the first image (None: off)
+    refine_alpha: float | None = 10.0  # smoothness, refined against the first image (None: off)
     refine_levels: int = 2  # scales of that refinement: halved, then the image's own
     fill: tuple[str, ...] = FILL  # the regions whose lost skin it fills; "features": the
     # feature vertices, a lost feature point then followed as skin
