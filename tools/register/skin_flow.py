@@ -26,7 +26,7 @@ flow from the first image to the current one at once, with no chain, lost the la
 (12.3 mm).
 
 The refinement's smoothness is 10, half OpenCV's 20. At 20 the field over a fast, large lip
-motion stayed near the still skin around it: a disgust's upper lip rising 25-30 mm and a
+motion stayed near the still skin around it: a disgust's upper lip rising 20-30 mm and a
 laugh's corners moving 17 mm out and 14 up were followed by a half to two thirds, and the fit
 left them 8-15 mm behind (development paper seed 272's S06_happiness, coarse mouth p95 12.25
 mm; 4.73 at 10, 3.46 at 5). Over every video of the development seeds quick 261-265 and paper
