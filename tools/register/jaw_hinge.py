@@ -45,7 +45,34 @@ def carried_share(model: FaceModel) -> np.ndarray:
     fixed[y >= CARRIED_MM[0]], fixed[y <= CARRIED_MM[1]] = 0.0, 1.0
     fixed[np.concatenate(columns.upper)], fixed[np.concatenate(columns.lower)] = 0.0, 1.0
     fixed[upper], fixed[lower] = 0.0, 1.0
-    L = mesh_laplacian(len(y), model.coarse_faces).tocsr()
+    return stretched(fixed, model.coarse_faces)
+
+
+def dense_carried_share(model: FaceModel) -> np.ndarray:
+    """Each dense vertex's share (Vd,) of the jaw's turn: at the coarse vertices theirs
+    (`carried_share`); the dense lip line's upper lip and the dense face above `CARRIED_MM`
+    still, its lower lip and the face below carried, the skin between stretched over the
+    dense mesh. The dense lips are parted almost to the mouth's corners, so beside a corner
+    the lower lip goes with the jaw and the upper lip stays, where the coarse quads spanning
+    the corner blend the two (a surprise's lower lip 3.7 mm from its corner dropped 35 mm,
+    the corner 17)."""
+    known = _DENSE_SHARES.get(id(model))
+    if known is not None and known[0] is model:  # every video's fit asks again: solved once
+        return known[1]
+    y = model.dense_vertices[:, 1]
+    fixed = np.full(len(y), np.nan)
+    fixed[y >= CARRIED_MM[0]], fixed[y <= CARRIED_MM[1]] = 0.0, 1.0
+    fixed[model.coarse_to_dense] = carried_share(model)
+    upper, lower = np.asarray(model.dense_lip_pairs).T
+    fixed[upper], fixed[lower] = 0.0, 1.0
+    _DENSE_SHARES[id(model)] = model, stretched(fixed, model.dense_faces)
+    return _DENSE_SHARES[id(model)][1]
+
+
+def stretched(fixed: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Shares (n,) 0..1 given at some vertices (`fixed`, NaN elsewhere), harmonic over the
+    quad mesh `faces` between them."""
+    L = mesh_laplacian(len(fixed), faces).tocsr()
     known = np.isfinite(fixed)
     share = np.where(known, fixed, 0.0)
     free = ~known
@@ -53,6 +80,9 @@ def carried_share(model: FaceModel) -> np.ndarray:
     if not np.isfinite(share).all():
         raise ValueError("jaw shares: some of the mesh's vertices reach no fixed share")
     return np.clip(share, 0.0, 1.0)
+
+
+_DENSE_SHARES: dict[int, tuple[FaceModel, np.ndarray]] = {}
 
 
 @dataclass(frozen=True)
@@ -123,10 +153,14 @@ class JawHinge:
         """Points (n, 3) turned about the hinge by `theta`."""
         return Rotation.from_rotvec(theta * self.axis).apply(points - self.point) + self.point
 
-    def opened(self, vertices: np.ndarray, theta: float) -> np.ndarray:
+    def opened(
+        self, vertices: np.ndarray, theta: float, share: np.ndarray | None = None
+    ) -> np.ndarray:
         """`vertices` (V, 3), camera frame at the reference, with the lower face turned open
-        by `theta` (radians), each vertex by its share."""
-        turns = Rotation.from_rotvec((self.share * theta)[:, None] * self.axis)
+        by `theta` (radians), each vertex by its share (the coarse vertices' unless `share`,
+        one per vertex, is given: `dense_carried_share` for the dense mesh)."""
+        share = self.share if share is None else share
+        turns = Rotation.from_rotvec((share * theta)[:, None] * self.axis)
         return turns.apply(vertices - self.point) + self.point
 
     def _across(self, points: np.ndarray) -> np.ndarray:

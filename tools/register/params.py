@@ -129,6 +129,9 @@ class RegistrationParams:
     # (fewer: bridged from its neighbours); the head's motion is matched on the still skin too
     jaw_hinge: bool = True  # each frame's prior has the lower face turned open about the jaw's
     # hinge by the angle its tracked chin and jaw skin show (`jaw_hinge`)
+    dense_jaw: bool = True  # ...and the dense mesh's prior likewise, by the dense mesh's own
+    # shares (`jaw_hinge.dense_carried_share`), the coarse fit's departure from its prior
+    # added through the interpolation
     temporal_weight: float = 0.25  # each neighbour frame's share in a frame's mesh, brought
     # onto it by their still skin (`sequence_fit.smoothed_in_time`)
     reacquire: ReacquireParams = ReacquireParams()  # lost lower-face skin looked for again

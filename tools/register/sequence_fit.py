@@ -32,7 +32,7 @@ from .frame_fit import (
     tangent_planes,
     vertex_normals,
 )
-from .jaw_hinge import JawHinge
+from .jaw_hinge import JawHinge, dense_carried_share
 from .lines_of_sight import nearest_on_sights
 from .lip_order import LipColumns, out_of_order
 from .lip_rim import HoleExits, LipRim, where_parted
@@ -423,6 +423,7 @@ def fit_sequence(
         targets[slid_features(targets, tracked[:, features], params.feature_slip_mm)] = np.nan
     if params.jaw_hinge:
         hinge, opening = jaw_openings(model, reference, tracked, targets, motion)
+        dense_share = dense_carried_share(model)
     last = ref
     for t in np.flatnonzero(has_geometry):
         if t != ref:  # the reference mesh moved rigidly with the head, then pulled along
@@ -467,6 +468,9 @@ def fit_sequence(
                         skin_first=skin_first,
                     )
             moved_detail = None if detail is None else detail @ R.T
+            if detail is not None and params.jaw_hinge and params.dense_jaw:
+                dense_prior = hinge.opened(dense[ref], opening[t], dense_share) @ R.T + tr
+                moved_detail = dense_prior - fit.upsample @ prior  # the detail, turned open
             coarse[t], dense[t] = fit(
                 prior, targets[t], surfaces[t], tracked[t], lips, detail=moved_detail,
                 skin_sights=sights[t],

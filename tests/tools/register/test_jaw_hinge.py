@@ -6,7 +6,12 @@ from scipy.spatial.transform import Rotation
 
 from gem3d.tools.face.topology import generic_model
 from gem3d.tools.register import jaw_hinge
-from gem3d.tools.register.jaw_hinge import HINGE_MM, JawHinge, carried_share
+from gem3d.tools.register.jaw_hinge import (
+    HINGE_MM,
+    JawHinge,
+    carried_share,
+    dense_carried_share,
+)
 from gem3d.tools.register.params import RegistrationParams
 from gem3d.tools.register.scanned_video import ClosestPointSurface
 from gem3d.tools.register.sequence_fit import fit_sequence, jaw_openings
@@ -39,6 +44,22 @@ def test_the_lips_split_at_the_lip_line_and_the_chin_goes_whole():
     corners = [MODEL.feature(k) for k in ("right_mouth_corner", "left_mouth_corner")]
     assert np.all((share[corners] > 0.2) & (share[corners] < 0.8))  # the corners stretch
     assert np.all((share >= 0.0) & (share <= 1.0))
+
+
+def test_the_dense_lips_split_up_to_the_corners():
+    share, coarse = dense_carried_share(MODEL), carried_share(MODEL)
+    np.testing.assert_array_equal(share[MODEL.coarse_to_dense], coarse)
+    upper, lower = np.asarray(MODEL.dense_lip_pairs).T
+    assert np.all(share[upper] == 0.0) and np.all(share[lower] == 1.0)
+    assert np.all((share >= 0.0) & (share <= 1.0))
+    corner = MODEL.feature("right_mouth_corner")
+    offset = MODEL.dense_vertices - MODEL.coarse_vertices[corner]
+    inward = offset[:, 0] * np.sign(MODEL.coarse_vertices[corner, 0]) < -1.0  # toward the middle
+    lips = np.isin(np.arange(len(share)), MODEL.dense_regions["mouth"]) & inward
+    lips &= np.linalg.norm(offset, axis=1) < 8.0  # the lips beside the corner
+    side = offset[:, 1]  # above the corner: > 0
+    assert share[lips & (side < -2.0)].min() > coarse[corner]  # the lower lip goes further
+    assert share[lips & (side > 2.0)].max() < coarse[corner]  # the upper lip less far
 
 
 def test_the_hinge_sits_in_the_head_frame():
@@ -158,4 +179,32 @@ def test_the_fit_follows_an_opening_jaw_closer_with_the_hinge():
             MODEL, surfaces, targets, np.zeros(2, np.uint8), params, skin=lambda *a: skin
         )
         off[on] = np.sqrt(((seq.coarse[1, jaw] - opened[jaw]) ** 2).sum(axis=1).mean())
+    assert off[True] < 0.01 and off[False] > 2.0
+
+
+def test_the_dense_mesh_follows_the_opening_jaw_with_its_own_shares():
+    """The generic face's dense mesh opened 12 degrees about the hinge by its own shares, the
+    coarse fit given its truth: with `dense_jaw` the dense mouth is the opened one; carried
+    from the coarse mesh alone, the lips beside the corners are millimetres off."""
+    R, t = head()
+    hinge = JawHinge.at_reference(MODEL, R, t)
+    theta = np.radians(12.0)
+    coarse = MODEL.coarse_vertices.astype(np.float64) @ R.T + t
+    dense = MODEL.dense_vertices.astype(np.float64) @ R.T + t
+    opened = hinge.opened(coarse, theta)
+    opened_dense = hinge.opened(dense, theta, dense_carried_share(MODEL))
+    quads = MODEL.dense_faces
+    triangles = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
+    surfaces = [ClosestPointSurface(d, triangles) for d in (dense, opened_dense)]
+    truth = np.stack([coarse, opened])
+    targets = truth[:, MODEL.coarse_features].copy()
+    skin = SkinTracks(truth.copy(), np.full_like(truth, np.nan))  # every vertex tracked
+    mouth = MODEL.dense_regions["mouth"]
+    off = {}
+    for on in (False, True):
+        params = RegistrationParams(shape_modes=0, rim_weight=0.0, dense_jaw=on, temporal_weight=0)
+        seq = fit_sequence(
+            MODEL, surfaces, targets, np.zeros(2, np.uint8), params, skin=lambda *a: skin
+        )
+        off[on] = np.linalg.norm(seq.dense[1, mouth] - opened_dense[mouth], axis=1).max()
     assert off[True] < 0.01 and off[False] > 2.0
