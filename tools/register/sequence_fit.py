@@ -467,10 +467,13 @@ def fit_sequence(
                         ends=on_corners(edges, model, guess, R @ right),
                         skin_first=skin_first,
                     )
-            moved_detail = None if detail is None else detail @ R.T
-            if detail is not None and params.jaw_hinge and params.dense_jaw:
+            if detail is None:
+                moved_detail = None
+            elif params.jaw_hinge and params.dense_jaw:  # the detail, turned open too
                 dense_prior = hinge.opened(dense[ref], opening[t], dense_share) @ R.T + tr
-                moved_detail = dense_prior - fit.upsample @ prior  # the detail, turned open
+                moved_detail = dense_prior - fit.upsample @ prior
+            else:
+                moved_detail = detail @ R.T
             coarse[t], dense[t] = fit(
                 prior, targets[t], surfaces[t], tracked[t], lips, detail=moved_detail,
                 skin_sights=sights[t],
