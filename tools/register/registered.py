@@ -14,9 +14,9 @@ class RegisteredVideo:
     a scanned video: its camera's pixels, or the scanner's frame when it has no camera).
 
     The head frame is the one the reference frame's fit (the subject's neutral) defines
-    (`sequence_fit.head_frame`: turned as the generic model lies best on it, its origin
-    between the inner eye corners): `rotation`/`translation` map it to the camera, and
-    ``rotation.T @ (coarse - translation)`` is the local deformation.
+    (`sequence_fit.head_frame`: turned as it is most probable under the population's shape
+    model, its origin between the inner eye corners): `rotation`/`translation` map it to the
+    camera, and ``rotation.T @ (coarse - translation)`` is the local deformation.
     """
 
     video_id: str

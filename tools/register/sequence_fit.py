@@ -17,6 +17,7 @@ from functools import partial
 
 import numpy as np
 import scipy.sparse as sp
+from threadpoolctl import threadpool_limits
 
 from gem3d.dataset.schema import current_schema
 from gem3d.tools.face.pose import robust_rigid_fit, weighted_kabsch
@@ -46,6 +47,8 @@ from .stripe_bias import DebiasedSurface
 from .surface_icp import surface_icp, surface_misfit
 
 REASON = {name: code for code, name in enumerate(current_schema().enums["frame_reason"])}
+HEAD_FRAME_MODES = 30  # the shape model's modes a head frame is found with
+HEAD_FRAME_NOISE_MM = 1.0  # ...and each vertex's tolerance there
 MIN_TRACKED = 10  # feature points a video's reference frame needs (later ones: min_tracked)
 
 
@@ -142,15 +145,17 @@ def least_deforming(model: FaceModel, step: int = 3) -> np.ndarray:
 
 def head_frame(model: FaceModel, neutral: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The head frame of a subject's neutral coarse fit (V, 3), camera frame, as a rigid
-    motion head -> camera: turned as the generic model's coarse vertices lie best on the
-    neutral (least squares over every vertex), its origin midway between the neutral's inner
-    eye corners (as the generic model's is). It follows from the neutral alone, and a face's
-    own shape (a longer nose, a sloped forehead) turns it far less than a fit of the few rigid
-    vertices does (synthetic faces' true neutrals: 0.1-1.6 degrees from the generator's
-    frame, against 2-7)."""
-    neutral = np.asarray(neutral, np.float64)
+    motion head -> camera: turned as the neutral is most probable under the population's
+    neutral shape model (`ShapeModel.pose_of`, its coefficients and pose fitted together over
+    every vertex), its origin midway between the neutral's inner eye corners (as the generic
+    model's is). It follows from the neutral alone (the population is drawn with a seed of
+    its own), and what the modes explain of a face's own shape no longer turns it: on
+    synthetic faces' true neutrals 0.0-0.5 degrees from the generator's frame, against
+    0.0-2.1 for a rigid fit of the generic model over every vertex and 2-7 for its 9 rigid
+    vertices."""
+    with threadpool_limits(1):  # the same frame in a build's workers and in its own process
+        R, _ = population_shape_model(HEAD_FRAME_MODES).pose_of(neutral, HEAD_FRAME_NOISE_MM)
     generic = model.coarse_vertices.astype(np.float64)
-    R, _ = weighted_kabsch(generic, neutral, np.ones(len(generic)))
     corners = [model.feature(k) for k in ("right_eye_inner", "left_eye_inner")]
     return R, neutral[corners].mean(axis=0) - R @ generic[corners].mean(axis=0)
 

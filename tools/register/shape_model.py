@@ -125,6 +125,32 @@ class ShapeModel:
                 R, t = weighted_kabsch(shape[on], y, np.ones(len(y)))
         return shape @ R.T + t
 
+    def pose_of(
+        self, mesh: np.ndarray, noise_mm: float = 1.0, iterations: int = 4
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The rigid pose (R, t), model frame -> the mesh's, in which the whole mesh (V, 3)
+        is most probable: its coefficients and pose fitted together (Gauss-Newton, each
+        vertex within `noise_mm`, the coefficients within the population's spread). What the
+        modes explain of a face's own shape (a longer nose, a sloped forehead) no longer turns
+        the pose, as it turns a rigid fit of a mean face."""
+        mesh = np.asarray(mesh, np.float64)
+        k = len(self.sd)
+        prior = np.zeros((k + 6, k + 6))
+        prior[:k, :k] = np.diag((noise_mm / self.sd) ** 2)
+        R, t = weighted_kabsch(self.mean, mesh, np.ones(len(mesh)))
+        coefficients = np.zeros(k)
+        for _ in range(iterations):
+            placed = self.shape(coefficients) @ R.T + t
+            centre = placed.mean(axis=0)
+            modes = np.einsum("kvd,ed->kve", self.modes, R)
+            J = _placement_jacobian(modes, placed - centre).reshape(-1, k + 6)
+            b = (mesh - (self.mean @ R.T + t)).ravel()
+            solution = np.linalg.solve(J.T @ J + prior, J.T @ b)
+            coefficients = solution[:k]
+            spin = Rotation.from_rotvec(solution[k : k + 3]).as_matrix()
+            R, t = spin @ R, spin @ (t - centre) + centre + solution[k + 3 :]
+        return R, t
+
 
 def _placement_jacobian(modes: np.ndarray, lever: np.ndarray) -> np.ndarray:
     """How each vertex (V, 3, K + 6) moves with the coefficients and a small turn w and shift

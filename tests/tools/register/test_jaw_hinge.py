@@ -14,7 +14,7 @@ from gem3d.tools.register.jaw_hinge import (
 )
 from gem3d.tools.register.params import RegistrationParams
 from gem3d.tools.register.scanned_video import ClosestPointSurface
-from gem3d.tools.register.sequence_fit import fit_sequence, jaw_openings
+from gem3d.tools.register.sequence_fit import fit_sequence, head_frame, jaw_openings
 from gem3d.tools.register.skin_tracking import SkinTracks
 
 MODEL = generic_model()
@@ -27,8 +27,10 @@ def head() -> tuple[np.ndarray, np.ndarray]:
 
 
 def reference_and_hinge() -> tuple[np.ndarray, JawHinge]:
+    """The generic model posed by `head`, and the hinge its head frame places."""
     R, t = head()
-    return MODEL.coarse_vertices.astype(np.float64) @ R.T + t, JawHinge.at_reference(MODEL, R, t)
+    reference = MODEL.coarse_vertices.astype(np.float64) @ R.T + t
+    return reference, JawHinge.at_reference(MODEL, *head_frame(MODEL, reference))
 
 
 def turned(points: np.ndarray, hinge_point: np.ndarray, axis: np.ndarray, deg: float):
@@ -64,7 +66,7 @@ def test_the_dense_lips_split_up_to_the_corners():
 
 def test_the_hinge_sits_in_the_head_frame():
     reference, hinge = reference_and_hinge()
-    R, t = head()
+    R, t = head_frame(MODEL, reference)
     np.testing.assert_allclose(hinge.point, R @ np.asarray(HINGE_MM) + t)
     np.testing.assert_allclose(hinge.axis, R[:, 0])
     assert len(hinge.bone) > 10 and np.all(hinge.share[hinge.bone] == 1.0)

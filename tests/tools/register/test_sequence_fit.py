@@ -8,7 +8,7 @@ from analytic_bowl import Bowl, skin_on_bowl
 from scipy.spatial.transform import Rotation
 
 from gem3d.eval.registration_score import rotation_angles
-from gem3d.tools.face.pose import robust_rigid_fit
+from gem3d.tools.face.pose import robust_rigid_fit, weighted_kabsch
 from gem3d.tools.face.topology import generic_model, triangulate
 from gem3d.tools.register.lip_order import LipColumns
 from gem3d.tools.register.mouth_opening import LipEdges
@@ -36,15 +36,16 @@ def _pose(seed: int) -> tuple[np.ndarray, np.ndarray]:
 def test_head_frame_of_the_generic_model_is_its_pose():
     R, t = _pose(1)
     found_R, found_t = head_frame(MODEL, MODEL.coarse_vertices @ R.T + t)
-    np.testing.assert_allclose(found_R, R, atol=1e-9)
+    assert rotation_angles(found_R[None], R[None])[0] < 0.02
     np.testing.assert_allclose(found_t, t, atol=1e-6)
 
 
-def test_head_frame_of_synthetic_faces_is_the_generators_within_two_degrees():
-    """The generator's own frame (its true neutral, posed): every vertex's fit finds it within
-    2 degrees, where a fit of the 9 rigid vertices is turned further on some face."""
+def test_head_frame_of_synthetic_faces_is_the_generators_within_a_degree():
+    """The generator's own frame (its true neutral, posed): the shape model's most probable
+    pose finds it within a degree, where a rigid fit of the generic model over every vertex
+    and one of its 9 rigid vertices are turned further on some face."""
     plan = population.Plan(population.PRESETS["quick"], 5)
-    frame, rigid = [], []
+    frame, generic, rigid = [], [], []
     for k, sid in enumerate(plan.subject_ids()):
         neutral = population.subject(plan, sid, MODEL).neutral[MODEL.coarse_to_dense]
         R, t = _pose(k)
@@ -52,11 +53,13 @@ def test_head_frame_of_synthetic_faces_is_the_generators_within_two_degrees():
         found_R, found_t = head_frame(MODEL, posed)
         np.testing.assert_allclose(found_t, t, atol=1e-6)  # both: between the inner eye corners
         frame.append(rotation_angles(found_R[None], R[None])[0])
+        whole = weighted_kabsch(MODEL.coarse_vertices.astype(float), posed, np.ones(len(posed)))
+        generic.append(rotation_angles(whole[0][None], R[None])[0])
         r = np.asarray(MODEL.coarse_rigid)
         fit = robust_rigid_fit(MODEL.coarse_vertices[r].astype(float), posed[r])[0]
         rigid.append(rotation_angles(fit[None], R[None])[0])
-    assert max(frame) < 2.0
-    assert max(rigid) > max(frame)
+    assert max(frame) < 1.0
+    assert max(generic) > max(frame) and max(rigid) > max(frame)
 
 
 def test_head_pose_follows_the_reference_frames_own_rigid_vertices():

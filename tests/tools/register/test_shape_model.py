@@ -5,7 +5,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 from threadpoolctl import threadpool_limits
 
-from gem3d.tools.face.pose import rigid_align
+from gem3d.tools.face.pose import rigid_align, weighted_kabsch
 from gem3d.tools.face.topology import generic_model
 from gem3d.tools.register import shape_model
 from gem3d.tools.register.frame_fit import place_model
@@ -153,3 +153,24 @@ def test_planes_far_from_the_fit_weigh_less_when_robust():
         shape.fit(FEATURES, truth[FEATURES], planes, noise_mm=1.0, robust_mm=r) for r in (None, 0.5)
     )
     assert rms(robust, truth) < 0.5 * rms(plain, truth), (rms(robust, truth), rms(plain, truth))
+
+
+def test_the_most_probable_pose_of_a_face_of_the_model_is_its_own():
+    """Faces the modes make, posed: their pose found within a tenth of a degree (the prior
+    shrinks their coefficients a little), and far nearer than a rigid fit of the mean face,
+    which their shapes turn."""
+    model = population_shape_model(30)
+    rng = np.random.default_rng(3)
+    turns, rigid_turns = [], []
+    for _ in range(5):
+        face = model.shape(rng.normal(size=len(model.sd)) * model.sd)
+        R = Rotation.from_rotvec(rng.normal(0, 0.3, 3)).as_matrix()
+        found, shift = model.pose_of(face @ R.T + (5.0, -3.0, 700.0))
+        rigid, _ = weighted_kabsch(model.mean, face @ R.T, np.ones(len(face)))
+        turns.append(np.degrees(Rotation.from_matrix(found @ R.T).magnitude()))
+        rigid_turns.append(np.degrees(Rotation.from_matrix(rigid @ R.T).magnitude()))
+        np.testing.assert_allclose(
+            face @ R.T + (5.0, -3.0, 700.0), face @ found.T + shift, atol=2.0
+        )
+    assert max(turns) < 0.1
+    assert max(rigid_turns) > 3 * max(turns)
