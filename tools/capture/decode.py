@@ -126,6 +126,11 @@ class DecoderParams:
         motion between the fields left in the texture (None: no refilled texture).
     residue_gap_px : int
         Longest run of such pixels along a row that is refilled.
+    residue_wide_gap_px : int or None
+        The same for a second refill, reaching further (None: none), the texture the flow
+        follows the mouth on (``DecodedFrame.refilled_wide``; 24 px: where a disgust's lips
+        move fast, 28-38 % of the mouth's band pixels lay in runs longer than 8 px, 3-4 % in
+        runs longer than 24; the mouth's hole and the background are wider).
     """
 
     gamma: float = 0.45
@@ -148,6 +153,7 @@ class DecoderParams:
     saturated_fraction: float = 0.5
     residue_share: float | None = 0.6
     residue_gap_px: int = 8
+    residue_wide_gap_px: int | None = 24
 
 
 @dataclass(frozen=True)
@@ -180,6 +186,8 @@ class DecodedFrame:
     refilled : ndarray of shape (H, W, 3), uint8, or None
         The texture with the bands a motion between the fields left refilled along the rows
         (:mod:`gem3d.tools.capture.motion_residue`); None without ``residue_share``.
+    refilled_wide : ndarray of shape (H, W, 3), uint8, or None
+        The same in runs up to ``residue_wide_gap_px``; None without it.
     """
 
     frame_index: int
@@ -192,6 +200,7 @@ class DecodedFrame:
     boundary: np.ndarray
     counts: dict = field(default_factory=dict)
     refilled: np.ndarray | None = None
+    refilled_wide: np.ndarray | None = None
 
     @property
     def ok(self) -> bool:
@@ -261,7 +270,7 @@ class Decoder:
         if status != "ok":
             readable = isinstance(fields, np.ndarray) and fields.shape == self._shape
             readable = readable and fields.dtype == np.uint8
-            blank = np.zeros(self._shape[1:], np.uint8), None
+            blank = np.zeros(self._shape[1:], np.uint8), None, None
             tex = self._textures(fields) if readable else blank
             return self._frame(k, status, message, pattern, tex)
         tex = self._textures(fields)
@@ -305,13 +314,18 @@ class Decoder:
             return self._frame(k, "decode_failed", message, pattern, tex, counts=counts)
         return self._frame(k, "ok", message, pattern, tex, points, pixels, index, counts)
 
-    def _textures(self, fields: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
-        """The fields' texture, and that texture refilled (None without `residue_share`)."""
+    def _textures(self, fields: np.ndarray) -> tuple[np.ndarray, ...]:
+        """The fields' texture, and that texture refilled in runs up to either reach (None
+        without `residue_share`, or the wide reach)."""
         tex = texture(fields, self._tables)
         p = self.params
         if p.residue_share is None:
-            return tex, None
-        return tex, residue_filled(tex, fields, self._tables, p.residue_share, p.residue_gap_px)
+            return tex, None, None
+        gaps = (p.residue_gap_px, p.residue_wide_gap_px)
+        return tex, *(
+            None if gap is None else residue_filled(tex, fields, self._tables, p.residue_share, gap)
+            for gap in gaps
+        )
 
     def _decode_boundaries(self, found, previous, k, pattern):
         p = self.params
@@ -334,6 +348,7 @@ class Decoder:
             pattern=pattern,
             texture=tex[0],
             refilled=tex[1],
+            refilled_wide=tex[2],
             points=np.zeros((0, 3), np.float32) if points is None else points.astype(np.float32),
             pixels=np.zeros((0, 2), np.float32) if pixels is None else pixels.astype(np.float32),
             boundary=np.zeros(0, np.int32) if index is None else index.astype(np.int32),

@@ -20,9 +20,10 @@ mouth's hole, the background, a shadow. On a still surface the marked pixels are
 boundaries' own blur, whose sum was right and whose refill is close to it; a pixel black in
 both fields (noise in the background or the hole) has no contrast either, and is smoothed
 where such pixels are few. The decoder keeps the sum as the frame's texture and gives the
-refilled one beside it (``DecodedFrame.refilled``), for the optical flow: LK drops a window
-a band crosses, and on the refilled texture more of its tracks survived on the weakly
-textured jaw and drifted.
+refilled one beside it (``DecodedFrame.refilled``, runs up to 8 px, and
+``DecodedFrame.refilled_wide``, up to 24, for the flow on the fast-moving mouth), for the
+optical flow: LK drops a window a band crosses, and on the refilled texture more of its
+tracks survived on the weakly textured jaw and drifted.
 """
 
 from __future__ import annotations

@@ -147,6 +147,7 @@ def texture_skin_tracker(
     sighted: tuple[str, ...] = (),
     steady_fill: tuple[str, ...] = (),
     flow_textures: list[np.ndarray | None] | None = None,
+    steady_textures: list[np.ndarray | None] | None = None,
 ) -> SkinTracker:
     """The skin tracker of a video's texture images seen by `intrinsics`: `track(images, p)`
     follows pixels (m, 2) of the first of `images` through the rest (len(images), m, 2), NaN
@@ -165,7 +166,8 @@ def texture_skin_tracker(
     regions' flow runs on the stabilized images too, and is taken where the flow on the
     images themselves still follows the skin (`skin_flow.STEADY`). Both flows run on
     `flow_textures` if given (`tracking.flow_texture`: the bands a motion between the fields
-    left at the stripes refilled), the stabilized one warped as LK's: a surprised jaw's chin
+    left at the stripes refilled), the stabilized one on `steady_textures` instead if given,
+    warped as LK's: a surprised jaw's chin
     moved in depth, the bands on it shifted sideways, and the flow on the lower lip and the
     chin slid up to 18 mm sideways with them (development quick seed 225's S01_surprise,
     coarse mouth p95 11.6 mm; 6.2 with the flow on the images themselves refilled, 5.5 with
@@ -201,8 +203,9 @@ def texture_skin_tracker(
         if stabilizer is not None:
             video = StabilizedVideo.of(images, stabilizer, motion[ref:])
             steady = flow_steady = video.track
-            if flow_textures is not None:
-                flow_steady = video.of_others(flow_images, stabilizer).track
+            if flow_textures is not None or steady_textures is not None:
+                steady_images = flow_images if steady_textures is None else steady_textures[ref:]
+                flow_steady = video.of_others(steady_images, stabilizer).track
         lk_on = steady if "lk" in stabilized else plain
         lk = track_skin(
             partial(lk_on, track), surfaces, intrinsics, reference, normals, ref, laplacian,
@@ -381,7 +384,8 @@ def register_video(
         model, surfaces, intrinsics, textures, lambda images, p: track_points(images, p)[0],
         flow, params.lk_slip_mm, params.flow.fill if params.flow else (), rims,
         params.stabilized, params.slip_by_appearance, params.sight_regions,
-        params.flow.steady if params.flow else (), [flow_texture(x) for x in frames],
+        params.flow.steady if params.flow else (),
+        [flow_texture(x, wide=True) for x in frames], [flow_texture(x) for x in frames],
     )  # fmt: skip
     again = texture_skin_reacquirer(model, surfaces, intrinsics, textures, params.reacquire)
     opening = texture_opening_finder(model, intrinsics, textures)

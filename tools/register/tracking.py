@@ -222,12 +222,13 @@ def frame_texture(frame) -> np.ndarray | None:
     return frame.texture
 
 
-def flow_texture(frame) -> np.ndarray | None:
+def flow_texture(frame, wide: bool = False) -> np.ndarray | None:
     """A decoded frame's texture for dense optical flow: `frame_texture`, with the bands a
     motion between its fields left at the stripe boundaries refilled where the decoder did
-    (``DecodedFrame.refilled``)."""
+    (``DecodedFrame.refilled``, or with `wide` its further-reaching ``refilled_wide``)."""
     texture = frame_texture(frame)
-    return texture if texture is None or frame.refilled is None else frame.refilled
+    refilled = frame.refilled_wide if wide else frame.refilled
+    return texture if texture is None or refilled is None else refilled
 
 
 # ---------------------------------------------------------------- the LK step

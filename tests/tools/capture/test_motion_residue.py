@@ -81,10 +81,33 @@ def test_short_bands_are_refilled_linearly_and_long_runs_kept() -> None:
     assert np.array_equal(filled[0, :, 2], plain[0, :, 2])
 
 
+def test_the_decoders_refill_reaches_a_fast_lips_bands_and_keeps_the_mouths_hole() -> None:
+    """A band 15 px wide (an upper lip rising fast, its stripes shifting sideways) is refilled
+    at the decoder's wide reach, the flow's on the mouth; a run of 40 px (the mouth's hole,
+    dark in both fields) is kept."""
+    tables = field_tables(0.45, 0.25, 0.012)
+    pattern = np.tile(np.array([1, 0, 1]), (120, 1))
+    pattern[20:35, 0] = 2  # 15 px lit in both fields, in red
+    pattern[60:100, 2] = 2  # 40 px in blue
+    fields = _row_fields(pattern)
+    plain = texture(fields, tables)
+    filled = residue_filled(plain, fields, tables, 0.6, DecoderParams().residue_wide_gap_px)
+    assert np.array_equal(filled[0, 15:40, 0], np.full(25, plain[0, 10, 0]))
+    assert np.array_equal(filled[0, :, 2], plain[0, :, 2])
+
+
 def test_decoder_gives_the_sum_and_beside_it_the_refilled_texture() -> None:
     fields, _ = _fields(5.0)
     tables = field_tables(0.45, 0.25, 0.012)
     frame = Decoder(RIG).decode(fields)
     assert np.array_equal(frame.texture, texture(fields, tables))
-    assert np.array_equal(frame.refilled, residue_filled(frame.texture, fields, tables, 0.6, 8))
-    assert Decoder(RIG, DecoderParams(residue_share=None)).decode(fields).refilled is None
+    for refilled, gap in (
+        (frame.refilled, DecoderParams().residue_gap_px),
+        (frame.refilled_wide, DecoderParams().residue_wide_gap_px),
+    ):
+        assert np.array_equal(refilled, residue_filled(frame.texture, fields, tables, 0.6, gap))
+    assert not np.array_equal(frame.refilled, frame.refilled_wide)
+    unfilled = Decoder(RIG, DecoderParams(residue_share=None)).decode(fields)
+    assert unfilled.refilled is None and unfilled.refilled_wide is None
+    narrow = Decoder(RIG, DecoderParams(residue_wide_gap_px=None)).decode(fields)
+    assert np.array_equal(narrow.refilled, frame.refilled) and narrow.refilled_wide is None
