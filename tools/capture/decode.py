@@ -41,6 +41,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
+from functools import partial
 
 import numpy as np
 
@@ -321,11 +322,9 @@ class Decoder:
         p = self.params
         if p.residue_share is None:
             return tex, None, None
-        gaps = (p.residue_gap_px, p.residue_wide_gap_px)
-        return tex, *(
-            None if gap is None else residue_filled(tex, fields, self._tables, p.residue_share, gap)
-            for gap in gaps
-        )
+        fill = partial(residue_filled, tex, fields, self._tables, p.residue_share)
+        wide = None if p.residue_wide_gap_px is None else fill(p.residue_wide_gap_px)
+        return tex, fill(p.residue_gap_px), wide
 
     def _decode_boundaries(self, found, previous, k, pattern):
         p = self.params
